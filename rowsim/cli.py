@@ -1,0 +1,144 @@
+"""``rowsim``: the command-line tool.
+
+Exit codes: 0 a safe run; 2 a bad argument; 3 the run finished but broke the safety invariant
+(SPEC §8) — its results are written and marked unsafe; 1 the run itself failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+import time
+from pathlib import Path
+
+from shared.outputs import build_summary, write_outputs
+from shared.params import STRATEGIES, ConfigError, ModelParams, RunConfig
+
+EXIT_UNSAFE = 3
+
+
+def _model_overrides(pairs: list[str]) -> dict:
+    fields = {f.name: f for f in dataclasses.fields(ModelParams)}
+    out = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or key not in fields:
+            raise ConfigError(f"--param takes NAME=VALUE with NAME one of: {', '.join(sorted(fields))}; got {pair!r}")
+        try:
+            out[key] = json.loads(value) if key == "rss_lane_order" else float(value)
+        except ValueError:
+            raise ConfigError(f"--param {key}: not a number: {value!r}") from None
+    return out
+
+
+def config_from_args(args: argparse.Namespace) -> RunConfig:
+    model = ModelParams(**_model_overrides(args.param or []))
+    return RunConfig(
+        strategy=args.strategy,
+        rate_veh_per_lane_h=args.rate,
+        duration_s=args.duration,
+        seed=args.seed,
+        agents=args.agents,
+        max_drain_s=args.max_drain,
+        model=model,
+    ).validate()
+
+
+def print_summary(s: dict, out_dir: Path, stream=sys.stdout) -> None:
+    def f(x, spec=".2f"):
+        return "—" if x is None else format(x, spec)
+
+    safe = s["safe"]
+    rows = [
+        ("strategy", s["strategy"]),
+        ("arrival rate", f"{s['rate_veh_per_lane_h']:g} veh/(lane·h)"),
+        ("seed / duration", f"{s['seed']} / {s['duration_s']:g} s"),
+        ("transport", f"{s['transport']} ({s['agents']} agent process{'es' if s['agents'] != 1 else ''})"),
+        ("generated", str(s["generated"])),
+        ("throughput / ideal", f"{s['throughput']} / {s['ideal_throughput']}  ({f(s['throughput_ratio'], '.1%')})"),
+        ("avg delay, exited in window", f"{f(s['avg_delay_exited_s'])} s"),
+        (
+            "avg delay, all arrived",
+            f"{f(s['avg_delay_all_s'])} s" + ("  (lower bound: not drained)" if s["avg_delay_all_is_lower_bound"] else ""),
+        ),
+        ("V2X per vehicle", f"{s['v2x_messages_per_vehicle']:.2f} messages, {s['v2x_bytes_per_vehicle']:.1f} bytes"),
+        ("RSS lane-order ties", str(s["rss_lane_order_ties"])),
+        ("safety", "OK" if safe["safe"] else f"FAILED {safe['violations']}"),
+        ("wall time", f"{f(s['wall_s'], '.1f')} s"),
+        ("results", str(out_dir)),
+    ]
+    width = max(len(k) for k, _ in rows)
+    for k, v in rows:
+        stream.write(f"  {k:<{width}}  {v}\n")
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    try:
+        config = config_from_args(args)
+    except (ConfigError, TypeError) as exc:
+        print(f"rowsim run: error: {exc}", file=sys.stderr)
+        return 2
+    trace = args.trace if args.trace is not None else config.duration_s < 600
+    out_dir = Path(args.out)
+    progress = not args.quiet
+    t0 = time.monotonic()
+    try:
+        if args.transport == "inprocess":
+            from .inprocess import run_inprocess
+
+            rec = run_inprocess(config, keep_trace=trace, progress=progress)
+        else:
+            from .launcher import run_distributed
+
+            rec = run_distributed(config, keep_trace=trace, progress=progress)
+    except KeyboardInterrupt:
+        print("rowsim run: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # a failed run: say what, loudly
+        print(f"rowsim run: FAILED: {exc}", file=sys.stderr)
+        return 1
+    summary = build_summary(rec, wall_s=time.monotonic() - t0, transport=args.transport)
+    write_outputs(out_dir, rec, summary)
+    print_summary(summary, out_dir)
+    if not summary["safe"]["safe"]:
+        print(
+            f"rowsim run: UNSAFE RUN — the safety invariant was broken: {summary['safe']['violations']}; "
+            f"first: {summary['safe']['first_violations'][:3]}",
+            file=sys.stderr,
+        )
+        return EXIT_UNSAFE
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="rowsim", description="Right-of-way strategies at a non-signalized intersection.")
+    sub = ap.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="one run: clock and vehicle agents over Zenoh (or in-process)")
+    run.add_argument("--strategy", default="rss", help=f"one of: {', '.join(STRATEGIES)} (default rss)")
+    run.add_argument("--rate", type=float, default=200.0, help="arrival rate λ, veh/(lane·h) (default 200)")
+    run.add_argument("--duration", type=float, default=1200.0, help="demand window, s (default 1200)")
+    run.add_argument("--seed", type=int, default=1, help="run seed (default 1)")
+    run.add_argument("--agents", type=int, default=2, help="vehicle-agent processes (default 2)")
+    run.add_argument(
+        "--transport", choices=("zenoh", "inprocess"), default="zenoh",
+        help="zenoh: separate processes over Zenoh on loopback (default); inprocess: same code, one process",
+    )
+    run.add_argument("--max-drain", type=float, default=1800.0, help="longest run-on after the window to let vehicles exit, s")
+    run.add_argument("--out", default="runs/latest", help="result folder (default runs/latest)")
+    run.add_argument("--trace", dest="trace", action="store_true", default=None, help="write trace.csv (default: runs under 600 s)")
+    run.add_argument("--no-trace", dest="trace", action="store_false")
+    run.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a model parameter (repeatable)")
+    run.add_argument("--quiet", action="store_true", help="no progress line")
+    run.set_defaults(func=cmd_run)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

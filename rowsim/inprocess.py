@@ -1,0 +1,39 @@
+"""The whole run in this process over the in-memory bus: same nodes, same bytes, no sockets."""
+
+from __future__ import annotations
+
+from services.clock.core import ClockCore
+from services.vehicle_agent.host import AgentHost
+from shared.bus import MemoryNetwork
+from shared.params import RunConfig
+from shared.recording import Recorder
+
+from .progress import Progress
+
+
+def host_ids(n: int) -> list[str]:
+    return [f"agent-{i}" for i in range(n)]
+
+
+def run_inprocess(config: RunConfig, keep_trace: bool = False, run_id: str = "local", progress: bool = False) -> Recorder:
+    """Play a run with ``config.agents`` agent hosts, all in this process."""
+    config.validate()
+    net = MemoryNetwork()
+    rec_bus = net.bus()
+    rec = Recorder(config, run_id, keep_trace=keep_trace)
+    rec.subscribe(rec_bus)
+    clock_bus = net.bus()
+    clock = ClockCore(config, clock_bus, run_id, expect_hosts=config.agents)
+    clock.start()
+    handlers = {clock_bus: clock.handle, rec_bus: rec.handle}
+    for hid in host_ids(config.agents):
+        bus = net.bus()
+        host = AgentHost(config, bus, run_id, hid)
+        host.start()
+        handlers[bus] = host.handle
+    bar = Progress(rec, enabled=progress)
+    net.pump(handlers, done=lambda: (bar.update(), rec.done)[1])
+    bar.close()
+    if not rec.done:
+        raise RuntimeError("the in-process run stopped before its end (a node is waiting for a message that never came)")
+    return rec

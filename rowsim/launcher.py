@@ -1,0 +1,93 @@
+"""The distributed run: a Zenoh router (this process, also the recorder), the clock service and
+``config.agents`` vehicle-agent processes, each a fresh interpreter talking over loopback TCP."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+import uuid
+
+from shared.bus.zenoh_bus import ZenohBus, zenoh_config
+from shared.params import RunConfig
+from shared.recording import Recorder
+
+from .inprocess import host_ids
+from .progress import Progress
+
+
+class RunFailed(RuntimeError):
+    """A service process died or the run stopped making progress."""
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def service_commands(config: RunConfig, endpoint: str, run_id: str, log_level: str = "WARNING") -> list[list[str]]:
+    cfg = json.dumps(config.to_dict())
+    common = ["--connect", endpoint, "--run-id", run_id, "--config-json", cfg, "--log-level", log_level]
+    cmds = [[sys.executable, "-m", "services.clock", *common, "--hosts", str(config.agents)]]
+    for hid in host_ids(config.agents):
+        cmds.append([sys.executable, "-m", "services.vehicle_agent", *common, "--host-id", hid])
+    return cmds
+
+
+def run_distributed(
+    config: RunConfig, keep_trace: bool = False, progress: bool = False, stall_timeout_s: float = 60.0,
+    port: int | None = None,
+) -> Recorder:
+    """Play a run over Zenoh between separate processes; returns the recorder of this process."""
+    config.validate()
+    run_id = uuid.uuid4().hex[:12]
+    endpoint = f"tcp/127.0.0.1:{port or free_port()}"
+    rec = Recorder(config, run_id, keep_trace=keep_trace)
+    procs: list[subprocess.Popen] = []
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    with ZenohBus(zenoh_config("router", listen=[endpoint])) as bus:
+        rec.subscribe(bus)
+        try:
+            # subprocess execs a fresh interpreter at once: no Python-level fork of this session
+            procs = [subprocess.Popen(cmd, env=env) for cmd in service_commands(config, endpoint, run_id)]
+            bar = Progress(rec, enabled=progress)
+            last_tick, last_change = -1, time.monotonic()
+            while not rec.done:
+                d = bus.receive(timeout_s=0.5)
+                if d is not None:
+                    rec.handle(d)
+                    bar.update()
+                    if rec.last_tick != last_tick:
+                        last_tick, last_change = rec.last_tick, time.monotonic()
+                    continue
+                for p in procs:
+                    if p.poll() not in (None, 0):
+                        raise RunFailed(f"service {' '.join(p.args[1:3])} exited with code {p.returncode}")
+                if time.monotonic() - last_change > stall_timeout_s:
+                    raise RunFailed(f"no tick completed for {stall_timeout_s:.0f} s (last: tick {rec.last_tick})")
+            bar.close()
+            for p in procs:
+                try:
+                    p.wait(timeout=15)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait()
+                    raise RunFailed(f"service {' '.join(p.args[1:3])} did not exit after the end of the run") from None
+                if p.returncode != 0:
+                    raise RunFailed(f"service {' '.join(p.args[1:3])} exited with code {p.returncode}")
+        finally:
+            for p in procs:
+                if p.poll() is None:
+                    p.send_signal(signal.SIGTERM)
+            for p in procs:
+                try:
+                    p.wait(timeout=5)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait()
+    return rec

@@ -1,0 +1,85 @@
+"""An in-process bus: every node's inbox is a deque, delivery is a loop over them.
+
+It carries the same bytes as the Zenoh adapter, so counts of messages and bytes are the same.
+:meth:`MemoryNetwork.pump` delivers until every inbox is empty; with the nodes of a run attached
+that plays the whole run in one process, running the same node code as the distributed stack.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from typing import Callable
+
+from .port import Delivery
+
+
+def _matches(prefix: str, topic: str) -> bool:
+    return topic == prefix or topic.startswith(prefix + "/")
+
+
+class MemoryNetwork:
+    """The shared medium of a set of :class:`MemoryBus` endpoints."""
+
+    def __init__(self) -> None:
+        self.endpoints: list[MemoryBus] = []
+        self.tokens: dict[str, MemoryBus] = {}
+
+    def bus(self) -> "MemoryBus":
+        b = MemoryBus(self)
+        self.endpoints.append(b)
+        return b
+
+    def _broadcast_alive(self, topic: str, alive: bool) -> None:
+        for ep in self.endpoints:
+            if any(_matches(p, topic) for p in ep.alive_prefixes):
+                ep.inbox.append(Delivery(topic, alive=alive))
+
+    def pump(self, handlers: dict["MemoryBus", Callable[[Delivery], None]], done: Callable[[], bool]) -> None:
+        """Deliver to each endpoint's handler in turn until ``done()`` or nothing is left."""
+        while not done():
+            moved = False
+            for ep, handle in handlers.items():
+                while ep.inbox:
+                    handle(ep.inbox.popleft())
+                    moved = True
+            if not moved:
+                return
+
+
+class MemoryBus:
+    def __init__(self, network: MemoryNetwork):
+        self.network = network
+        self.prefixes: list[str] = []
+        self.alive_prefixes: list[str] = []
+        self.inbox: deque[Delivery] = deque()
+        self.closed = False
+
+    def subscribe(self, prefix: str) -> None:
+        self.prefixes.append(prefix)
+
+    def watch_alive(self, prefix: str) -> None:
+        self.alive_prefixes.append(prefix)
+        for topic in sorted(self.network.tokens):  # history, as Zenoh's liveliness subscriber gives
+            if _matches(prefix, topic):
+                self.inbox.append(Delivery(topic, alive=True))
+
+    def declare_alive(self, topic: str) -> None:
+        self.network.tokens[topic] = self
+        self.network._broadcast_alive(topic, True)
+
+    def publish(self, topic: str, payload: bytes) -> None:
+        d = Delivery(topic, bytes(payload))
+        for ep in self.network.endpoints:
+            if not ep.closed and any(_matches(p, topic) for p in ep.prefixes):
+                ep.inbox.append(d)
+
+    def receive(self, timeout_s: float | None = None) -> Delivery | None:
+        return self.inbox.popleft() if self.inbox else None
+
+    def close(self) -> None:
+        if self.closed:
+            return
+        self.closed = True
+        for topic in [t for t, b in self.network.tokens.items() if b is self]:
+            del self.network.tokens[topic]
+            self.network._broadcast_alive(topic, False)

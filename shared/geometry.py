@@ -1,0 +1,219 @@
+"""The intersection of SPEC §1: lanes, movements, paths and vehicle footprints.
+
+Coordinates: origin at the junction centre, x east, y north, metres; headings in radians,
+counter-clockwise from +x. Every path is built in the frame of the south branch (a vehicle
+driving north at x = +lane_width/2) and rotated by a quarter turn per branch.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from .params import ModelParams
+
+MOVEMENTS = ("S", "L", "R")  # straight, left, right
+INBOUND_LANES = (1, 3, 5, 7)  # from N, E, S, W (SPEC §1)
+OUTBOUND_LANES = (2, 4, 6, 8)  # to N, E, S, W
+
+# Branches counter-clockwise from the south: index k is the south branch rotated by k·90°.
+_BRANCH_OF_INBOUND = {5: 0, 3: 1, 1: 2, 7: 3}
+_OUTBOUND_OF_BRANCH = {0: 6, 1: 4, 2: 2, 3: 8}
+_EXIT_BRANCH_OFFSET = {"S": 2, "L": 3, "R": 1}
+
+
+def outbound_lane(lane_in: int, movement: str) -> int:
+    """The outbound lane a movement from ``lane_in`` ends on (lanes as in SPEC §1)."""
+    if lane_in not in _BRANCH_OF_INBOUND:
+        raise ValueError(f"not an inbound lane: {lane_in!r}")
+    if movement not in _EXIT_BRANCH_OFFSET:
+        raise ValueError(f"not a movement: {movement!r}")
+    return _OUTBOUND_OF_BRANCH[(_BRANCH_OF_INBOUND[lane_in] + _EXIT_BRANCH_OFFSET[movement]) % 4]
+
+
+@dataclass(frozen=True)
+class Path:
+    """A vehicle's path: inbound straight, a junction piece, outbound straight.
+
+    ``s`` is the arc length of the front bumper from the spawn point (m). The path extends as a
+    straight line before ``s = 0`` and past its end so that a body is defined everywhere.
+    """
+
+    lane_in: int
+    movement: str
+    params: ModelParams
+
+    @property
+    def lane_out(self) -> int:
+        return outbound_lane(self.lane_in, self.movement)
+
+    @property
+    def s_entry(self) -> float:
+        """Arc length at the junction edge on the inbound side: the stop line (m)."""
+        return self.params.spawn_distance_m - self.params.junction_half_m
+
+    @cached_property
+    def junction_length(self) -> float:
+        """Arc length of the piece inside the junction (m)."""
+        p = self.params
+        if self.movement == "S":
+            return 2 * p.junction_half_m
+        radius = p.left_turn_radius_m if self.movement == "L" else p.right_turn_radius_m
+        return 0.5 * math.pi * radius
+
+    @property
+    def s_exit(self) -> float:
+        """Arc length where the centreline leaves the junction onto the outbound lane (m)."""
+        return self.s_entry + self.junction_length
+
+    @property
+    def length(self) -> float:
+        """Arc length from spawn to exit point (m)."""
+        return self.s_exit + self.params.exit_distance_m - self.params.junction_half_m
+
+    @property
+    def speed_limit_mps(self) -> float:
+        return self.params.speed_limit_mps(self.movement)
+
+    @property
+    def free_flow_s(self) -> float:
+        """Travel time at the speed limit over the whole path (s)."""
+        return self.length / self.speed_limit_mps
+
+    def outbound_coordinate(self, s: float) -> float:
+        """Distance from the origin along the outbound lane's axis of the point at ``s`` (m).
+
+        Valid where ``s >= s_exit``; it is what a sensor sees of a vehicle on the outbound lane.
+        """
+        return self.params.junction_half_m + (s - self.s_exit)
+
+    def s_at_outbound_coordinate(self, u: float) -> float:
+        """Inverse of :meth:`outbound_coordinate`."""
+        return self.s_exit + (u - self.params.junction_half_m)
+
+    def _canonical(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Pose in the south-branch frame for arc lengths ``s`` (vectorised)."""
+        p = self.params
+        half_lane = p.lane_width_m / 2
+        jh = p.junction_half_m
+        s = np.asarray(s, dtype=float)
+        x = np.empty_like(s)
+        y = np.empty_like(s)
+        h = np.empty_like(s)
+        before = s <= self.s_entry
+        after = s >= self.s_exit
+        inside = ~(before | after)
+        # inbound: x = +half_lane, heading north, from y = -spawn
+        x[before] = half_lane
+        y[before] = -p.spawn_distance_m + s[before]
+        h[before] = 0.5 * math.pi
+        u = s[inside] - self.s_entry  # arc length into the junction
+        if self.movement == "S":
+            x[inside] = half_lane
+            y[inside] = -jh + u
+            h[inside] = 0.5 * math.pi
+            end_x, end_y, end_h = half_lane, jh, 0.5 * math.pi
+        elif self.movement == "L":
+            r = p.left_turn_radius_m
+            cx, cy = half_lane - r, -jh
+            th = u / r
+            x[inside] = cx + r * np.cos(th)
+            y[inside] = cy + r * np.sin(th)
+            h[inside] = 0.5 * math.pi + th
+            end_x, end_y, end_h = cx, cy + r, math.pi
+        else:
+            r = p.right_turn_radius_m
+            cx, cy = half_lane + r, -jh
+            th = u / r
+            x[inside] = cx - r * np.cos(th)
+            y[inside] = cy + r * np.sin(th)
+            h[inside] = 0.5 * math.pi - th
+            end_x, end_y, end_h = cx, cy + r, 0.0
+        w = s[after] - self.s_exit
+        x[after] = end_x + w * math.cos(end_h)
+        y[after] = end_y + w * math.sin(end_h)
+        h[after] = end_h
+        return x, y, h
+
+    def pose(self, s) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Centreline point and heading at arc length(s) ``s``: arrays x, y (m), heading (rad)."""
+        x, y, h = self._canonical(np.atleast_1d(np.asarray(s, dtype=float)))
+        k = _BRANCH_OF_INBOUND[self.lane_in]
+        c, sn = _ROT[k]
+        return c * x - sn * y, sn * x + c * y, np.mod(h + k * 0.5 * math.pi + math.pi, 2 * math.pi) - math.pi
+
+    def body_pose(self, s) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Footprint centre and heading of a vehicle whose front bumper is at ``s`` (SPEC §1)."""
+        return self.pose(np.asarray(s, dtype=float) - self.params.vehicle_length_m / 2)
+
+
+_ROT = {k: (round(math.cos(k * 0.5 * math.pi)), round(math.sin(k * 0.5 * math.pi))) for k in range(4)}
+
+
+def footprint_corners(x, y, heading, length: float, width: float) -> np.ndarray:
+    """Corners of rectangles centred at (x, y) with the given heading, shape (n, 4, 2)."""
+    x = np.atleast_1d(x)
+    y = np.atleast_1d(y)
+    heading = np.atleast_1d(heading)
+    c, s = np.cos(heading), np.sin(heading)
+    hl, hw = length / 2, width / 2
+    offsets = np.array([[hl, hw], [hl, -hw], [-hl, -hw], [-hl, hw]])
+    cx = x[:, None] + offsets[None, :, 0] * c[:, None] - offsets[None, :, 1] * s[:, None]
+    cy = y[:, None] + offsets[None, :, 0] * s[:, None] + offsets[None, :, 1] * c[:, None]
+    return np.stack([cx, cy], axis=-1)
+
+
+def rectangles_overlap(a: np.ndarray, b: np.ndarray, margin: float = 0.0) -> np.ndarray:
+    """Separating-axis test for pairs of rectangles ``a[i]``, ``b[i]`` (shape (n, 4, 2)).
+
+    True where the interiors overlap by more than ``margin`` (m) along every axis; touching
+    rectangles do not overlap.
+    """
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    overlap = np.ones(a.shape[0], dtype=bool)
+    for rect in (a, b):
+        for i in (0, 1):
+            edge = rect[:, i + 1] - rect[:, i]
+            axis = np.stack([-edge[:, 1], edge[:, 0]], axis=-1)
+            axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
+            pa = np.einsum("nkd,nd->nk", a, axis)
+            pb = np.einsum("nkd,nd->nk", b, axis)
+            sep = np.minimum(pa.max(1), pb.max(1)) - np.maximum(pa.min(1), pb.min(1))
+            overlap &= sep > margin
+    return overlap
+
+
+class World:
+    """All twelve paths of one parameter set, and derived per-path facts."""
+
+    def __init__(self, params: ModelParams):
+        self.params = params
+        self.paths: dict[tuple[int, str], Path] = {
+            (lane, mv): Path(lane, mv, params) for lane in INBOUND_LANES for mv in MOVEMENTS
+        }
+        self._occupancy = {key: _junction_occupancy(path) for key, path in self.paths.items()}
+
+    def path(self, lane_in: int, movement: str) -> Path:
+        return self.paths[(lane_in, movement)]
+
+    def junction_occupancy(self, lane_in: int, movement: str) -> tuple[float, float]:
+        """Interval of front-bumper arc length over which the body touches the junction (m)."""
+        return self._occupancy[(lane_in, movement)]
+
+
+def _junction_occupancy(path: Path, step_m: float = 0.01) -> tuple[float, float]:
+    """Where the footprint intersects the junction square, found by sampling and rounded outward."""
+    p = path.params
+    s = np.arange(path.s_entry - 1.0, path.s_exit + p.vehicle_length_m + 3.0, step_m)
+    x, y, h = path.body_pose(s)
+    corners = footprint_corners(x, y, h, p.vehicle_length_m, p.vehicle_width_m)
+    jh = p.junction_half_m
+    square = footprint_corners(np.zeros(1), np.zeros(1), np.zeros(1), 2 * jh, 2 * jh)
+    hit = rectangles_overlap(corners, np.repeat(square, len(s), axis=0))
+    idx = np.flatnonzero(hit)
+    # the body first touches the square when its front reaches the edge: exactly s_entry
+    return path.s_entry, float(s[idx[-1]] + step_m)

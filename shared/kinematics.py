@@ -1,0 +1,137 @@
+"""Longitudinal kinematics (SPEC §4) and the car-following rule (SPEC §5, paper eq. 1).
+
+All functions are pure. A vehicle's state is its front-bumper arc length ``s`` (m) and speed
+``v`` (m/s); a tick applies one constant acceleration ``a`` (m/s²) for ``dt`` seconds.
+"""
+
+from __future__ import annotations
+
+import math
+
+from .params import ModelParams
+
+
+def advance(s: float, v: float, a: float, dt: float, v_lim: float) -> tuple[float, float]:
+    """State after one tick at acceleration ``a``: v' = clip(v + a·dt, 0, v_lim).
+
+    Position is the exact integral: the trapezoid while the speed stays inside [0, v_lim], the
+    stopping distance v²/(2|a|) when the vehicle stops inside the tick, and acceleration up to
+    the limit followed by cruising when it reaches ``v_lim`` inside the tick.
+    """
+    v_new = v + a * dt
+    if v_new <= 0.0:
+        if a >= 0.0 or v <= 0.0:
+            return s, 0.0
+        return s + v * v / (2.0 * -a), 0.0
+    if v_new > v_lim:
+        if a <= 0.0:  # already above the limit (never in a valid state): clamp
+            return s + (v + v_lim) / 2.0 * dt, v_lim
+        t_reach = max(0.0, (v_lim - v) / a)
+        return s + (v + v_lim) / 2.0 * t_reach + v_lim * (dt - t_reach), v_lim
+    return s + (v + v_new) / 2.0 * dt, v_new
+
+
+def braking_advance(s: float, v: float, brake: float, dt: float) -> tuple[float, float]:
+    """State after one tick of braking at ``brake`` (> 0) m/s², stopping inside the tick if due."""
+    return advance(s, v, -brake, dt, math.inf)
+
+
+def following_distance(v_follower: float, v_leader: float, p: ModelParams) -> float:
+    """F_AB of paper eq. 1 plus the standstill gap g0: the gap a follower must keep (m)."""
+    f = (
+        v_follower * p.reaction_time_s
+        + v_follower**2 / (2.0 * p.brake_max_mps2)
+        - v_leader**2 / (2.0 * p.brake_max_mps2)
+    )
+    return max(0.0, f) + p.standstill_gap_m
+
+
+def _positive_root(a2: float, a1: float, a0: float) -> float:
+    """Largest root of a2·x² + a1·x + a0 = 0 (a2 >= 0, a1 > 0); -inf when there is none."""
+    if a2 == 0.0:
+        return -a0 / a1
+    disc = a1 * a1 - 4.0 * a2 * a0
+    if disc < 0.0:
+        return -math.inf
+    return (-a1 + math.sqrt(disc)) / (2.0 * a2)
+
+
+def max_accel_for_bound(
+    s: float, v: float, bound: float, quad: float, lin: float, const: float, dt: float, brake_max: float
+) -> float:
+    """Largest acceleration whose next state (s', v') satisfies
+
+        s' + max(0, quad·v'² + lin·v' - const) <= bound.
+
+    This one form covers both constraints of the model: stopping before a point with braking b
+    (``quad = 1/(2b)``, ``lin = const = 0``) and keeping the car-following gap to a leader whose
+    worst-case next state is known (``quad = 1/(2·b_max)``, ``lin = rho``, ``const = v_A'²/(2·a_max)``,
+    ``bound = s_A' - length - g0``). The left side grows with the acceleration, so the answer is
+    found in closed form; it is ``-brake_max`` when no acceleration satisfies the bound.
+    """
+    half_dt = 0.5 * dt
+    # keep the vehicle moving at the end of the tick: both terms of the max must hold
+    v_linear = (bound - s) / half_dt - v
+    v_quad = _positive_root(quad, lin + half_dt, s + v * half_dt - const - bound)
+    v_next = min(v_linear, v_quad)
+    if v_next >= 0.0:
+        return (v_next - v) / dt
+    # it must stop inside the tick, within the distance left
+    room = bound - s
+    if v <= 0.0:
+        return 0.0
+    if room <= 0.0:
+        return -brake_max
+    return -min(brake_max, max(v / dt, v * v / (2.0 * room)))
+
+
+def accel_to_follow(
+    s: float, v: float, s_leader_front: float, v_leader: float, p: ModelParams
+) -> float:
+    """Largest acceleration keeping the eq. 1 gap at the next tick even if the leader brakes hard.
+
+    ``s_leader_front`` is the leader's front bumper expressed in the follower's arc length.
+    """
+    s_a, v_a = braking_advance(s_leader_front, v_leader, p.brake_max_mps2, p.dt_s)
+    return max_accel_for_bound(
+        s,
+        v,
+        bound=s_a - p.vehicle_length_m - p.standstill_gap_m,
+        quad=1.0 / (2.0 * p.brake_max_mps2),
+        lin=p.reaction_time_s,
+        const=v_a * v_a / (2.0 * p.brake_max_mps2),
+        dt=p.dt_s,
+        brake_max=p.brake_max_mps2,
+    )
+
+
+def accel_to_stop_before(s: float, v: float, s_stop: float, brake: float, p: ModelParams) -> float:
+    """Largest acceleration after which the vehicle can still stop with ``brake`` before ``s_stop``."""
+    return max_accel_for_bound(
+        s, v, bound=s_stop, quad=1.0 / (2.0 * brake), lin=0.0, const=0.0, dt=p.dt_s, brake_max=p.brake_max_mps2
+    )
+
+
+def can_stop_before(s: float, v: float, s_stop: float, brake: float, tol: float = 1e-9) -> bool:
+    """Whether braking at ``brake`` stops the front bumper at or before ``s_stop``."""
+    return s + v * v / (2.0 * brake) <= s_stop + tol
+
+
+def insertion_speed(gap_m: float, v_leader_next: float, v_lim: float, p: ModelParams) -> float | None:
+    """Highest speed <= ``v_lim`` at which a vehicle may appear ``gap_m`` behind its leader's rear.
+
+    ``v_leader_next`` is the leader's worst-case speed at the same instant. None when even a
+    standing vehicle would be too close (the point queue then holds it, SPEC §3).
+    """
+    if gap_m < p.standstill_gap_m:
+        return None
+    # gap >= rho·v + v²/(2b) - vA²/(2b) + g0, or the bracket is negative
+    room = gap_m - p.standstill_gap_m + v_leader_next**2 / (2.0 * p.brake_max_mps2)
+    v = _positive_root(1.0 / (2.0 * p.brake_max_mps2), p.reaction_time_s, -room)
+    return max(0.0, min(v_lim, v))
+
+
+def apply_limits(a: float, v: float, v_lim: float, p: ModelParams) -> float:
+    """Clip an acceleration to [-b_max, a_max] and to what the speed limit allows."""
+    a = min(a, p.accel_max_mps2, (v_lim - v) / p.dt_s)
+    return max(a, -p.brake_max_mps2)

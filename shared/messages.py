@@ -1,0 +1,250 @@
+"""Messages of the run protocol, as frozen dataclasses with a pure msgpack codec.
+
+Every payload on the bus is ``msgpack([SCHEMA_VERSION, type_code, *fields])``. Decoding checks
+the version, the type code and the shape of every field, and raises :class:`MessageError` with
+a clear reason on anything else, so that a malformed message is reported and dropped instead of
+crashing a service or skewing a result.
+
+Channels (see ``topics``):
+
+* control — :class:`Tick` (clock → all) and :class:`End`; never counted as V2X;
+* sensing — :class:`Frame`, one per agent process per tick: the true state of the vehicles it
+  hosts, which the simulated sensors of every vehicle read (and which doubles as the process's
+  "tick done" report to the clock); counted apart from V2X;
+* V2X — :class:`V2X`, one message per vehicle-to-vehicle transmission, counted by kind.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import msgpack
+
+SCHEMA_VERSION = 1
+
+
+class MessageError(ValueError):
+    """A payload that is not a valid message of this schema."""
+
+
+class VehicleRecord(NamedTuple):
+    """True state of one vehicle at the end of a tick (sensing channel)."""
+
+    vehicle_id: int
+    lane_in: int
+    movement: str
+    s_m: float  # front-bumper arc length on its path
+    speed_mps: float
+    accel_mps2: float  # realised over the tick: (v' - v)/dt
+    stopped_since_s: float | None  # when it came to a stop at its stop line, None if not stopped there
+
+
+class VehicleEvent(NamedTuple):
+    """Something that happened to a vehicle during a tick."""
+
+    vehicle_id: int
+    kind: str  # "enter_junction" | "exit"
+    t_s: float  # when, interpolated inside the tick
+    detail: str  # free text, e.g. "lane_order_tie" for an RSS entry won on the final tie-break
+
+
+class ArrivalInfo(NamedTuple):
+    vehicle_id: int
+    lane_in: int
+    movement: str
+    arrival_s: float
+
+
+class Spawn(NamedTuple):
+    """A vehicle inserted from the point queue at the end of this tick (s = 0), hosted by ``host``."""
+
+    vehicle_id: int
+    host: str
+    lane_in: int
+    movement: str
+    arrival_s: float
+    speed_mps: float
+
+
+@dataclass(frozen=True)
+class Tick:
+    """Start of tick ``tick``: the interval (t_s - dt, t_s]."""
+
+    tick: int
+    t_s: float
+    hosts: tuple[str, ...]  # live agent processes, each sends one Frame for this tick
+    arrivals: tuple[ArrivalInfo, ...]  # joined the point queues during this tick
+    spawns: tuple[Spawn, ...]  # leave the point queue at the end of this tick
+    expect_frames: int  # Frames of tick-1 each receiver must hold before stepping
+    expect_v2x: int  # V2X messages sent during tick-1
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One agent process's report of tick ``tick``: states after it, events in it."""
+
+    tick: int
+    host: str
+    records: tuple[VehicleRecord, ...]
+    events: tuple[VehicleEvent, ...]
+    v2x_sent: int  # V2X messages this process published during the tick
+
+
+@dataclass(frozen=True)
+class V2X:
+    """A vehicle-to-vehicle transmission (one-to-one when ``receivers`` has one entry)."""
+
+    kind: str
+    tick: int
+    sender: int
+    receivers: tuple[int, ...]
+    seq: int  # per sender and tick, for a total order of a receiver's inbox
+    body: tuple
+
+
+@dataclass(frozen=True)
+class End:
+    """The run is over after tick ``last_tick``."""
+
+    last_tick: int
+    drained: bool  # every vehicle that arrived has exited
+    queued: tuple[int, ...]  # vehicles still in a point queue
+
+
+_CODES = {Tick: 1, Frame: 2, V2X: 3, End: 4}
+_TYPES = {v: k for k, v in _CODES.items()}
+_MOVEMENTS = ("S", "L", "R")
+_LANES = (1, 3, 5, 7)
+
+
+def encode(msg: Tick | Frame | V2X | End) -> bytes:
+    """Bytes of a message, as sent on the bus."""
+    code = _CODES.get(type(msg))
+    if code is None:
+        raise MessageError(f"not a message type: {type(msg).__name__}")
+    fields = [getattr(msg, name) for name in msg.__dataclass_fields__]
+    return msgpack.packb([SCHEMA_VERSION, code, *fields], use_bin_type=True)
+
+
+def _num(x, what: str) -> float:
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+        raise MessageError(f"{what} must be a finite number, got {x!r}")
+    return float(x)
+
+
+def _int(x, what: str) -> int:
+    if isinstance(x, bool) or not isinstance(x, int):
+        raise MessageError(f"{what} must be an integer, got {x!r}")
+    return x
+
+
+def _str(x, what: str) -> str:
+    if not isinstance(x, str):
+        raise MessageError(f"{what} must be a string, got {x!r}")
+    return x
+
+
+def _seq(x, what: str, n: int | None = None) -> tuple:
+    if not isinstance(x, tuple) or (n is not None and len(x) != n):
+        raise MessageError(f"{what} must be an array" + (f" of {n}" if n is not None else "") + f", got {x!r}")
+    return x
+
+
+def _record(r) -> VehicleRecord:
+    _seq(r, "vehicle record", 7)
+    vid, lane, mv, s, v, a, stopped = r
+    if lane not in _LANES or mv not in _MOVEMENTS:
+        raise MessageError(f"vehicle record has a bad lane or movement: {r!r}")
+    return VehicleRecord(
+        _int(vid, "vehicle_id"), lane, mv, _num(s, "s_m"), _num(v, "speed_mps"), _num(a, "accel_mps2"),
+        None if stopped is None else _num(stopped, "stopped_since_s"),
+    )
+
+
+def _event(e) -> VehicleEvent:
+    _seq(e, "vehicle event", 4)
+    return VehicleEvent(_int(e[0], "vehicle_id"), _str(e[1], "kind"), _num(e[2], "t_s"), _str(e[3], "detail"))
+
+
+def _arrival(a) -> ArrivalInfo:
+    _seq(a, "arrival", 4)
+    if a[1] not in _LANES or a[2] not in _MOVEMENTS:
+        raise MessageError(f"arrival has a bad lane or movement: {a!r}")
+    return ArrivalInfo(_int(a[0], "vehicle_id"), a[1], a[2], _num(a[3], "arrival_s"))
+
+
+def _spawn(s) -> Spawn:
+    _seq(s, "spawn", 6)
+    if s[2] not in _LANES or s[3] not in _MOVEMENTS:
+        raise MessageError(f"spawn has a bad lane or movement: {s!r}")
+    return Spawn(_int(s[0], "vehicle_id"), _str(s[1], "host"), s[2], s[3], _num(s[4], "arrival_s"), _num(s[5], "speed_mps"))
+
+
+def decode(payload: bytes) -> Tick | Frame | V2X | End:
+    """Message from bytes; raises :class:`MessageError` on anything that is not one."""
+    try:
+        obj = msgpack.unpackb(payload, raw=False, use_list=False, strict_map_key=True)
+    except Exception as exc:  # msgpack raises several unrelated types
+        raise MessageError(f"not msgpack: {exc}") from None
+    if not isinstance(obj, tuple) or len(obj) < 2:
+        raise MessageError("not a message envelope")
+    version, code, *fields = obj
+    if version != SCHEMA_VERSION:
+        raise MessageError(f"schema version {version!r}, this build reads {SCHEMA_VERSION}")
+    cls = _TYPES.get(code) if isinstance(code, int) else None
+    if cls is None:
+        raise MessageError(f"unknown message type code {code!r}")
+    if len(fields) != len(cls.__dataclass_fields__):
+        raise MessageError(f"{cls.__name__} needs {len(cls.__dataclass_fields__)} fields, got {len(fields)}")
+    if cls is Tick:
+        tick, t, hosts, arrivals, spawns, ef, ev = fields
+        return Tick(
+            _int(tick, "tick"), _num(t, "t_s"), tuple(_str(h, "host") for h in _seq(hosts, "hosts")),
+            tuple(_arrival(a) for a in _seq(arrivals, "arrivals")), tuple(_spawn(s) for s in _seq(spawns, "spawns")),
+            _int(ef, "expect_frames"), _int(ev, "expect_v2x"),
+        )
+    if cls is Frame:
+        tick, host, records, events, sent = fields
+        return Frame(
+            _int(tick, "tick"), _str(host, "host"), tuple(_record(r) for r in _seq(records, "records")),
+            tuple(_event(e) for e in _seq(events, "events")), _int(sent, "v2x_sent"),
+        )
+    if cls is V2X:
+        kind, tick, sender, receivers, seq, body = fields
+        return V2X(
+            _str(kind, "kind"), _int(tick, "tick"), _int(sender, "sender"),
+            tuple(_int(r, "receiver") for r in _seq(receivers, "receivers")), _int(seq, "seq"), _seq(body, "body"),
+        )
+    last, drained, queued = fields
+    if not isinstance(drained, bool):
+        raise MessageError(f"drained must be a boolean, got {drained!r}")
+    return End(_int(last, "last_tick"), drained, tuple(_int(q, "queued vehicle") for q in _seq(queued, "queued")))
+
+
+class Topics:
+    """Key expressions of one run on the bus."""
+
+    def __init__(self, run_id: str):
+        if not run_id or any(c in run_id for c in "/*$?#"):
+            raise ValueError(f"run id must be a non-empty key chunk, got {run_id!r}")
+        self.root = f"rowsim/{run_id}"
+        self.tick = f"{self.root}/tick"
+        self.end = f"{self.root}/end"
+        self.frames = f"{self.root}/frame"
+        self.v2x = f"{self.root}/v2x"
+        self.alive = f"{self.root}/alive"
+
+    def frame(self, host: str) -> str:
+        return f"{self.frames}/{host}"
+
+    def v2x_of(self, kind: str, sender: int) -> str:
+        return f"{self.v2x}/{kind}/{sender}"
+
+    def alive_of(self, host: str) -> str:
+        return f"{self.alive}/{host}"
+
+    @staticmethod
+    def leaf(topic: str) -> str:
+        return topic.rsplit("/", 1)[-1]

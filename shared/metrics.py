@@ -1,0 +1,60 @@
+"""What is measured (SPEC §7): delay, throughput, ideal throughput, communication per vehicle.
+
+Pure functions over the vehicle table a run produced; the recorder and the metrics service both
+use them, so there is one definition of each figure.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from statistics import fmean
+
+
+@dataclass
+class VehicleRow:
+    vehicle_id: int
+    lane_in: int
+    movement: str
+    arrival_s: float
+    path_length_m: float
+    free_flow_s: float
+    insert_s: float | None = None
+    exit_s: float | None = None
+    enter_junction_s: float | None = None
+    note: str = ""
+
+    @property
+    def delay_s(self) -> float | None:
+        """(exit − arrival) − path length / speed limit; None before the vehicle exits."""
+        if self.exit_s is None:
+            return None
+        return (self.exit_s - self.arrival_s) - self.free_flow_s
+
+
+def summarize_vehicles(rows: list[VehicleRow], duration_s: float, end_s: float, drained: bool) -> dict:
+    """The traffic figures of SPEC §7 for the vehicles that arrived in the demand window.
+
+    ``end_s`` is when the run stopped (after draining). When it did not drain, vehicles still in
+    the model are counted with delay up to ``end_s``, and the all-vehicle average is a lower bound.
+    """
+    arrived = [r for r in rows if r.arrival_s < duration_s]
+    exited_in_window = [r for r in arrived if r.exit_s is not None and r.exit_s <= duration_s]
+    ideal = [r for r in arrived if r.arrival_s + r.free_flow_s <= duration_s]
+    all_delays = [
+        r.delay_s if r.exit_s is not None else (end_s - r.arrival_s) - r.free_flow_s for r in arrived
+    ]
+    return {
+        "generated": len(arrived),
+        "ideal_throughput": len(ideal),
+        "throughput": len(exited_in_window),
+        "throughput_ratio": (len(exited_in_window) / len(ideal)) if ideal else None,
+        "avg_delay_exited_s": fmean(r.delay_s for r in exited_in_window) if exited_in_window else None,
+        "avg_delay_all_s": fmean(all_delays) if all_delays else None,
+        "avg_delay_all_is_lower_bound": not drained,
+        "exited_total": sum(1 for r in arrived if r.exit_s is not None),
+        "drained": drained,
+    }
+
+
+def per_vehicle(total: float, vehicles: int) -> float:
+    return total / vehicles if vehicles else 0.0

@@ -1,0 +1,100 @@
+"""A run's result files: ``summary.json``, ``vehicles.csv`` and ``trace.csv``."""
+
+from __future__ import annotations
+
+import csv
+import json
+from collections import defaultdict
+from pathlib import Path as FsPath
+
+import numpy as np
+
+from .metrics import per_vehicle, summarize_vehicles
+from .recording import Recorder
+
+VEHICLE_COLUMNS = [
+    "vehicle_id", "lane_in", "movement", "arrival_s", "insert_s", "exit_s", "path_length_m", "free_flow_s", "delay_s",
+]
+TRACE_COLUMNS = ["t_s", "vehicle_id", "x_m", "y_m", "heading_rad", "speed_mps", "accel_mps2"]
+
+
+def _fmt(x: float | None, digits: int = 6) -> str:
+    return "" if x is None else f"{x:.{digits}f}"
+
+
+def build_summary(rec: Recorder, wall_s: float | None = None, transport: str = "") -> dict:
+    """The figures of a finished run (SPEC §7), keyed as documented in the README."""
+    cfg = rec.config
+    if rec.end is None:
+        raise RuntimeError("the run has not ended")
+    end_s = rec.end.last_tick * cfg.model.dt_s
+    rows = sorted(rec.vehicles.values(), key=lambda r: r.vehicle_id)
+    traffic = summarize_vehicles(rows, cfg.duration_s, end_s, rec.end.drained)
+    v2x_msgs = sum(c.messages for c in rec.v2x.values())
+    v2x_bytes = sum(c.bytes for c in rec.v2x.values())
+    n = traffic["generated"]
+    return {
+        "strategy": cfg.strategy,
+        "rate_veh_per_lane_h": cfg.rate_veh_per_lane_h,
+        "seed": cfg.seed,
+        "duration_s": cfg.duration_s,
+        **traffic,
+        "end_s": round(end_s, 6),
+        "safe": rec.safety.verdict(),
+        "rss_lane_order_ties": rec.lane_order_ties,
+        "v2x": {k: c.to_dict() for k, c in sorted(rec.v2x.items())},
+        "v2x_messages": v2x_msgs,
+        "v2x_bytes": v2x_bytes,
+        "v2x_messages_per_vehicle": per_vehicle(v2x_msgs, n),
+        "v2x_bytes_per_vehicle": per_vehicle(v2x_bytes, n),
+        "sensing": {"state": rec.sensing.to_dict(with_receivers=False, with_records=True)},
+        "control": {k: c.to_dict(with_receivers=False) for k, c in sorted(rec.control.items())},
+        "malformed_messages": rec.malformed,
+        "agents": cfg.agents,
+        "transport": transport,
+        "wall_s": None if wall_s is None else round(wall_s, 3),
+        "config": cfg.to_dict(),
+    }
+
+
+def write_vehicles(path: FsPath, rec: Recorder) -> None:
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f, lineterminator="\n")
+        w.writerow(VEHICLE_COLUMNS)
+        for r in sorted(rec.vehicles.values(), key=lambda r: r.vehicle_id):
+            w.writerow([
+                r.vehicle_id, r.lane_in, r.movement, _fmt(r.arrival_s), _fmt(r.insert_s), _fmt(r.exit_s),
+                _fmt(r.path_length_m, 4), _fmt(r.free_flow_s), _fmt(r.delay_s),
+            ])
+
+
+def write_trace(path: FsPath, rec: Recorder) -> None:
+    """Body-centre pose of every vehicle on the road at every tick (SPEC §1 coordinates)."""
+    rows = rec.trace
+    n = len(rows)
+    x, y, h = np.empty(n), np.empty(n), np.empty(n)
+    groups: dict[tuple[int, str], list[int]] = defaultdict(list)
+    for i, r in enumerate(rows):
+        groups[(r.lane_in, r.movement)].append(i)
+    for key, idx in groups.items():
+        gx, gy, gh = rec.world.paths[key].body_pose([rows[i].s_m for i in idx])
+        x[idx], y[idx], h[idx] = gx, gy, gh
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f, lineterminator="\n")
+        w.writerow(TRACE_COLUMNS)
+        for i, r in enumerate(rows):
+            w.writerow([
+                f"{r.t_s:.1f}", r.vehicle_id, f"{x[i]:.4f}", f"{y[i]:.4f}", f"{h[i]:.6f}",
+                f"{r.speed_mps:.4f}", f"{r.accel_mps2:.4f}",
+            ])
+
+
+def write_outputs(out_dir: FsPath, rec: Recorder, summary: dict) -> None:
+    out_dir = FsPath(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with open(out_dir / "summary.json", "w") as f:
+        json.dump(summary, f, indent=2, sort_keys=False)
+        f.write("\n")
+    write_vehicles(out_dir / "vehicles.csv", rec)
+    if rec.keep_trace:
+        write_trace(out_dir / "trace.csv", rec)

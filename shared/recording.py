@@ -1,0 +1,162 @@
+"""The recorder: watches a run's traffic on the bus and turns it into results.
+
+It is a passive subscriber (it is not part of the tick barrier): it buffers what arrives, in any
+order, and processes tick k once it holds ``Tick k`` and the frame of every process that tick
+lists. It counts every message by channel and kind with its encoded bytes (V2X also with the
+receivers it reached), feeds every tick to the independent safety checker, builds the vehicle table
+and, optionally, the trace of body poses.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections import defaultdict
+from dataclasses import dataclass, field
+
+from .bus import Delivery
+from .geometry import World
+from .messages import End, Frame, MessageError, Tick, Topics, V2X, decode
+from .metrics import VehicleRow
+from .params import RunConfig
+from .safety import SafetyChecker
+
+log = logging.getLogger("rowsim.recorder")
+
+
+@dataclass
+class Count:
+    messages: int = 0
+    bytes: int = 0
+    receivers: int = 0
+    records: int = 0
+
+    def to_dict(self, with_receivers: bool = True, with_records: bool = False) -> dict:
+        d = {"messages": self.messages, "bytes": self.bytes}
+        if with_receivers:
+            d["receivers"] = self.receivers
+        if with_records:
+            d["records"] = self.records
+        return d
+
+
+@dataclass
+class TraceRow:
+    t_s: float
+    vehicle_id: int
+    lane_in: int
+    movement: str
+    s_m: float
+    speed_mps: float
+    accel_mps2: float
+
+
+class Recorder:
+    def __init__(self, config: RunConfig, run_id: str, keep_trace: bool = False):
+        self.config = config
+        self.topics = Topics(run_id)
+        self.world = World(config.model)
+        self.safety = SafetyChecker(self.world)
+        self.keep_trace = keep_trace
+        self.trace: list[TraceRow] = []
+        self.vehicles: dict[int, VehicleRow] = {}
+        self.v2x: dict[str, Count] = defaultdict(Count)
+        self.v2x_by_sender: dict[int, int] = defaultdict(int)
+        self.sensing = Count()
+        self.control: dict[str, Count] = defaultdict(Count)
+        self.malformed = 0
+        self._ticks: dict[int, Tick] = {}
+        self._frames: dict[int, dict[str, tuple[Frame, int]]] = defaultdict(dict)
+        self.end: End | None = None
+        self.last_tick = 0  # last tick fully processed
+        self.on_road = 0
+        self.lane_order_ties = 0
+
+    def subscribe(self, bus) -> None:
+        bus.subscribe(self.topics.root)
+
+    @property
+    def done(self) -> bool:
+        return self.end is not None and self.last_tick >= self.end.last_tick
+
+    @property
+    def t_s(self) -> float:
+        return self.last_tick * self.config.model.dt_s
+
+    def handle(self, d: Delivery) -> None:
+        if d.alive is not None:
+            return
+        try:
+            msg = decode(d.payload)
+        except MessageError as exc:
+            self.malformed += 1
+            log.warning("malformed message on %s: %s", d.topic, exc)
+            return
+        size = len(d.payload)
+        if isinstance(msg, V2X):
+            c = self.v2x[msg.kind]
+            c.messages += 1
+            c.bytes += size
+            c.receivers += len(msg.receivers)
+            self.v2x_by_sender[msg.sender] += 1
+            return
+        if isinstance(msg, Tick):
+            self.control["tick"].messages += 1
+            self.control["tick"].bytes += size
+            self._ticks.setdefault(msg.tick, msg)
+        elif isinstance(msg, Frame):
+            self._frames[msg.tick].setdefault(msg.host, (msg, size))
+        elif isinstance(msg, End):
+            self.control["end"].messages += 1
+            self.control["end"].bytes += size
+            self.end = msg
+        self._advance()
+
+    def _advance(self) -> None:
+        while True:
+            k = self.last_tick + 1
+            tick = self._ticks.get(k)
+            if tick is None:
+                return
+            frames = self._frames.get(k, {})
+            if any(h not in frames for h in tick.hosts):
+                return
+            self._process(tick, [frames[h] for h in tick.hosts])
+            self._ticks.pop(k)
+            self._frames.pop(k, None)
+            self.last_tick = k
+
+    def _process(self, tick: Tick, frames: list[tuple[Frame, int]]) -> None:
+        for a in tick.arrivals:
+            path = self.world.path(a.lane_in, a.movement)
+            self.vehicles[a.vehicle_id] = VehicleRow(
+                a.vehicle_id, a.lane_in, a.movement, a.arrival_s, path.length, path.free_flow_s
+            )
+        for sp in tick.spawns:
+            row = self.vehicles.get(sp.vehicle_id)
+            if row is not None:
+                row.insert_s = tick.t_s
+        records = []
+        for frame, size in frames:
+            self.sensing.messages += 1
+            self.sensing.bytes += size
+            self.sensing.records += len(frame.records)
+            records.extend(frame.records)
+            for ev in frame.events:
+                row = self.vehicles.get(ev.vehicle_id)
+                if row is None:
+                    continue
+                if ev.kind == "exit":
+                    row.exit_s = ev.t_s
+                elif ev.kind == "enter_junction":
+                    row.enter_junction_s = ev.t_s
+                    row.note = ev.detail
+                    if ev.detail == "lane_order_tie":
+                        self.lane_order_ties += 1
+        records.sort(key=lambda r: r.vehicle_id)
+        self.safety.check(tick.t_s, records)
+        self.on_road = len(records)
+        if self.keep_trace:
+            self.trace.extend(
+                TraceRow(tick.t_s, r.vehicle_id, r.lane_in, r.movement, r.s_m, r.speed_mps, r.accel_mps2)
+                for r in records
+            )

@@ -1,0 +1,131 @@
+"""The safety invariant of SPEC §8, checked from the recorded states alone.
+
+The checker trusts no strategy and no agent: it recomputes every footprint from the geometry,
+compares consecutive ticks of each vehicle itself, and reports every violation it finds. It checks,
+at every tick:
+
+* no two footprints overlap (separating-axis test on the rectangles of SPEC §1);
+* speeds in [0, v_lim], realised accelerations (v' - v)/dt in [-b_max, a_max], and no
+  movement that no acceleration in those bounds could produce (reversing, or more distance than
+  the trapezoid of the two speeds);
+* car-following gaps on every inbound and outbound lane of at least g0.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .geometry import World, footprint_corners, rectangles_overlap
+from .messages import VehicleRecord
+
+TOL = 1e-6  # numerical slack on bounds (m, m/s, m/s²)
+
+
+@dataclass(frozen=True)
+class Violation:
+    t_s: float
+    kind: str  # "collision" | "speed" | "accel" | "motion" | "gap"
+    vehicles: tuple[int, ...]
+    detail: str
+
+    def to_dict(self) -> dict:
+        return {"t_s": round(self.t_s, 6), "kind": self.kind, "vehicles": list(self.vehicles), "detail": self.detail}
+
+
+@dataclass
+class SafetyChecker:
+    world: World
+    max_listed: int = 50  # violations kept in full; all are counted
+    violations: list[Violation] = field(default_factory=list)
+    counts: dict[str, int] = field(default_factory=lambda: defaultdict(int))
+    ticks_checked: int = 0
+    _prev: dict[int, tuple[float, float]] = field(default_factory=dict)
+
+    @property
+    def safe(self) -> bool:
+        return not self.counts
+
+    def _flag(self, t: float, kind: str, vehicles: tuple[int, ...], detail: str) -> None:
+        self.counts[kind] += 1
+        if len(self.violations) < self.max_listed:
+            self.violations.append(Violation(t, kind, vehicles, detail))
+
+    def check(self, t_s: float, records: list[VehicleRecord]) -> None:
+        """Check the states of every vehicle on the road at the end of the tick ending at ``t_s``."""
+        p = self.world.params
+        self.ticks_checked += 1
+        prev = self._prev
+        now: dict[int, tuple[float, float]] = {}
+        for r in records:
+            path = self.world.path(r.lane_in, r.movement)
+            v_lim = path.speed_limit_mps
+            if not (-TOL <= r.speed_mps <= v_lim + TOL):
+                self._flag(t_s, "speed", (r.vehicle_id,), f"speed {r.speed_mps:.4f} m/s outside [0, {v_lim}]")
+            before = prev.get(r.vehicle_id)
+            if before is not None:
+                s0, v0 = before
+                acc = (r.speed_mps - v0) / p.dt_s
+                if not (-p.brake_max_mps2 - TOL <= acc <= p.accel_max_mps2 + TOL):
+                    self._flag(t_s, "accel", (r.vehicle_id,), f"acceleration {acc:.4f} m/s² outside bounds")
+                ds = r.s_m - s0
+                if ds < -TOL or ds > (v0 + r.speed_mps) / 2 * p.dt_s + TOL:
+                    self._flag(t_s, "motion", (r.vehicle_id,), f"moved {ds:.4f} m at speeds {v0:.4f} → {r.speed_mps:.4f}")
+            now[r.vehicle_id] = (r.s_m, r.speed_mps)
+        self._prev = now
+        if len(records) > 1:
+            self._check_overlaps(t_s, records)
+            self._check_gaps(t_s, records)
+
+    def _check_overlaps(self, t_s: float, records: list[VehicleRecord]) -> None:
+        p = self.world.params
+        n = len(records)
+        xs, ys, hs = np.empty(n), np.empty(n), np.empty(n)
+        by_path: dict[tuple[int, str], list[int]] = defaultdict(list)
+        for i, r in enumerate(records):
+            by_path[(r.lane_in, r.movement)].append(i)
+        for key, idx in by_path.items():
+            x, y, h = self.world.paths[key].body_pose([records[i].s_m for i in idx])
+            xs[idx], ys[idx], hs[idx] = x, y, h
+        reach = np.hypot(p.vehicle_length_m, p.vehicle_width_m)  # two half-diagonals
+        d2 = (xs[:, None] - xs[None, :]) ** 2 + (ys[:, None] - ys[None, :]) ** 2
+        i, j = np.nonzero(np.triu(d2 < reach * reach, k=1))
+        if len(i) == 0:
+            return
+        corners = footprint_corners(xs, ys, hs, p.vehicle_length_m, p.vehicle_width_m)
+        hit = rectangles_overlap(corners[i], corners[j], margin=TOL)
+        for a, b in zip(i[hit], j[hit]):
+            ra, rb = records[a], records[b]
+            self._flag(
+                t_s, "collision", (ra.vehicle_id, rb.vehicle_id),
+                f"footprints overlap: {ra.vehicle_id} ({ra.lane_in}{ra.movement} s={ra.s_m:.2f}) and "
+                f"{rb.vehicle_id} ({rb.lane_in}{rb.movement} s={rb.s_m:.2f})",
+            )
+
+    def _check_gaps(self, t_s: float, records: list[VehicleRecord]) -> None:
+        """Gaps between consecutive vehicles wholly on one lane, inbound or outbound."""
+        p = self.world.params
+        L = p.vehicle_length_m
+        lanes: dict[tuple[str, int], list[tuple[float, int]]] = defaultdict(list)
+        for r in records:
+            path = self.world.path(r.lane_in, r.movement)
+            if r.s_m <= path.s_entry:  # whole body on the inbound lane
+                lanes[("in", r.lane_in)].append((r.s_m, r.vehicle_id))
+            elif r.s_m - L >= path.s_exit:  # whole body on the outbound lane
+                lanes[("out", path.lane_out)].append((path.outbound_coordinate(r.s_m), r.vehicle_id))
+        for (_, lane), lst in lanes.items():
+            lst.sort()
+            for (u_f, vf), (u_l, vl) in zip(lst, lst[1:]):
+                gap = u_l - L - u_f
+                if gap < p.standstill_gap_m - TOL:
+                    self._flag(t_s, "gap", (vf, vl), f"gap {gap:.4f} m < g0 on lane {lane}")
+
+    def verdict(self) -> dict:
+        return {
+            "safe": self.safe,
+            "ticks_checked": self.ticks_checked,
+            "violations": dict(sorted(self.counts.items())),
+            "first_violations": [v.to_dict() for v in self.violations],
+        }

@@ -1,0 +1,23 @@
+"""Right-of-way strategies, picked by name from :data:`REGISTRY`."""
+
+from __future__ import annotations
+
+from typing import Callable
+
+from ..geometry import World
+from .base import Decision, Ego, Outgoing, Strategy
+from .rss import RssStrategy
+
+REGISTRY: dict[str, Callable[[World], Strategy]] = {
+    "rss": RssStrategy,
+}
+
+
+def make_strategy(name: str, world: World) -> Strategy:
+    try:
+        return REGISTRY[name](world)
+    except KeyError:
+        raise ValueError(f"unknown strategy {name!r}; known: {', '.join(sorted(REGISTRY))}") from None
+
+
+__all__ = ["Decision", "Ego", "Outgoing", "Strategy", "REGISTRY", "make_strategy"]

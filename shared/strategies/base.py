@@ -1,0 +1,55 @@
+"""What a strategy is: a pure decision over a vehicle's own state, its perception and its inbox."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Protocol, Sequence
+
+import numpy as np
+
+from ..geometry import Path
+from ..messages import V2X
+from ..perception import Perception
+
+
+@dataclass(frozen=True)
+class Ego:
+    """A vehicle's knowledge of itself at the start of a tick."""
+
+    vehicle_id: int
+    path: Path
+    s_m: float
+    speed_mps: float
+    t_s: float  # start of the tick
+    tick: int
+
+
+@dataclass(frozen=True)
+class Outgoing:
+    """A V2X transmission a strategy asks for; the agent stamps sender, tick and sequence."""
+
+    kind: str
+    receivers: tuple[int, ...]
+    body: tuple
+
+
+@dataclass(frozen=True)
+class Decision:
+    accel_mps2: float
+    messages: tuple[Outgoing, ...] = ()
+    memory: Any = None  # handed back to the strategy at the next tick
+    note: str = ""  # recorded on the vehicle's junction-entry event (e.g. a tie-break)
+
+
+class Strategy(Protocol):
+    name: str
+
+    def decide(
+        self, ego: Ego, view: Perception, inbox: Sequence[V2X], memory: Any, rng: np.random.Generator
+    ) -> Decision:
+        """The acceleration (m/s²) for this tick and the V2X messages to send.
+
+        ``inbox`` holds the V2X messages addressed to this vehicle during the previous tick, in a
+        total order (sender, sequence); ``rng`` is the vehicle's own seeded stream. No I/O, no
+        clock, no other randomness.
+        """

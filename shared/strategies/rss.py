@@ -1,0 +1,87 @@
+"""RSS (SPEC §6.1, paper II.B.1): one vehicle in the junction at a time, first come first served.
+
+Information is sensing only. Among the lead vehicles of the four inbound lanes inside the control
+zone, priority goes to (1) a vehicle that can no longer stop before its line, (2) vehicles standing
+at their line, the one that stopped first, (3) the smaller distance to the line, (4) a fixed lane
+order — a tie settled by the lane order is reported on the winner's junction entry so runs can
+count them (the paper notes RSS deadlocks on exact ties). Only the priority vehicle, and only while
+the junction is clear of every other body, is released from having to be able to stop at the line
+("right of way is given, not taken"); every other vehicle keeps that ability, braking comfortably
+where that suffices and harder only when it must.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+from .. import kinematics as kin
+from ..geometry import World
+from ..messages import V2X
+from ..perception import LaneHead, Perception
+from .base import Decision, Ego
+
+
+def priority_key(head: LaneHead, lane_order: tuple[int, ...]) -> tuple:
+    """Sort key of a lane head in the RSS priority (smaller first), lane order last."""
+    stopped = head.stopped_since_s is not None
+    return (
+        0 if head.committed else 1,
+        0 if stopped else 1,
+        head.stopped_since_s if stopped else head.distance_m,
+        lane_order.index(head.lane_in),
+    )
+
+
+def priority_vehicle(view: Perception, lane_order: tuple[int, ...]) -> tuple[int | None, bool]:
+    """The lane head with priority, and whether the fixed lane order decided it."""
+    heads = sorted(
+        (h for h in view.lane_heads.values() if h.in_control_zone), key=lambda h: priority_key(h, lane_order)
+    )
+    if not heads:
+        return None, False
+    tie = len(heads) > 1 and priority_key(heads[0], lane_order)[:3] == priority_key(heads[1], lane_order)[:3]
+    return heads[0].vehicle_id, tie
+
+
+def stop_line_accel(ego: Ego, world: World) -> float:
+    """Largest acceleration that keeps the vehicle able to stop at its stop line.
+
+    Comfortable braking (b_min) where that suffices; otherwise the gentlest braking of at least
+    b_min that keeps a hard stop (b_max) possible.
+    """
+    p = world.params
+    s_stop = ego.path.s_entry
+    comfy = kin.accel_to_stop_before(ego.s_m, ego.speed_mps, s_stop, p.brake_min_mps2, p)
+    if comfy >= -p.brake_min_mps2:
+        return comfy
+    hard = kin.accel_to_stop_before(ego.s_m, ego.speed_mps, s_stop, p.brake_max_mps2, p)
+    return min(-p.brake_min_mps2, hard)
+
+
+class RssStrategy:
+    name = "rss"
+
+    def __init__(self, world: World):
+        self.world = world
+        self.params = world.params
+
+    def decide(self, ego: Ego, view: Perception, inbox: Sequence[V2X], memory: Any, rng=None) -> Decision:
+        p = self.params
+        path = ego.path
+        accel = p.accel_max_mps2
+        leader = view.leader(path.lane_in, path.movement, ego.s_m)
+        if leader is not None:
+            accel = min(accel, kin.accel_to_follow(ego.s_m, ego.speed_mps, leader[0], leader[1], p))
+        note = ""
+        if ego.s_m <= path.s_entry + 1e-9:  # not yet in the junction
+            head = view.lane_heads.get(path.lane_in)
+            released, tie = False, False
+            if head is not None and head.vehicle_id == ego.vehicle_id:
+                winner, tie = priority_vehicle(view, p.rss_lane_order)
+                others_inside = any(v != ego.vehicle_id for v in view.junction_occupants)
+                released = winner == ego.vehicle_id and not others_inside
+            if not released:
+                accel = min(accel, stop_line_accel(ego, self.world))
+            elif tie:
+                note = "lane_order_tie"
+        return Decision(accel_mps2=accel, note=note)
