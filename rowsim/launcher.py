@@ -1,5 +1,9 @@
-"""The distributed run: a Zenoh router (this process, also the recorder), the clock service and
-``config.agents`` vehicle-agent processes, each a fresh interpreter talking over loopback TCP."""
+"""The distributed run: a Zenoh router, the clock service and ``config.agents`` vehicle-agent
+processes, each a fresh interpreter talking over loopback TCP; this process is the recorder.
+
+The router is a process of its own because a router session that also runs Python callbacks
+would hold up forwarding whenever the interpreter is busy (a callback needs the GIL).
+"""
 
 from __future__ import annotations
 
@@ -48,46 +52,63 @@ def run_distributed(
     run_id = uuid.uuid4().hex[:12]
     endpoint = f"tcp/127.0.0.1:{port or free_port()}"
     rec = Recorder(config, run_id, keep_trace=keep_trace)
-    procs: list[subprocess.Popen] = []
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    with ZenohBus(zenoh_config("router", listen=[endpoint])) as bus:
-        rec.subscribe(bus)
-        try:
-            # subprocess execs a fresh interpreter at once: no Python-level fork of this session
-            procs = [subprocess.Popen(cmd, env=env) for cmd in service_commands(config, endpoint, run_id)]
-            bar = Progress(rec, enabled=progress)
-            last_tick, last_change = -1, time.monotonic()
-            while not rec.done:
-                d = bus.receive(timeout_s=0.5)
-                if d is not None:
-                    rec.handle(d)
-                    bar.update()
-                    if rec.last_tick != last_tick:
-                        last_tick, last_change = rec.last_tick, time.monotonic()
-                    continue
-                for p in procs:
-                    if p.poll() not in (None, 0):
-                        raise RunFailed(f"service {' '.join(p.args[1:3])} exited with code {p.returncode}")
-                if time.monotonic() - last_change > stall_timeout_s:
-                    raise RunFailed(f"no tick completed for {stall_timeout_s:.0f} s (last: tick {rec.last_tick})")
-            bar.close()
-            for p in procs:
-                try:
-                    p.wait(timeout=15)
-                except subprocess.TimeoutExpired:
-                    p.kill()
-                    p.wait()
-                    raise RunFailed(f"service {' '.join(p.args[1:3])} did not exit after the end of the run") from None
-                if p.returncode != 0:
-                    raise RunFailed(f"service {' '.join(p.args[1:3])} exited with code {p.returncode}")
-        finally:
-            for p in procs:
-                if p.poll() is None:
-                    p.send_signal(signal.SIGTERM)
-            for p in procs:
-                try:
-                    p.wait(timeout=5)
-                except subprocess.TimeoutExpired:
-                    p.kill()
-                    p.wait()
+    router = subprocess.Popen(
+        [sys.executable, "-m", "services.router", "--listen", endpoint], env=env, stdout=subprocess.PIPE, text=True
+    )
+    procs: list[subprocess.Popen] = []
+    try:
+        line = router.stdout.readline()  # the router says when it listens: a handshake, not a sleep
+        if "listening" not in line:
+            raise RunFailed(f"the Zenoh router did not start (exit code {router.poll()})")
+        with ZenohBus(zenoh_config("client", connect=[endpoint])) as bus:
+            rec.subscribe(bus)
+            # subprocess execs a fresh interpreter at once: no Python-level fork of a session
+            procs.extend(subprocess.Popen(cmd, env=env) for cmd in service_commands(config, endpoint, run_id))
+            _record(bus, rec, procs, progress, stall_timeout_s)
+    finally:
+        _stop([*procs, router])
     return rec
+
+
+def _name(p: subprocess.Popen) -> str:
+    return str(p.args[2]) if len(p.args) > 2 else str(p.args)
+
+
+def _record(bus, rec: Recorder, procs: list[subprocess.Popen], progress: bool, stall_timeout_s: float) -> None:
+    """Feed the recorder until the run ends; fail loudly if a service dies or the run stalls."""
+    bar = Progress(rec, enabled=progress)
+    last_tick, last_change = -1, time.monotonic()
+    while not rec.done:
+        d = bus.receive(timeout_s=0.5)
+        if d is not None:
+            rec.handle(d)
+            bar.update()
+            if rec.last_tick != last_tick:
+                last_tick, last_change = rec.last_tick, time.monotonic()
+            continue
+        for p in procs:
+            if p.poll() not in (None, 0):
+                raise RunFailed(f"service {_name(p)} exited with code {p.returncode}")
+        if time.monotonic() - last_change > stall_timeout_s:
+            raise RunFailed(f"no tick completed for {stall_timeout_s:.0f} s (last: tick {rec.last_tick})")
+    bar.close()
+    for p in procs:
+        try:
+            p.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            raise RunFailed(f"service {_name(p)} did not exit after the end of the run") from None
+        if p.returncode != 0:
+            raise RunFailed(f"service {_name(p)} exited with code {p.returncode}")
+
+
+def _stop(procs: list[subprocess.Popen]) -> None:
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(signal.SIGTERM)
+    for p in procs:
+        try:
+            p.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()

@@ -8,8 +8,6 @@ driving north at x = +lane_width/2) and rotated by a quarter turn per branch.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from functools import cached_property
 
 import numpy as np
 
@@ -34,54 +32,42 @@ def outbound_lane(lane_in: int, movement: str) -> int:
     return _OUTBOUND_OF_BRANCH[(_BRANCH_OF_INBOUND[lane_in] + _EXIT_BRANCH_OFFSET[movement]) % 4]
 
 
-@dataclass(frozen=True)
 class Path:
     """A vehicle's path: inbound straight, a junction piece, outbound straight.
 
     ``s`` is the arc length of the front bumper from the spawn point (m). The path extends as a
     straight line before ``s = 0`` and past its end so that a body is defined everywhere.
+    Attributes (all m, except ``speed_limit_mps`` and ``free_flow_s``):
+
+    * ``s_entry`` — the junction edge on the inbound side: the stop line;
+    * ``junction_length`` — arc length of the piece inside the junction;
+    * ``s_exit`` — where the centreline leaves the junction onto the outbound lane;
+    * ``length`` — from spawn to exit point.
     """
 
-    lane_in: int
-    movement: str
-    params: ModelParams
+    __slots__ = ("lane_in", "movement", "params", "lane_out", "s_entry", "junction_length", "s_exit",
+                 "length", "speed_limit_mps", "free_flow_s", "_radius")
 
-    @property
-    def lane_out(self) -> int:
-        return outbound_lane(self.lane_in, self.movement)
+    def __init__(self, lane_in: int, movement: str, params: ModelParams):
+        p = params
+        self.lane_in = lane_in
+        self.movement = movement
+        self.params = params
+        self.lane_out = outbound_lane(lane_in, movement)
+        self.s_entry = p.spawn_distance_m - p.junction_half_m
+        if movement == "S":
+            self._radius = math.inf
+            self.junction_length = 2 * p.junction_half_m
+        else:
+            self._radius = p.left_turn_radius_m if movement == "L" else p.right_turn_radius_m
+            self.junction_length = 0.5 * math.pi * self._radius
+        self.s_exit = self.s_entry + self.junction_length
+        self.length = self.s_exit + p.exit_distance_m - p.junction_half_m
+        self.speed_limit_mps = p.speed_limit_mps(movement)
+        self.free_flow_s = self.length / self.speed_limit_mps
 
-    @property
-    def s_entry(self) -> float:
-        """Arc length at the junction edge on the inbound side: the stop line (m)."""
-        return self.params.spawn_distance_m - self.params.junction_half_m
-
-    @cached_property
-    def junction_length(self) -> float:
-        """Arc length of the piece inside the junction (m)."""
-        p = self.params
-        if self.movement == "S":
-            return 2 * p.junction_half_m
-        radius = p.left_turn_radius_m if self.movement == "L" else p.right_turn_radius_m
-        return 0.5 * math.pi * radius
-
-    @property
-    def s_exit(self) -> float:
-        """Arc length where the centreline leaves the junction onto the outbound lane (m)."""
-        return self.s_entry + self.junction_length
-
-    @property
-    def length(self) -> float:
-        """Arc length from spawn to exit point (m)."""
-        return self.s_exit + self.params.exit_distance_m - self.params.junction_half_m
-
-    @property
-    def speed_limit_mps(self) -> float:
-        return self.params.speed_limit_mps(self.movement)
-
-    @property
-    def free_flow_s(self) -> float:
-        """Travel time at the speed limit over the whole path (s)."""
-        return self.length / self.speed_limit_mps
+    def __repr__(self) -> str:
+        return f"Path({self.lane_in}, {self.movement!r})"
 
     def outbound_coordinate(self, s: float) -> float:
         """Distance from the origin along the outbound lane's axis of the point at ``s`` (m).
@@ -144,6 +130,36 @@ class Path:
         k = _BRANCH_OF_INBOUND[self.lane_in]
         c, sn = _ROT[k]
         return c * x - sn * y, sn * x + c * y, np.mod(h + k * 0.5 * math.pi + math.pi, 2 * math.pi) - math.pi
+
+    def pose_at(self, s: float) -> tuple[float, float, float]:
+        """Scalar :meth:`pose`: (x, y, heading) at one arc length, without numpy overhead."""
+        p = self.params
+        half_lane = p.lane_width_m / 2
+        jh = p.junction_half_m
+        if s <= self.s_entry:
+            x, y, h = half_lane, -p.spawn_distance_m + s, 0.5 * math.pi
+        elif s >= self.s_exit:
+            w = s - self.s_exit
+            if self.movement == "S":
+                x, y, h = half_lane, jh + w, 0.5 * math.pi
+            elif self.movement == "L":
+                x, y, h = half_lane - self._radius - w, -jh + self._radius, math.pi
+            else:
+                x, y, h = half_lane + self._radius + w, -jh + self._radius, 0.0
+        else:
+            u = s - self.s_entry
+            if self.movement == "S":
+                x, y, h = half_lane, -jh + u, 0.5 * math.pi
+            else:
+                r = self._radius
+                th = u / r
+                if self.movement == "L":
+                    x, y, h = half_lane - r + r * math.cos(th), -jh + r * math.sin(th), 0.5 * math.pi + th
+                else:
+                    x, y, h = half_lane + r - r * math.cos(th), -jh + r * math.sin(th), 0.5 * math.pi - th
+        k = _BRANCH_OF_INBOUND[self.lane_in]
+        c, sn = _ROT[k]
+        return c * x - sn * y, sn * x + c * y, (h + k * 0.5 * math.pi + math.pi) % (2 * math.pi) - math.pi
 
     def body_pose(self, s) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Footprint centre and heading of a vehicle whose front bumper is at ``s`` (SPEC §1)."""

@@ -153,9 +153,18 @@ def _seq(x, what: str, n: int | None = None) -> tuple:
 
 
 def _record(r) -> VehicleRecord:
+    # fast path for what agents send: exact types, finite floats (NaN and ±inf fail x - x == 0)
+    if type(r) is tuple and len(r) == 7:
+        vid, lane, mv, s, v, a, st = r
+        if (
+            type(vid) is int and type(lane) is int and lane in _LANES and mv in _MOVEMENTS
+            and type(s) is float and type(v) is float and type(a) is float and (s + v + a) - (s + v + a) == 0.0
+            and (st is None or (type(st) is float and st - st == 0.0))
+        ):
+            return VehicleRecord._make(r)
     _seq(r, "vehicle record", 7)
     vid, lane, mv, s, v, a, stopped = r
-    if lane not in _LANES or mv not in _MOVEMENTS:
+    if type(lane) is not int or lane not in _LANES or mv not in _MOVEMENTS:
         raise MessageError(f"vehicle record has a bad lane or movement: {r!r}")
     return VehicleRecord(
         _int(vid, "vehicle_id"), lane, mv, _num(s, "s_m"), _num(v, "speed_mps"), _num(a, "accel_mps2"),

@@ -47,8 +47,9 @@ def build_summary(rec: Recorder, wall_s: float | None = None, transport: str = "
         "v2x_bytes": v2x_bytes,
         "v2x_messages_per_vehicle": per_vehicle(v2x_msgs, n),
         "v2x_bytes_per_vehicle": per_vehicle(v2x_bytes, n),
-        "sensing": {"state": rec.sensing.to_dict(with_receivers=False, with_records=True)},
-        "control": {k: c.to_dict(with_receivers=False) for k, c in sorted(rec.control.items())},
+        "sensing": {"state": rec.sensing.to_dict(with_receivers=False)},
+        # wire-level frames and ticks: these depend on the number of agent processes
+        "transport_messages": {k: c.to_dict(with_receivers=False) for k, c in sorted(rec.transport.items())},
         "malformed_messages": rec.malformed,
         "agents": cfg.agents,
         "transport": transport,

@@ -3,7 +3,7 @@
 It is a passive subscriber (it is not part of the tick barrier): it buffers what arrives, in any
 order, and processes tick k once it holds ``Tick k`` and the frame of every process that tick
 lists. It counts every message by channel and kind with its encoded bytes (V2X also with the
-receivers it reached), feeds every tick to the independent safety checker, builds the vehicle table
+receivers it reached; sensing per vehicle state, in the bytes that state takes on the wire), feeds every tick to the independent safety checker, builds the vehicle table
 and, optionally, the trace of body poses.
 """
 
@@ -12,6 +12,8 @@ from __future__ import annotations
 import logging
 from collections import defaultdict
 from dataclasses import dataclass, field
+
+import msgpack
 
 from .bus import Delivery
 from .geometry import World
@@ -22,20 +24,19 @@ from .safety import SafetyChecker
 
 log = logging.getLogger("rowsim.recorder")
 
+packb = msgpack.Packer(use_bin_type=True).pack
+
 
 @dataclass
 class Count:
     messages: int = 0
     bytes: int = 0
     receivers: int = 0
-    records: int = 0
 
-    def to_dict(self, with_receivers: bool = True, with_records: bool = False) -> dict:
+    def to_dict(self, with_receivers: bool = True) -> dict:
         d = {"messages": self.messages, "bytes": self.bytes}
         if with_receivers:
             d["receivers"] = self.receivers
-        if with_records:
-            d["records"] = self.records
         return d
 
 
@@ -61,8 +62,8 @@ class Recorder:
         self.vehicles: dict[int, VehicleRow] = {}
         self.v2x: dict[str, Count] = defaultdict(Count)
         self.v2x_by_sender: dict[int, int] = defaultdict(int)
-        self.sensing = Count()
-        self.control: dict[str, Count] = defaultdict(Count)
+        self.sensing = Count()  # per vehicle state published: the same whatever the process layout
+        self.transport: dict[str, Count] = defaultdict(Count)  # frames, ticks, end: depend on the layout
         self.malformed = 0
         self._ticks: dict[int, Tick] = {}
         self._frames: dict[int, dict[str, tuple[Frame, int]]] = defaultdict(dict)
@@ -100,14 +101,14 @@ class Recorder:
             self.v2x_by_sender[msg.sender] += 1
             return
         if isinstance(msg, Tick):
-            self.control["tick"].messages += 1
-            self.control["tick"].bytes += size
+            self.transport["tick"].messages += 1
+            self.transport["tick"].bytes += size
             self._ticks.setdefault(msg.tick, msg)
         elif isinstance(msg, Frame):
             self._frames[msg.tick].setdefault(msg.host, (msg, size))
         elif isinstance(msg, End):
-            self.control["end"].messages += 1
-            self.control["end"].bytes += size
+            self.transport["end"].messages += 1
+            self.transport["end"].bytes += size
             self.end = msg
         self._advance()
 
@@ -137,9 +138,10 @@ class Recorder:
                 row.insert_s = tick.t_s
         records = []
         for frame, size in frames:
-            self.sensing.messages += 1
-            self.sensing.bytes += size
-            self.sensing.records += len(frame.records)
+            self.transport["frame"].messages += 1
+            self.transport["frame"].bytes += size
+            self.sensing.messages += len(frame.records)
+            self.sensing.bytes += sum(len(packb(r)) for r in frame.records)
             records.extend(frame.records)
             for ev in frame.events:
                 row = self.vehicles.get(ev.vehicle_id)

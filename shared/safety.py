@@ -81,14 +81,9 @@ class SafetyChecker:
 
     def _check_overlaps(self, t_s: float, records: list[VehicleRecord]) -> None:
         p = self.world.params
-        n = len(records)
-        xs, ys, hs = np.empty(n), np.empty(n), np.empty(n)
-        by_path: dict[tuple[int, str], list[int]] = defaultdict(list)
-        for i, r in enumerate(records):
-            by_path[(r.lane_in, r.movement)].append(i)
-        for key, idx in by_path.items():
-            x, y, h = self.world.paths[key].body_pose([records[i].s_m for i in idx])
-            xs[idx], ys[idx], hs[idx] = x, y, h
+        paths = self.world.paths
+        poses = [paths[(r.lane_in, r.movement)].pose_at(r.s_m - p.vehicle_length_m / 2) for r in records]
+        xs, ys, hs = (np.array(c) for c in zip(*poses))
         reach = np.hypot(p.vehicle_length_m, p.vehicle_width_m)  # two half-diagonals
         d2 = (xs[:, None] - xs[None, :]) ** 2 + (ys[:, None] - ys[None, :]) ** 2
         i, j = np.nonzero(np.triu(d2 < reach * reach, k=1))

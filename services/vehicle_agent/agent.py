@@ -6,8 +6,7 @@ built from sensing frames and the V2X messages in its inbox.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any, NamedTuple, Sequence
 
 from shared import kinematics as kin
 from shared.demand import STREAM_VEHICLE, stream
@@ -17,8 +16,7 @@ from shared.perception import Perception
 from shared.strategies import Ego, Strategy
 
 
-@dataclass(frozen=True)
-class StepResult:
+class StepResult(NamedTuple):
     record: VehicleRecord | None  # None once the vehicle has left the model
     events: tuple[VehicleEvent, ...]
     outbox: tuple[V2X, ...]

@@ -2,8 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any, Protocol, Sequence
+from typing import Any, NamedTuple, Protocol, Sequence
 
 import numpy as np
 
@@ -12,8 +11,7 @@ from ..messages import V2X
 from ..perception import Perception
 
 
-@dataclass(frozen=True)
-class Ego:
+class Ego(NamedTuple):
     """A vehicle's knowledge of itself at the start of a tick."""
 
     vehicle_id: int
@@ -24,8 +22,7 @@ class Ego:
     tick: int
 
 
-@dataclass(frozen=True)
-class Outgoing:
+class Outgoing(NamedTuple):
     """A V2X transmission a strategy asks for; the agent stamps sender, tick and sequence."""
 
     kind: str
@@ -33,8 +30,7 @@ class Outgoing:
     body: tuple
 
 
-@dataclass(frozen=True)
-class Decision:
+class Decision(NamedTuple):
     accel_mps2: float
     messages: tuple[Outgoing, ...] = ()
     memory: Any = None  # handed back to the strategy at the next tick

@@ -1,0 +1,119 @@
+"""The conflict table of SPEC §2, derived from the footprints rather than typed in.
+
+For every pair of movements from different inbound lanes, each path is sampled finely; the body of
+one vehicle is tested (separating axes) against the bodies of the other at every sample where the
+other touches the junction. Where any test hits, the two paths **conflict**, and the interval of
+front-bumper arc length on each path over which its body can overlap the other's swept area is
+recorded, together with the conflict point: where the centrelines cross, or where they merge onto
+a shared outbound lane.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from .geometry import INBOUND_LANES, MOVEMENTS, Path, World, footprint_corners, rectangles_overlap
+from .params import ModelParams
+
+SAMPLE_M = 0.05  # sampling step along each path (m); intervals are rounded outward by one step
+
+Movement = tuple[int, str]  # (inbound lane, movement)
+
+
+@dataclass(frozen=True)
+class Conflict:
+    a: Movement
+    b: Movement
+    #: "cross": centrelines cross inside the junction; "merge": same outbound lane (the point is
+    #: where both join it); "near": bodies can touch although the centrelines never meet (the point
+    #: is their closest approach)
+    kind: str
+    a_interval: tuple[float, float]  # s of a's front where a's body can overlap b's (m)
+    b_interval: tuple[float, float]
+    a_point_s: float  # arc length of the conflict point on a's centreline (m)
+    b_point_s: float
+    point_xy: tuple[float, float]
+
+    def flipped(self) -> "Conflict":
+        return Conflict(self.b, self.a, self.kind, self.b_interval, self.a_interval, self.b_point_s, self.a_point_s, self.point_xy)
+
+
+def _samples(path: Path, lo: float, hi: float):
+    s = np.arange(lo, hi + SAMPLE_M / 2, SAMPLE_M)
+    x, y, h = path.body_pose(s)
+    return s, x, y, h
+
+
+def _conflict(pa: Path, pb: Path, world: World) -> Conflict | None:
+    p = world.params
+    L, W = p.vehicle_length_m, p.vehicle_width_m
+    reach2 = L * L + W * W  # centres farther apart than two half-diagonals cannot overlap
+    # a over a generous stretch around the junction; b only where its body touches the junction
+    sa, xa, ya, ha = _samples(pa, pa.s_entry - L, world.junction_occupancy(pa.lane_in, pa.movement)[1] + 2 * L)
+    lo_b, hi_b = world.junction_occupancy(pb.lane_in, pb.movement)
+    sb, xb, yb, hb = _samples(pb, lo_b, hi_b)
+    d2 = (xa[:, None] - xb[None, :]) ** 2 + (ya[:, None] - yb[None, :]) ** 2
+    i, j = np.nonzero(d2 < reach2)
+    if len(i) == 0:
+        return None
+    ca = footprint_corners(xa, ya, ha, L, W)
+    cb = footprint_corners(xb, yb, hb, L, W)
+    hit = rectangles_overlap(ca[i], cb[j], margin=1e-9)
+    if not hit.any():
+        return None
+    ia, jb = i[hit], j[hit]
+    a_int = (float(sa[ia].min() - SAMPLE_M), float(sa[ia].max() + SAMPLE_M))
+    b_int = (float(sb[jb].min() - SAMPLE_M), float(sb[jb].max() + SAMPLE_M))
+    if pa.lane_out == pb.lane_out:
+        kind, a_pt, b_pt = "merge", pa.s_exit, pb.s_exit
+        x, y, _ = pa.pose_at(a_pt)
+    else:
+        kind = "cross"
+        ta = np.arange(pa.s_entry, pa.s_exit, 0.001)
+        tb = np.arange(pb.s_entry, pb.s_exit, 0.001)
+        ax, ay, _ = pa.pose(ta)
+        bx, by, _ = pb.pose(tb)
+        # coarse-to-fine nearest approach of the two centrelines
+        step = 50
+        dd = (ax[::step, None] - bx[None, ::step]) ** 2 + (ay[::step, None] - by[None, ::step]) ** 2
+        ci, cj = np.unravel_index(np.argmin(dd), dd.shape)
+        ra = slice(max(0, (ci - 1) * step), (ci + 2) * step)
+        rb = slice(max(0, (cj - 1) * step), (cj + 2) * step)
+        dd = (ax[ra, None] - bx[None, rb]) ** 2 + (ay[ra, None] - by[None, rb]) ** 2
+        fi, fj = np.unravel_index(np.argmin(dd), dd.shape)
+        a_pt, b_pt = float(ta[ra][fi]), float(tb[rb][fj])
+        if dd[fi, fj] > 1e-4:  # bodies can touch although the centrelines never meet
+            kind = "near"
+        x, y = 0.5 * (ax[ra][fi] + bx[rb][fj]), 0.5 * (ay[ra][fi] + by[rb][fj])
+    return Conflict(
+        (pa.lane_in, pa.movement), (pb.lane_in, pb.movement), kind, a_int, b_int,
+        round(a_pt, 3), round(b_pt, 3), (round(float(x), 3), round(float(y), 3)),
+    )
+
+
+@lru_cache(maxsize=4)
+def conflict_table(params: ModelParams) -> dict[tuple[Movement, Movement], Conflict]:
+    """Every conflicting ordered pair of movements from different inbound lanes."""
+    world = World(params)
+    moves = [(lane, mv) for lane in INBOUND_LANES for mv in MOVEMENTS]
+    table: dict[tuple[Movement, Movement], Conflict] = {}
+    for ia, a in enumerate(moves):
+        for b in moves[ia + 1:]:
+            if a[0] == b[0]:
+                continue
+            c = _conflict(world.path(*a), world.path(*b), world)
+            if c is not None:
+                # recompute from b's side so that both intervals are exact for their own sampling
+                cb = _conflict(world.path(*b), world.path(*a), world)
+                c = Conflict(a, b, c.kind, _hull(c.a_interval, cb.b_interval), _hull(c.b_interval, cb.a_interval),
+                             c.a_point_s, c.b_point_s, c.point_xy)
+                table[(a, b)] = c
+                table[(b, a)] = c.flipped()
+    return table
+
+
+def _hull(x: tuple[float, float], y: tuple[float, float]) -> tuple[float, float]:
+    return (min(x[0], y[0]), max(x[1], y[1]))

@@ -1,0 +1,93 @@
+import math
+
+import numpy as np
+import pytest
+
+from shared.geometry import INBOUND_LANES, MOVEMENTS, footprint_corners, outbound_lane, rectangles_overlap
+
+
+def test_outbound_lanes_follow_spec_numbering():
+    # right-hand traffic: from N (lane 1, heading south) straight to S (6), left to E (4), right to W (8)
+    assert [outbound_lane(1, m) for m in "SLR"] == [6, 4, 8]
+    assert [outbound_lane(3, m) for m in "SLR"] == [8, 6, 2]
+    assert [outbound_lane(5, m) for m in "SLR"] == [2, 8, 4]
+    assert [outbound_lane(7, m) for m in "SLR"] == [4, 2, 6]
+
+
+@pytest.mark.parametrize("lane", INBOUND_LANES)
+def test_path_lengths(world, lane):
+    # 197 m inbound (spawn at 200, junction edge at 3), junction piece, 97 m outbound to the exit at 100
+    assert world.path(lane, "S").length == pytest.approx(197 + 6 + 97)
+    assert world.path(lane, "L").length == pytest.approx(197 + math.pi / 2 * 4.5 + 97)
+    assert world.path(lane, "R").length == pytest.approx(197 + math.pi / 2 * 1.5 + 97)
+
+
+def test_spawn_and_exit_points(world):
+    # lane 1 comes from the north on x = -1.5 heading south; a left turn leaves east on y = -1.5
+    p = world.path(1, "L")
+    x, y, h = p.pose([0.0, p.s_entry, p.s_exit, p.length])
+    assert (x[0], y[0]) == pytest.approx((-1.5, 200.0))
+    assert h[0] == pytest.approx(-math.pi / 2)
+    assert (x[1], y[1]) == pytest.approx((-1.5, 3.0))
+    assert (x[2], y[2]) == pytest.approx((3.0, -1.5))
+    assert (x[3], y[3], h[3]) == pytest.approx((100.0, -1.5, 0.0))
+    # from W (lane 7, y = -1.5 heading east) a right turn goes south on x = -1.5
+    q = world.path(7, "R")
+    x, y, h = q.pose([q.s_exit, q.length])
+    assert (x[0], y[0]) == pytest.approx((-1.5, -3.0))
+    assert (x[1], y[1], h[1]) == pytest.approx((-1.5, -100.0, -math.pi / 2))
+
+
+@pytest.mark.parametrize("lane", INBOUND_LANES)
+@pytest.mark.parametrize("mv", MOVEMENTS)
+def test_paths_are_continuous_unit_speed_curves(world, lane, mv):
+    p = world.path(lane, mv)
+    s = np.arange(-5, p.length + 5, 0.01)
+    x, y, h = p.pose(s)
+    step = np.hypot(np.diff(x), np.diff(y))
+    # arc length parametrisation: each 1 cm step moves at most 1 cm, and nearly exactly on straights
+    assert step.max() <= 0.01 + 1e-9
+    assert step.min() > 0.01 * 0.999
+    # heading turns by at most a quarter turn, smoothly
+    turn = np.diff(np.unwrap(h))
+    assert abs(np.unwrap(h)[-1] - np.unwrap(h)[0]) == pytest.approx({"S": 0, "L": math.pi / 2, "R": math.pi / 2}[mv])
+    assert np.abs(turn).max() < 0.01 / 1.5 + 1e-9
+
+
+@pytest.mark.parametrize("lane", INBOUND_LANES)
+@pytest.mark.parametrize("mv", MOVEMENTS)
+def test_scalar_pose_matches_vectorised(world, lane, mv):
+    p = world.path(lane, mv)
+    s = np.linspace(-3, p.length + 3, 997)
+    x, y, h = p.pose(s)
+    for i in range(0, len(s), 7):
+        assert p.pose_at(float(s[i])) == pytest.approx((x[i], y[i], h[i]), abs=1e-9)
+
+
+def test_footprint_is_centred_behind_the_front(world):
+    p = world.path(5, "S")  # heading north on x = +1.5
+    x, y, h = p.body_pose([100.0])
+    corners = footprint_corners(x, y, h, 3.5, 1.8)[0]
+    assert sorted({round(c, 6) for c in corners[:, 1]}) == [-100.0 - 3.5 + 0.0, -100.0]
+    assert sorted({round(c, 6) for c in corners[:, 0]}) == [0.6, 2.4]
+
+
+def test_rectangle_overlap():
+    a = footprint_corners([0.0], [0.0], [0.0], 3.5, 1.8)
+    near = footprint_corners([3.4], [0.0], [0.0], 3.5, 1.8)
+    touching = footprint_corners([3.5], [0.0], [0.0], 3.5, 1.8)
+    rotated = footprint_corners([2.5], [1.2], [math.pi / 4], 3.5, 1.8)
+    # rotated by 45° off a's corner: bounding boxes overlap, the bodies are separated along b's axis
+    corner_gap = footprint_corners([1.75 + 1.4], [0.9 + 1.4], [math.pi / 4], 3.5, 1.8)
+    corner_hit = footprint_corners([1.75 + 1.1], [0.9 + 1.1], [math.pi / 4], 3.5, 1.8)
+    assert rectangles_overlap(a, near)[0]
+    assert not rectangles_overlap(a, touching)[0]
+    assert rectangles_overlap(a, rotated)[0]
+    assert not rectangles_overlap(a, corner_gap)[0]
+    assert rectangles_overlap(a, corner_hit)[0]
+
+
+def test_junction_occupancy_straight(world):
+    lo, hi = world.junction_occupancy(5, "S")
+    assert lo == pytest.approx(197.0)
+    assert hi == pytest.approx(197.0 + 6.0 + 3.5, abs=0.02)  # rear leaves the far edge

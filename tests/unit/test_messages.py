@@ -1,0 +1,60 @@
+import math
+
+import msgpack
+import pytest
+
+from shared.messages import (
+    ArrivalInfo, End, Frame, MessageError, SCHEMA_VERSION, Spawn, Tick, Topics, V2X, VehicleEvent, VehicleRecord,
+    decode, encode,
+)
+
+SAMPLES = [
+    Tick(3, 0.30000000000000004, ("agent-0", "agent-1"), (ArrivalInfo(4, 5, "L", 0.21),),
+         (Spawn(4, "agent-0", 5, "L", 0.21, 5.0),), 2, 0),
+    Frame(3, "agent-1", (VehicleRecord(1, 3, "S", 12.5, 9.8, -2.0, None), VehicleRecord(2, 7, "R", 197.0, 0.0, 0.0, 12.3)),
+          (VehicleEvent(1, "exit", 0.25, ""),), 1),
+    V2X("intent", 9, 4, (1, 2, 3), 0, ("L", 12.0)),
+    End(12000, False, (5, 6)),
+]
+
+
+@pytest.mark.parametrize("msg", SAMPLES, ids=lambda m: type(m).__name__)
+def test_round_trip(msg):
+    assert decode(encode(msg)) == msg
+
+
+def test_records_keep_their_type():
+    f = decode(encode(SAMPLES[1]))
+    assert isinstance(f.records[0], VehicleRecord) and f.records[0].movement == "S"
+
+
+@pytest.mark.parametrize(
+    "payload, reason",
+    [
+        (b"\xc1garbage", "not msgpack"),
+        (msgpack.packb([99, 1]), "schema version"),
+        (msgpack.packb([SCHEMA_VERSION, 42]), "unknown message type"),
+        (msgpack.packb([SCHEMA_VERSION, 4, 1]), "needs 3 fields"),
+        (msgpack.packb({"a": 1}), "envelope"),
+        (msgpack.packb([SCHEMA_VERSION, 2, 1, "h", [[1, 2, "S", 1.0, 1.0, 0.0, None]], [], 0]), "bad lane"),
+        (msgpack.packb([SCHEMA_VERSION, 2, 1, "h", [[1, 3, "S", math.nan, 1.0, 0.0, None]], [], 0]), "finite"),
+        (msgpack.packb([SCHEMA_VERSION, 2, 1, "h", [[1, 3, "S", 1.0]], [], 0]), "array of 7"),
+        (msgpack.packb([SCHEMA_VERSION, 2, "one", "h", [], [], 0]), "tick must be an integer"),
+        (msgpack.packb([SCHEMA_VERSION, 4, 1, 1, []]), "drained must be a boolean"),
+    ],
+)
+def test_malformed_payloads_raise_clear_errors(payload, reason):
+    with pytest.raises(MessageError, match=reason):
+        decode(payload)
+
+
+def test_integer_fields_where_floats_are_expected_are_accepted():
+    raw = msgpack.packb([SCHEMA_VERSION, 2, 1, "h", [[1, 3, "S", 1, 2, 0, None]], [], 0])
+    assert decode(raw).records[0].s_m == 1.0
+
+
+def test_topics_reject_bad_run_ids():
+    assert Topics("abc").frame("h1") == "rowsim/abc/frame/h1"
+    for bad in ("", "a/b", "x*", "$y"):
+        with pytest.raises(ValueError):
+            Topics(bad)

@@ -1,0 +1,79 @@
+"""The safety checker catches what it must, from states alone (SPEC §8)."""
+
+import pytest
+
+from shared import params as params_module
+from shared import strategies
+from shared.messages import VehicleRecord as R
+from shared.params import RunConfig
+from shared.safety import SafetyChecker
+from shared.strategies import Decision
+from rowsim.inprocess import run_inprocess
+
+
+def test_clean_states_pass(world):
+    c = SafetyChecker(world)
+    c.check(0.1, [R(1, 5, "S", 100.0, 10.0, 0.0, None), R(2, 3, "S", 100.0, 10.0, 0.0, None)])
+    c.check(0.2, [R(1, 5, "S", 101.0, 10.0, 0.0, None), R(2, 3, "S", 101.0, 10.0, 0.0, None)])
+    assert c.safe and c.ticks_checked == 2
+
+
+def test_collision_in_the_junction(world):
+    c = SafetyChecker(world)
+    # N straight with its front at y = 0.5 (body -2.4 <= x <= -0.6, 0.5 <= y <= 4) and E straight
+    # with its front at x = -2.5 (body -2.5 <= x <= 1, 0.6 <= y <= 2.4): the bodies overlap
+    c.check(1.0, [R(1, 1, "S", 199.5, 5.0, 0.0, None), R(2, 3, "S", 202.5, 5.0, 0.0, None)])
+    assert not c.safe and c.counts["collision"] == 1
+    assert c.violations[0].vehicles == (1, 2)
+
+
+def test_rear_end_and_short_gap(world):
+    c = SafetyChecker(world)
+    c.check(1.0, [R(1, 5, "S", 50.0, 0.0, 0.0, None), R(2, 5, "S", 53.0, 0.0, 0.0, None)])
+    assert c.counts["collision"] == 1  # 3 m apart, front to front: 0.5 m overlap
+    c2 = SafetyChecker(world)
+    c2.check(1.0, [R(1, 5, "S", 50.0, 0.0, 0.0, None), R(2, 5, "S", 54.0, 0.0, 0.0, None)])
+    assert c2.counts == {"gap": 1}  # 0.5 m apart: no overlap, but below g0 = 1 m
+    c3 = SafetyChecker(world)
+    c3.check(1.0, [R(1, 5, "S", 250.0, 10.0, 0.0, None), R(2, 3, "L", 250.0 + 4.4, 5.0, 0.0, None)])
+    assert c3.safe  # different outbound lanes (lane 2 and lane 6): no gap relation
+
+
+def test_speed_acceleration_and_motion_bounds(world):
+    c = SafetyChecker(world)
+    c.check(0.1, [R(1, 5, "L", 10.0, 5.5, 0.0, None)])  # turning limit is 5 m/s
+    assert c.counts["speed"] == 1
+    c = SafetyChecker(world)
+    c.check(0.1, [R(1, 5, "S", 10.0, 10.0, 0.0, None)])
+    c.check(0.2, [R(1, 5, "S", 10.9, 9.0, -10.0, None)])  # -10 m/s² braking
+    assert c.counts["accel"] == 1
+    c = SafetyChecker(world)
+    c.check(0.1, [R(1, 5, "S", 10.0, 5.0, 0.0, None)])
+    c.check(0.2, [R(1, 5, "S", 12.0, 5.0, 0.0, None)])  # 2 m in 0.1 s at 5 m/s: a teleport
+    c.check(0.3, [R(1, 5, "S", 11.0, 5.0, 0.0, None)])  # backwards
+    assert c.counts["motion"] == 2
+
+
+class Reckless:
+    """A strategy that ignores everyone: full throttle, no car following, no right of way."""
+
+    name = "reckless"
+
+    def __init__(self, world):
+        pass
+
+    def decide(self, ego, view, inbox, memory, rng=None):
+        return Decision(accel_mps2=2.0)
+
+
+def test_planted_collision_in_a_full_run_is_caught(monkeypatch):
+    monkeypatch.setitem(strategies.REGISTRY, "reckless", Reckless)
+    monkeypatch.setattr(params_module, "STRATEGIES", ("rss", "reckless"))
+    cfg = RunConfig(strategy="reckless", rate_veh_per_lane_h=600, duration_s=120, seed=3, agents=1, max_drain_s=60)
+    rec = run_inprocess(cfg)
+    verdict = rec.safety.verdict()
+    assert not verdict["safe"]
+    assert verdict["violations"].get("collision", 0) > 0
+    # the same demand under RSS is clean
+    rss = run_inprocess(RunConfig(strategy="rss", rate_veh_per_lane_h=600, duration_s=120, seed=3, agents=1, max_drain_s=60))
+    assert rss.safety.safe
