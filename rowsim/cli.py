@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import sys
 import time
 from pathlib import Path
@@ -27,9 +26,16 @@ def _model_overrides(pairs: list[str]) -> dict:
         if not sep or key not in fields:
             raise ConfigError(f"--param takes NAME=VALUE with NAME one of: {', '.join(sorted(fields))}; got {pair!r}")
         try:
-            out[key] = json.loads(value) if key == "rss_lane_order" else float(value)
+            if key == "rss_lane_order":
+                out[key] = tuple(int(x) for x in value.split(","))
+            elif fields[key].type in ("bool", bool):
+                if value.lower() not in ("true", "false", "1", "0"):
+                    raise ValueError
+                out[key] = value.lower() in ("true", "1")
+            else:
+                out[key] = float(value)
         except ValueError:
-            raise ConfigError(f"--param {key}: not a number: {value!r}") from None
+            raise ConfigError(f"--param {key}: not a valid value: {value!r}") from None
     return out
 
 

@@ -18,7 +18,7 @@ import numpy as np
 from .geometry import INBOUND_LANES, MOVEMENTS, Path, World, footprint_corners, rectangles_overlap
 from .params import ModelParams
 
-SAMPLE_M = 0.05  # sampling step along each path (m); intervals are rounded outward by one step
+SAMPLE_M = 0.1  # sampling step along each path (m); intervals are rounded outward by one step
 
 Movement = tuple[int, str]  # (inbound lane, movement)
 

@@ -38,7 +38,7 @@ class VehicleRecord(NamedTuple):
     s_m: float  # front-bumper arc length on its path
     speed_mps: float
     accel_mps2: float  # realised over the tick: (v' - v)/dt
-    stopped_since_s: float | None  # when it came to a stop at its stop line, None if not stopped there
+    stopped_since_s: float | None  # since when it has been standing still (anywhere), None if moving
 
 
 class VehicleEvent(NamedTuple):

@@ -47,12 +47,21 @@ class ModelParams:
     standstill_gap_m: float = 1.0  # g0 [choice]
 
     # --- RSS (SPEC §6.1) ---
-    #: A vehicle counts as "stopped at the stop line" when its speed is at most this and its front
-    #: is within ``rss_stopped_window_m`` of the line [choice].
-    rss_stopped_speed_mps: float = 0.05
+    #: A vehicle is "standing" at speeds up to this (m/s), and "stopped at the stop line" when it
+    #: stands with its front within ``rss_stopped_window_m`` of the line [choice].
+    stopped_speed_mps: float = 0.05
     rss_stopped_window_m: float = 0.5
     #: Final tie-break among lane heads, first wins [choice: the east–west road first, as in RWA].
     rss_lane_order: tuple[int, ...] = (3, 7, 1, 5)
+    #: If true, even the priority vehicle must come to a stop at its line before it enters (an
+    #: all-way-stop reading of "right of way is given, not taken") [rowsim: off, see docs/results.md].
+    rss_stop_before_entry: bool = False
+    # --- RWA (SPEC §6.2) ---
+    rwa_accept_probability: float = 0.5  # owner grants a right-of-way request (paper IV.A)
+    rwa_max_streams: int = 2  # streams (vehicles of one inbound lane) in the junction at once [SPEC choice]
+    #: Every head standing at its line this long with the junction empty is a deadlock (s) [rowsim].
+    rwa_deadlock_wait_s: float = 1.0
+
     #: Speeds below this are rounded down to a stop, so that a vehicle creeping onto a stop line
     #: settles instead of inching forward by micrometres for ever (m/s).
     creep_speed_mps: float = 1e-3
@@ -65,10 +74,13 @@ class ModelParams:
         positive = [
             f.name
             for f in dataclasses.fields(self)
-            if f.name not in ("rss_lane_order",) and not (getattr(self, f.name) > 0)
+            if f.name not in ("rss_lane_order", "rss_stop_before_entry", "rwa_accept_probability")
+            and not (getattr(self, f.name) > 0)
         ]
         if positive:
             raise ConfigError(f"model parameters must be > 0: {', '.join(positive)}")
+        if not 0.0 <= self.rwa_accept_probability <= 1.0:
+            raise ConfigError(f"rwa_accept_probability must be in [0, 1], got {self.rwa_accept_probability}")
         if sorted(self.rss_lane_order) != [1, 3, 5, 7]:
             raise ConfigError(f"rss_lane_order must be a permutation of 1, 3, 5, 7, got {self.rss_lane_order}")
         if self.brake_min_mps2 > self.brake_max_mps2:
@@ -82,7 +94,7 @@ class ModelParams:
         return self
 
 
-STRATEGIES = ("rss",)  # extended as strategies land (rwa, mcts)
+STRATEGIES = ("rss", "rwa")  # extended as strategies land (mcts)
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,7 @@ class LaneHead:
     lane_in: int
     distance_m: float  # front bumper to stop line
     speed_mps: float
-    stopped_since_s: float | None
+    stopped_since_s: float | None  # standing still since (anywhere)
     committed: bool  # cannot stop before the line even braking at b_max
     in_control_zone: bool
 

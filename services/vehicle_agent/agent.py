@@ -62,7 +62,7 @@ class VehicleAgent:
         decision = self.strategy.decide(ego, view, inbox, self.memory, self.rng)
         self.memory = decision.memory
         a = kin.apply_limits(decision.accel_mps2, self.v, v_lim, p)
-        if 0.0 < self.v + a * dt < p.creep_speed_mps and a < 0.0:
+        if 0.0 < self.v + a * dt < p.creep_speed_mps and a < 0.0 and self.v <= p.brake_max_mps2 * dt:
             a = -self.v / dt  # settle instead of creeping: stops sooner, so every bound still holds
         s0, v0 = self.s, self.v
         s1, v1 = kin.advance(s0, v0, a, dt, v_lim)
@@ -76,8 +76,7 @@ class VehicleAgent:
         if s1 >= path.length:
             events.append(VehicleEvent(self.vehicle_id, "exit", _crossing(t_start, dt, s0, s1, path.length), ""))
             return StepResult(None, tuple(events), outbox)
-        at_line = 0.0 <= path.s_entry - s1 <= p.rss_stopped_window_m
-        if at_line and v1 <= p.rss_stopped_speed_mps:
+        if v1 <= p.stopped_speed_mps:
             if self.stopped_since is None:
                 self.stopped_since = t_start + dt
         else:

@@ -7,9 +7,11 @@ from typing import Callable
 from ..geometry import World
 from .base import Decision, Ego, Outgoing, Strategy
 from .rss import RssStrategy
+from .rwa import RwaStrategy
 
 REGISTRY: dict[str, Callable[[World], Strategy]] = {
     "rss": RssStrategy,
+    "rwa": RwaStrategy,
 }
 
 

@@ -21,9 +21,14 @@ from ..perception import LaneHead, Perception
 from .base import Decision, Ego
 
 
-def priority_key(head: LaneHead, lane_order: tuple[int, ...]) -> tuple:
+def at_line(head: LaneHead, window_m: float) -> bool:
+    """Standing with its front within ``window_m`` of its stop line."""
+    return head.stopped_since_s is not None and head.distance_m <= window_m
+
+
+def priority_key(head: LaneHead, lane_order: tuple[int, ...], window_m: float) -> tuple:
     """Sort key of a lane head in the RSS priority (smaller first), lane order last."""
-    stopped = head.stopped_since_s is not None
+    stopped = at_line(head, window_m)
     return (
         0 if head.committed else 1,
         0 if stopped else 1,
@@ -32,14 +37,14 @@ def priority_key(head: LaneHead, lane_order: tuple[int, ...]) -> tuple:
     )
 
 
-def priority_vehicle(view: Perception, lane_order: tuple[int, ...]) -> tuple[int | None, bool]:
+def priority_vehicle(view: Perception, lane_order: tuple[int, ...], window_m: float = 0.5) -> tuple[int | None, bool]:
     """The lane head with priority, and whether the fixed lane order decided it."""
     heads = sorted(
-        (h for h in view.lane_heads.values() if h.in_control_zone), key=lambda h: priority_key(h, lane_order)
+        (h for h in view.lane_heads.values() if h.in_control_zone), key=lambda h: priority_key(h, lane_order, window_m)
     )
     if not heads:
         return None, False
-    tie = len(heads) > 1 and priority_key(heads[0], lane_order)[:3] == priority_key(heads[1], lane_order)[:3]
+    tie = len(heads) > 1 and priority_key(heads[0], lane_order, window_m)[:3] == priority_key(heads[1], lane_order, window_m)[:3]
     return heads[0].vehicle_id, tie
 
 
@@ -77,9 +82,11 @@ class RssStrategy:
             head = view.lane_heads.get(path.lane_in)
             released, tie = False, False
             if head is not None and head.vehicle_id == ego.vehicle_id:
-                winner, tie = priority_vehicle(view, p.rss_lane_order)
+                winner, tie = priority_vehicle(view, p.rss_lane_order, p.rss_stopped_window_m)
                 others_inside = any(v != ego.vehicle_id for v in view.junction_occupants)
                 released = winner == ego.vehicle_id and not others_inside
+                if p.rss_stop_before_entry and not at_line(head, p.rss_stopped_window_m):
+                    released = False
             if not released:
                 accel = min(accel, stop_line_accel(ego, self.world))
             elif tie:

@@ -1,0 +1,275 @@
+"""RWA: right-of-way assignment negotiated one to one over V2V (paper II.B.2 and III; SPEC §6.2).
+
+Who talks to whom. The first vehicle of each inbound lane (its *lane head*), once in the control
+zone, exchanges intentions with every vehicle in the junction (it asks) and with the head of every
+other lane (the one with the smaller id asks), one message to one vehicle. Vehicles of the same
+inbound lane never conflict (that is car following).
+
+How a pair is decided. The asker (the *decider*) holds both intentions and sees both positions.
+No conflict in the footprint-derived table → nothing to do. Otherwise:
+
+1. a vehicle that can no longer stop before its conflict zone, braking hard, goes first;
+2. else priority A over B — straight > left > right; closer to the conflict point; lanes 3 and 7
+   before 1 and 5 — and B is mapped onto A's path as B' (:mod:`.rwa_areas`): in a forbidden area
+   B yields; in A's free area ahead of it B goes first; in A's free area behind it B follows
+   (which binds no one yet); in the negotiation area B asks A for the right of way and A grants it
+   with probability ``rwa_accept_probability`` from its own seeded stream — granted, B goes first
+   and A keeps the gap to B'; refused, B yields.
+
+The decider sends the outcome (``row_assign``); a negotiation adds ``row_request`` and
+``row_reply``. Every pair thus ends with an order that holds until the first vehicle has cleared
+its conflict zone, when it tells the second (``release``): it is never renegotiated.
+
+How a vehicle drives. The second of a pair keeps its virtual vehicle in the free area behind the
+first (eq. 1 for the same intention, eq. 2 otherwise), braking comfortably where that suffices.
+A lane head that has not settled every pair, and every vehicle behind a lane head, keeps able to
+stop at its stop line. At most ``rwa_max_streams`` streams (a stream: the vehicles of one inbound
+lane) are in the junction at once.
+
+Deadlock. Pairwise orders can form a cycle (three heads, each yielding to the next), and then
+they all stand. Among the lane heads that have stood still for ``rwa_deadlock_wait_s``, the one
+standing longest goes first over the other standing ones — every vehicle sees the same frame, so
+all agree, and no moving vehicle is ever asked to yield by it — and the break is recorded on its
+junction entry.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Any, Sequence
+
+import numpy as np
+
+from .. import kinematics as kin
+from ..conflicts import Conflict, conflict_table
+from ..geometry import World
+from ..messages import V2X
+from ..perception import Perception
+from .base import Decision, Ego, Outgoing
+from .rss import stop_line_accel
+from .rwa_areas import Area, classify, priority_key
+
+# message kinds, as counted
+INTENT_QUERY = "intent_query"
+INTENT_REPLY = "intent_reply"
+ROW_ASSIGN = "row_assign"
+ROW_REQUEST = "row_request"
+ROW_REPLY = "row_reply"
+RELEASE = "release"
+NO_CONFLICT = -1
+
+
+@dataclass(frozen=True)
+class Relation:
+    """The order of one conflicting pair, as this vehicle knows it."""
+
+    first: int  # vehicle id that goes first, or NO_CONFLICT
+    area: str  # how it was decided: an Area value, "committed", "granted", "refused", "none", "deadlock"
+    pending: bool = False  # a request or its answer is on its way: the first above is provisional
+    cleared: bool = False  # the first has left its conflict zone: the pair is over
+
+    @property
+    def binds(self) -> bool:
+        return self.first != NO_CONFLICT and not self.cleared
+
+
+@dataclass(frozen=True)
+class RwaMemory:
+    intents: dict[int, str] = field(default_factory=dict)  # others' movements, learned over V2V
+    asked: frozenset[int] = frozenset()  # vehicles this one sent an intent query to
+    relations: dict[int, Relation] = field(default_factory=dict)
+
+
+def _reply(kind: str, to: int, *body) -> Outgoing:
+    return Outgoing(kind, (to,), tuple(body))
+
+
+class RwaStrategy:
+    name = "rwa"
+
+    def __init__(self, world: World):
+        self.world = world
+        self.params = world.params
+        self.table = conflict_table(world.params)
+
+    # --- geometry of a pair ---------------------------------------------------------------
+    def conflict(self, lane_a: int, mv_a: str, lane_b: int, mv_b: str) -> Conflict | None:
+        return self.table.get(((lane_a, mv_a), (lane_b, mv_b)))
+
+    def committed_to_zone(self, s: float, v: float, zone_lo: float) -> bool:
+        """Cannot stop before the conflict zone even braking at b_max."""
+        return s + v * v / (2 * self.params.brake_max_mps2) > zone_lo + 1e-9
+
+    def decide_pair(self, me: int, my: tuple[int, str, float, float], other: int, its: tuple[int, str, float, float]) -> tuple[int, str]:
+        """The decider's verdict for a pair: (first vehicle or NO_CONFLICT, how)."""
+        c = self.conflict(my[0], my[1], its[0], its[1])
+        if c is None:
+            return NO_CONFLICT, "none"
+        p = self.params
+        my_commit = self.committed_to_zone(my[2], my[3], c.a_interval[0])
+        its_commit = self.committed_to_zone(its[2], its[3], c.b_interval[0])
+        if my_commit != its_commit:
+            return (me if my_commit else other), "committed"
+        if my_commit and its_commit:  # both past stopping: the one nearer its zone (should not occur)
+            return (me if c.a_interval[0] - my[2] <= c.b_interval[0] - its[2] else other), "committed"
+        my_key = priority_key(my[1], c.a_point_s - my[2], my[0], p.rss_lane_order)
+        its_key = priority_key(its[1], c.b_point_s - its[2], its[0], p.rss_lane_order)
+        if my_key <= its_key:
+            a, b, sa, va, sb, vb, za, zb = me, other, my[2], my[3], its[2], its[3], c.a_interval, c.b_interval
+        else:
+            a, b, sa, va, sb, vb, za, zb = other, me, its[2], its[3], my[2], my[3], c.b_interval, c.a_interval
+        area, _ = classify(sa, va, za, sb, vb, zb, my[1] == its[1], p)
+        return (b if area == Area.FREE_FRONT else a), area.value
+
+    # --- driving ----------------------------------------------------------------------------
+    def yield_accel(self, ego: Ego, first: int, view: Perception, movement: str) -> float | None:
+        """Largest acceleration keeping this vehicle's image behind ``first``'s (zone) rear."""
+        r = view.records.get(first)
+        if r is None:
+            return None
+        p = self.params
+        c = self.conflict(ego.path.lane_in, ego.path.movement, r.lane_in, movement)
+        if c is None:
+            return None
+        my_lo, (its_lo, its_hi) = c.a_interval[0], c.b_interval
+        if r.s_m >= its_hi:  # it has left the conflict zone
+            return None
+        s_f, v_f = kin.braking_advance(r.s_m, r.speed_mps, p.brake_max_mps2, p.dt_s)
+        rear_in_mine = s_f - its_hi + my_lo  # where my front may be at most
+        if movement == ego.path.movement:  # same intention: eq. 1 car following behind B' -> A
+            return kin.max_accel_for_bound(
+                ego.s_m, ego.speed_mps, rear_in_mine - p.standstill_gap_m, 1 / (2 * p.brake_max_mps2),
+                p.reaction_time_s, v_f * v_f / (2 * p.brake_max_mps2), p.dt_s, p.brake_max_mps2,
+            )
+        const = v_f * v_f / (2 * p.brake_max_mps2)  # eq. 2: stop comfortably behind, if that suffices
+        bound = rear_in_mine - p.standstill_gap_m
+        comfy = kin.max_accel_for_bound(ego.s_m, ego.speed_mps, bound, 1 / (2 * p.brake_min_mps2), 0.0, const, p.dt_s, p.brake_max_mps2)
+        if comfy >= -p.brake_min_mps2:
+            return comfy
+        hard = kin.max_accel_for_bound(ego.s_m, ego.speed_mps, bound, 1 / (2 * p.brake_max_mps2), 0.0, const, p.dt_s, p.brake_max_mps2)
+        return min(-p.brake_min_mps2, hard)
+
+    def deadlock_winner(self, view: Perception, t_s: float) -> tuple[int | None, frozenset[int]]:
+        """The lane head that has stood longest, and the heads standing for ``rwa_deadlock_wait_s``.
+
+        Among standing heads the winner goes first over the others; a moving vehicle is never
+        asked to yield by this, so the rule is safe whatever the relations were.
+        """
+        wait = self.params.rwa_deadlock_wait_s
+        standing = [
+            h for h in view.lane_heads.values()
+            if h.in_control_zone and h.stopped_since_s is not None and t_s - h.stopped_since_s >= wait
+        ]
+        if len(standing) < 2:
+            return None, frozenset()
+        order = self.params.rss_lane_order
+        w = min(standing, key=lambda h: (h.stopped_since_s, order.index(h.lane_in)))
+        return w.vehicle_id, frozenset(h.vehicle_id for h in standing)
+
+    def decide(self, ego: Ego, view: Perception, inbox: Sequence[V2X], memory: Any, rng: np.random.Generator) -> Decision:
+        p = self.params
+        me = ego.vehicle_id
+        path = ego.path
+        mem: RwaMemory = memory or RwaMemory()
+        intents = dict(mem.intents)
+        relations = dict(mem.relations)
+        asked = set(mem.asked)
+        out: list[Outgoing] = []
+        to_decide: list[int] = []
+
+        # 1. what the others said
+        for m in inbox:
+            x = m.sender
+            if m.kind == INTENT_QUERY:
+                intents[x] = m.body[0]
+                out.append(_reply(INTENT_REPLY, x, path.movement))
+            elif m.kind == INTENT_REPLY:
+                intents[x] = m.body[0]
+                to_decide.append(x)
+            elif m.kind == ROW_ASSIGN:
+                first, how = m.body
+                negotiate = how == Area.NEGOTIATION.value and first == x
+                relations[x] = Relation(first, how, pending=negotiate)
+                if negotiate:  # I am B, in A's negotiation area: ask
+                    out.append(_reply(ROW_REQUEST, x))
+            elif m.kind == ROW_REQUEST:
+                granted = bool(rng.random() < p.rwa_accept_probability)
+                relations[x] = Relation(x if granted else me, "granted" if granted else "refused")
+                out.append(_reply(ROW_REPLY, x, granted))
+            elif m.kind == ROW_REPLY:
+                granted = bool(m.body[0])
+                relations[x] = Relation(me if granted else x, "granted" if granted else "refused")
+            elif m.kind == RELEASE and x in relations:
+                relations[x] = replace(relations[x], cleared=True)
+
+        # 2. pairs this vehicle decides
+        mine = (path.lane_in, path.movement, ego.s_m, ego.speed_mps)
+        for x in to_decide:
+            r = view.records.get(x)
+            if r is None:
+                continue
+            first, how = self.decide_pair(me, mine, x, (r.lane_in, intents[x], r.s_m, r.speed_mps))
+            negotiate = how == Area.NEGOTIATION.value
+            relations[x] = Relation(first, how, pending=negotiate and first == x)
+            out.append(_reply(ROW_ASSIGN, x, first, how))
+            if negotiate and first == x:  # the decider itself is B: ask at once
+                out.append(_reply(ROW_REQUEST, x))
+
+        # 3. forget vehicles that are gone; tell the second of a pair when this one has cleared it
+        for x in list(relations):
+            rel = relations[x]
+            if x not in view.records:
+                del relations[x]
+            elif rel.first == me and not rel.cleared:
+                c = self.conflict(path.lane_in, path.movement, view.records[x].lane_in, intents[x])
+                if ego.s_m >= c.a_interval[1]:
+                    out.append(_reply(RELEASE, x))
+                    relations[x] = replace(rel, cleared=True)
+        for x in [x for x in intents if x not in view.records]:
+            del intents[x]
+        asked &= set(view.records)
+
+        # 4. the decision stage: a lane head in the control zone talks to the junction and the heads
+        head = view.lane_heads.get(path.lane_in)
+        is_head = head is not None and head.vehicle_id == me
+        before_line = ego.s_m <= path.s_entry + 1e-9
+        resolved = False
+        winner, standing = None, frozenset()
+        if is_head and head.in_control_zone:
+            partners = [v for v in view.junction_occupants if view.records[v].lane_in != path.lane_in]
+            partners += [h.vehicle_id for h in view.lane_heads.values() if h.in_control_zone and h.lane_in != path.lane_in]
+            for x in partners:
+                if x in intents or x in asked:
+                    continue
+                if x in view.junction_occupants or me < x:
+                    out.append(_reply(INTENT_QUERY, x, path.movement))
+                    asked.add(x)
+            resolved = all(x in relations and not relations[x].pending for x in partners)
+            winner, standing = self.deadlock_winner(view, ego.t_s)
+        note = ""
+        if winner is not None and me in standing:
+            for x, rel in relations.items():
+                if (x == winner or (me == winner and x in standing)) and rel.binds and rel.first != winner:
+                    relations[x] = Relation(winner, "deadlock")
+                    if me == winner:
+                        note = "deadlock_break"
+
+        # 5. acceleration
+        accel = p.accel_max_mps2
+        leader = view.leader(path.lane_in, path.movement, ego.s_m)
+        if leader is not None:
+            accel = min(accel, kin.accel_to_follow(ego.s_m, ego.speed_mps, leader[0], leader[1], p))
+        for x, rel in relations.items():
+            if rel.binds and rel.first != me:
+                a = self.yield_accel(ego, x, view, intents.get(x, ""))
+                if a is not None:
+                    accel = min(accel, a)
+        if before_line and not self.committed_to_zone(ego.s_m, ego.speed_mps, path.s_entry):
+            hold = not (is_head and resolved)
+            if not hold:  # at most rwa_max_streams streams in the junction
+                streams = {view.records[v].lane_in for v in view.junction_occupants} - {path.lane_in}
+                hold = len(streams) >= p.rwa_max_streams
+            if hold:
+                accel = min(accel, stop_line_accel(ego, self.world))
+        memory_out = RwaMemory(intents, frozenset(asked), relations)
+        return Decision(accel_mps2=accel, messages=tuple(out), memory=memory_out, note=note)
