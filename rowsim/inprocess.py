@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+from typing import Callable
+
 from services.clock.core import ClockCore
 from services.vehicle_agent.host import AgentHost
-from shared.bus import MemoryNetwork
+from shared.bus import Delivery, MemoryNetwork
+from shared.demand import Arrival
 from shared.params import RunConfig
 from shared.recording import Recorder
 
@@ -15,17 +18,29 @@ def host_ids(n: int) -> list[str]:
     return [f"agent-{i}" for i in range(n)]
 
 
-def run_inprocess(config: RunConfig, keep_trace: bool = False, run_id: str = "local", progress: bool = False) -> Recorder:
-    """Play a run with ``config.agents`` agent hosts, all in this process."""
+def run_inprocess(
+    config: RunConfig, keep_trace: bool = False, run_id: str = "local", progress: bool = False,
+    arrivals: list[Arrival] | None = None, tap: Callable[[Delivery], None] | None = None,
+) -> Recorder:
+    """Play a run with ``config.agents`` agent hosts, all in this process.
+
+    ``arrivals`` replaces the Poisson demand with a hand-built scene; ``tap`` sees every payload
+    the recorder receives, in delivery order (used by golden-trace tests to list the messages).
+    """
     config.validate()
     net = MemoryNetwork()
     rec_bus = net.bus()
     rec = Recorder(config, run_id, keep_trace=keep_trace)
     rec.subscribe(rec_bus)
     clock_bus = net.bus()
-    clock = ClockCore(config, clock_bus, run_id, expect_hosts=config.agents)
+    clock = ClockCore(config, clock_bus, run_id, expect_hosts=config.agents, arrivals=arrivals)
     clock.start()
-    handlers = {clock_bus: clock.handle, rec_bus: rec.handle}
+    def record(d: Delivery) -> None:
+        if tap is not None:
+            tap(d)
+        rec.handle(d)
+
+    handlers = {clock_bus: clock.handle, rec_bus: record}
     for hid in host_ids(config.agents):
         bus = net.bus()
         host = AgentHost(config, bus, run_id, hid)

@@ -61,6 +61,8 @@ class ModelParams:
     rwa_max_streams: int = 2  # streams (vehicles of one inbound lane) in the junction at once [SPEC choice]
     #: Every head standing at its line this long with the junction empty is a deadlock (s) [rowsim].
     rwa_deadlock_wait_s: float = 1.0
+    #: A yielding vehicle may wait this far short of its own conflict zone (m) [rowsim].
+    rwa_zone_margin_m: float = 0.5
 
     #: Speeds below this are rounded down to a stop, so that a vehicle creeping onto a stop line
     #: settles instead of inching forward by micrometres for ever (m/s).

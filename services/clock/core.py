@@ -13,7 +13,7 @@ from __future__ import annotations
 import logging
 
 from shared.bus import Bus, Delivery
-from shared.demand import generate
+from shared.demand import Arrival, generate
 from shared.geometry import World
 from shared.messages import ArrivalInfo, End, Frame, MessageError, Spawn, Tick, Topics, decode, encode
 from shared.params import RunConfig
@@ -28,7 +28,10 @@ def assign_host(vehicle_id: int, hosts: tuple[str, ...]) -> str:
 
 
 class ClockCore:
-    def __init__(self, config: RunConfig, bus: Bus, run_id: str, expect_hosts: int):
+    def __init__(
+        self, config: RunConfig, bus: Bus, run_id: str, expect_hosts: int, arrivals: list[Arrival] | None = None
+    ):
+        """``arrivals`` replaces the Poisson demand with a hand-built scene (tests, examples)."""
         if expect_hosts < 1:
             raise ValueError("the clock needs at least one agent process")
         self.config = config
@@ -36,7 +39,8 @@ class ClockCore:
         self.topics = Topics(run_id)
         self.expect_hosts = expect_hosts
         self.world = World(config.model)
-        self.queues = PointQueues(generate(config.seed, config.rate_veh_per_lane_h, config.duration_s), self.world)
+        demand = generate(config.seed, config.rate_veh_per_lane_h, config.duration_s) if arrivals is None else arrivals
+        self.queues = PointQueues(demand, self.world)
         self.alive: set[str] = set()
         self.tick: Tick | None = None
         self.frames: dict[int, dict[str, Frame]] = {}

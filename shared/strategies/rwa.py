@@ -135,14 +135,26 @@ class RwaStrategy:
         if r.s_m >= its_hi:  # it has left the conflict zone
             return None
         s_f, v_f = kin.braking_advance(r.s_m, r.speed_mps, p.brake_max_mps2, p.dt_s)
-        rear_in_mine = s_f - its_hi + my_lo  # where my front may be at most
+        rear_in_mine = s_f - its_hi + my_lo  # the first's (zone) rear, mapped onto my path
         if movement == ego.path.movement:  # same intention: eq. 1 car following behind B' -> A
-            return kin.max_accel_for_bound(
+            follow = kin.max_accel_for_bound(
                 ego.s_m, ego.speed_mps, rear_in_mine - p.standstill_gap_m, 1 / (2 * p.brake_max_mps2),
                 p.reaction_time_s, v_f * v_f / (2 * p.brake_max_mps2), p.dt_s, p.brake_max_mps2,
             )
-        const = v_f * v_f / (2 * p.brake_max_mps2)  # eq. 2: stop comfortably behind, if that suffices
-        bound = rear_in_mine - p.standstill_gap_m
+        else:  # eq. 2: keep B' behind A's rear by F_rear
+            follow = self._comfortable_bound(ego, rear_in_mine - p.standstill_gap_m, v_f * v_f / (2 * p.brake_max_mps2))
+        # [rowsim] waiting at the edge of its own zone is as safe while the first is still in its
+        # zone; a vehicle not yet in the junction waits at its stop line, never inside
+        wait_at = my_lo - p.rwa_zone_margin_m
+        if ego.s_m <= ego.path.s_entry + 1e-9:
+            wait_at = min(wait_at, ego.path.s_entry)
+        wait_at_zone = self._comfortable_bound(ego, wait_at, 0.0)
+        return max(follow, wait_at_zone)
+
+    def _comfortable_bound(self, ego: Ego, bound: float, const: float) -> float:
+        """Largest acceleration that keeps a stop before ``bound`` (less ``const``) possible braking
+        comfortably where that suffices, and at least comfortably but no harder than needed else."""
+        p = self.params
         comfy = kin.max_accel_for_bound(ego.s_m, ego.speed_mps, bound, 1 / (2 * p.brake_min_mps2), 0.0, const, p.dt_s, p.brake_max_mps2)
         if comfy >= -p.brake_min_mps2:
             return comfy
