@@ -70,7 +70,7 @@ def print_summary(s: dict, out_dir: Path, stream=sys.stdout) -> None:
             f"{f(s['avg_delay_all_s'])} s" + ("  (lower bound: not drained)" if s["avg_delay_all_is_lower_bound"] else ""),
         ),
         ("V2X per vehicle", f"{s['v2x_messages_per_vehicle']:.2f} messages, {s['v2x_bytes_per_vehicle']:.1f} bytes"),
-        ("RSS lane-order ties", str(s["rss_lane_order_ties"])),
+        ("RSS lane-order ties / RWA deadlock breaks", f"{s['rss_lane_order_ties']} / {s['rwa_deadlock_breaks']}"),
         ("safety", "OK" if safe["safe"] else f"FAILED {safe['violations']}"),
         ("wall time", f"{f(s['wall_s'], '.1f')} s"),
         ("results", str(out_dir)),

@@ -70,7 +70,7 @@ class Recorder:
         self.end: End | None = None
         self.last_tick = 0  # last tick fully processed
         self.on_road = 0
-        self.lane_order_ties = 0
+        self.notes: dict[str, int] = defaultdict(int)  # junction entries decided by a tie-break, deadlock break
 
     def subscribe(self, bus) -> None:
         bus.subscribe(self.topics.root)
@@ -152,8 +152,8 @@ class Recorder:
                 elif ev.kind == "enter_junction":
                     row.enter_junction_s = ev.t_s
                     row.note = ev.detail
-                    if ev.detail == "lane_order_tie":
-                        self.lane_order_ties += 1
+                    if ev.detail:
+                        self.notes[ev.detail] += 1
         records.sort(key=lambda r: r.vehicle_id)
         self.safety.check(tick.t_s, records)
         self.on_road = len(records)

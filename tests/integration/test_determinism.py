@@ -28,8 +28,9 @@ def run_to(tmp_path, name, cfg, transport):
     return out, summary
 
 
-def test_identical_across_agent_processes_and_transports(tmp_path):
-    base = RunConfig(strategy="rss", rate_veh_per_lane_h=400, duration_s=120, seed=11, max_drain_s=30)
+@pytest.mark.parametrize("strategy, rate", [("rss", 400), ("rwa", 600)])
+def test_identical_across_agent_processes_and_transports(tmp_path, strategy, rate):
+    base = RunConfig(strategy=strategy, rate_veh_per_lane_h=rate, duration_s=120, seed=11, max_drain_s=30)
     runs = {
         "inprocess-1": run_to(tmp_path, "i1", RunConfig(**{**base.__dict__, "agents": 1}), "inprocess"),
         "inprocess-3": run_to(tmp_path, "i3", RunConfig(**{**base.__dict__, "agents": 3}), "inprocess"),
@@ -39,6 +40,8 @@ def test_identical_across_agent_processes_and_transports(tmp_path):
     ref_dir, ref_summary = runs["inprocess-1"]
     assert ref_summary["generated"] > 40 and ref_summary["throughput"] > 10  # a run with traffic in it
     assert ref_summary["safe"]["safe"]
+    if strategy == "rwa":  # V2X really flows, and its counts by kind are part of what must agree
+        assert ref_summary["v2x_messages"] > 100 and set(ref_summary["v2x"]) >= {"intent_query", "row_assign"}
     for name, (out, summary) in runs.items():
         assert (out / "vehicles.csv").read_bytes() == (ref_dir / "vehicles.csv").read_bytes(), name
         assert (out / "trace.csv").read_bytes() == (ref_dir / "trace.csv").read_bytes(), name

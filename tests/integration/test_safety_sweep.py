@@ -1,4 +1,4 @@
-"""RSS is collision-free across the demand range and several seeds (issue 2, SPEC §8).
+"""RSS and RWA are collision-free across the demand range and several seeds (SPEC §8).
 
 Each run is checked at every tick by the independent safety checker. The in-process path runs
 the same node code as the distributed stack (proved in test_determinism); one rate is also run
@@ -19,8 +19,9 @@ SEEDS = [1, 2, 3]
 
 @pytest.mark.parametrize("seed", SEEDS)
 @pytest.mark.parametrize("rate", RATES)
-def test_rss_is_safe(rate, seed):
-    cfg = RunConfig(strategy="rss", rate_veh_per_lane_h=rate, duration_s=240, seed=seed, agents=1, max_drain_s=60)
+@pytest.mark.parametrize("strategy", ["rss", "rwa"])
+def test_strategy_is_safe(strategy, rate, seed):
+    cfg = RunConfig(strategy=strategy, rate_veh_per_lane_h=rate, duration_s=240, seed=seed, agents=1, max_drain_s=60)
     rec = run_inprocess(cfg)
     verdict = rec.safety.verdict()
     assert verdict["safe"], verdict
@@ -29,7 +30,8 @@ def test_rss_is_safe(rate, seed):
 
 
 @pytest.mark.integration
-def test_rss_is_safe_over_zenoh_at_high_demand():
-    cfg = RunConfig(strategy="rss", rate_veh_per_lane_h=800, duration_s=180, seed=4, agents=2, max_drain_s=0)
+@pytest.mark.parametrize("strategy", ["rss", "rwa"])
+def test_safe_over_zenoh_at_high_demand(strategy):
+    cfg = RunConfig(strategy=strategy, rate_veh_per_lane_h=800, duration_s=180, seed=4, agents=2, max_drain_s=0)
     rec = run_distributed(cfg)
     assert rec.safety.verdict()["safe"], rec.safety.verdict()

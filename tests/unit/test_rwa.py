@@ -1,0 +1,141 @@
+"""RWA's areas (paper eqs. 1–3), the virtual vehicle mapping, and the cases of Fig. 4 and Fig. 5,
+on pure functions that need no bus."""
+
+import numpy as np
+import pytest
+
+from shared.conflicts import conflict_table
+from shared.geometry import footprint_corners, rectangles_overlap
+from shared.messages import V2X, VehicleRecord as R
+from shared.perception import Perception
+from shared.strategies import Ego
+from shared.strategies.rwa import ROW_REPLY, ROW_REQUEST, NO_CONFLICT, RwaMemory, RwaStrategy
+from shared.strategies.rwa_areas import Area, classify, f_front, f_front_plus_n, f_rear, f_same_intention
+
+
+def test_area_lengths_by_hand(params):
+    # eq. 1 with v_A = 5, v_B = 10: 10·1 + 100/12 - 25/12 = 16.25
+    assert f_same_intention(5.0, 10.0, params) == pytest.approx(16.25)
+    # eq. 2: v_B²/(2·2) - v_A²/(2·6)
+    assert f_rear(10.0, 10.0, params) == pytest.approx(25 - 100 / 12)
+    assert f_rear(10.0, 5.0, params) == 0.0  # 6.25 - 8.33 < 0
+    # eq. 3 with v_A = 10, v_B = 5: 10 + 100/4 - 25/12 = 32.9167; F_front: 10 + 100/12 - 25/12 = 16.25
+    assert f_front_plus_n(10.0, 5.0, params) == pytest.approx(10 + 25 - 25 / 12)
+    assert f_front(10.0, 5.0, params) == pytest.approx(16.25)
+    # so the negotiation area is v_A²/(2·2) - v_A²/(2·6) = 16.67 m long
+    assert f_front_plus_n(10.0, 5.0, params) - f_front(10.0, 5.0, params) == pytest.approx(25 - 100 / 12)
+
+
+# Zones chosen so that the mapping is easy to follow by hand: both zones start at 200, A's is 5 m
+# long and B's 3 m, so B' sits exactly where B is, A's (zone) rear is s_A - 5 and B''s is s_B' - 3.
+ZA, ZB = (200.0, 205.0), (200.0, 203.0)
+
+
+@pytest.mark.parametrize(
+    "s_b, expected, gap",
+    [
+        (184.5, Area.FORBIDDEN_REAR, 0.5),  # behind A's rear (185) by 0.5 < F_rear + g0 = 0 + 1
+        (180.0, Area.FREE_REAR, 5.0),  # 5 m behind: free
+        (188.0, Area.OVERLAP, 0.0),  # alongside A: forbidden
+        (203.0, Area.FORBIDDEN_FRONT, 10.0),  # rear 10 m ahead of A's front < F_front + g0 = 17.25
+        (213.0, Area.NEGOTIATION, 20.0),  # 17.25 <= 20 < F_front + N + g0 = 33.92
+        (233.0, Area.FREE_FRONT, 40.0),
+    ],
+)
+def test_fig5_different_intentions(params, s_b, expected, gap):
+    area, g = classify(190.0, 10.0, ZA, s_b, 5.0, ZB, same_intention=False, p=params)
+    assert area == expected
+    assert g == pytest.approx(gap)
+
+
+@pytest.mark.parametrize("s_b, expected", [(175.0, Area.FORBIDDEN_REAR), (165.0, Area.FREE_REAR)])
+def test_fig4_same_intention(params, s_b, expected):
+    # A at 5 m/s, B at 10 m/s behind: eq. 1 asks 16.25 + g0 = 17.25 m behind A's rear (185)
+    area, _ = classify(190.0, 5.0, ZA, s_b, 10.0, ZB, same_intention=True, p=params)
+    assert area == expected
+
+
+def test_point_mapping_would_collide_zone_mapping_does_not(params, world):
+    """Why rowsim maps at the conflict zone (docs/model.md): N straight against E straight."""
+    c = conflict_table(params)[((1, "S"), (3, "S"))]
+    pa, pb = world.path(1, "S"), world.path(3, "S")
+    L, W = params.vehicle_length_m, params.vehicle_width_m
+
+    def overlap(sa, sb):
+        ra = footprint_corners(*pa.body_pose([sa]), L, W)
+        rb = footprint_corners(*pb.body_pose([sb]), L, W)
+        return bool(rectangles_overlap(ra, rb)[0])
+
+    # point mapping keeps B's distance to its point at most A's distance past its own, less L + g0:
+    # as both cross at the same speed, the bodies overlap part way through (worst about 0.4 m deep)
+    steps = np.arange(0.0, 2.0, 0.05)
+    point = [overlap(c.a_point_s + L + params.standstill_gap_m + d - 0.9, c.b_point_s - 0.9 + d) for d in steps]
+    assert any(point)
+    # zone mapping: B reaches its zone entry only when A's front leaves A's zone; in lockstep
+    # from there on they never touch
+    assert not any(overlap(c.a_interval[1] + d, c.b_interval[0] + d) for d in steps)
+
+
+@pytest.fixture(scope="module")
+def rwa(world):
+    return RwaStrategy(world)
+
+
+def test_pair_outcomes(rwa, params):
+    """Fig. 5 on a real crossing: A goes straight from W (lane 7), B turns left from S (lane 5)."""
+    c = rwa.conflict(7, "S", 5, "L")
+    a_lo, a_hi = c.a_interval
+    b_lo, b_hi = c.b_interval
+    s_a, v_a, v_b = 100.0, 10.0, 5.0  # far enough out that neither is committed to its zone
+    a = (7, "S", s_a, v_a)
+
+    def b_at(image_front):  # put B so that its image's front is at image_front on A's path
+        return (5, "L", b_lo + (image_front - a_lo), v_b)
+
+    len_a, len_b = a_hi - a_lo, b_hi - b_lo
+    rear = s_a - len_a
+    cases = {
+        "forbidden_rear": (b_at(rear - 0.5), 1),  # A first: B yields
+        "free_rear": (b_at(rear - 30), 1),  # A first, nothing binds yet
+        "forbidden_front": (b_at(s_a + len_b + 5), 1),  # ahead but A could not stop: B yields
+        "negotiation": (b_at(s_a + len_b + 25), 1),  # A first until B's request is answered
+        "free_front": (b_at(s_a + len_b + 45), 2),  # B is far ahead (F_front + N + g0 = 33.9): B first
+    }
+    for how, (b, first) in cases.items():
+        # decided by B (vehicle 2) or by A (vehicle 1): the same verdict
+        assert rwa.decide_pair(1, a, 2, b) == (first, how), how
+        assert rwa.decide_pair(2, b, 1, a) == (first, how), how
+    # a vehicle that can no longer stop before its zone goes first whatever its priority
+    late_b = (5, "L", b_lo - 1.0, 5.0)
+    assert rwa.decide_pair(1, a, 2, late_b) == (2, "committed")
+    # no conflict, nothing to decide: a right turn from N and a straight from S
+    assert rwa.decide_pair(1, (1, "R", 150.0, 5.0), 2, (5, "S", 150.0, 10.0)) == (NO_CONFLICT, "none")
+
+
+class FixedDraw:
+    def __init__(self, value):
+        self.value = value
+
+    def random(self):
+        return self.value
+
+
+def test_negotiation_request_granted_or_refused(rwa, world):
+    """A (owner, lane 7 straight, 17 m from its line) receives B's request and draws from its own
+    stream: below 0.5 it grants (B goes first and A keeps the gap to B'), else it refuses."""
+    a = R(1, 7, "S", 180.0, 10.0, 0.0, None)
+    b = R(2, 5, "L", 170.0, 5.0, 0.0, None)
+    view = Perception([a, b], world)
+    ego = Ego(1, world.path(7, "S"), 180.0, 10.0, 20.0, 200)
+    inbox = [V2X(ROW_REQUEST, 199, 2, (1,), 0, ())]
+    outcome = {}
+    for draw in (0.3, 0.7):
+        d = rwa.decide(ego, view, inbox, RwaMemory(intents={2: "L"}), FixedDraw(draw))
+        granted = draw < 0.5
+        assert [(m.kind, m.receivers, m.body) for m in d.messages] == [(ROW_REPLY, (2,), (granted,))]
+        rel = d.memory.relations[2]
+        assert rel.first == (2 if granted else 1) and rel.area == ("granted" if granted else "refused")
+        outcome[granted] = d.accel_mps2
+    assert outcome[False] == pytest.approx(2.0)  # refused: A keeps the right of way and drives on
+    # granted: A must now be able to wait for B, 17 m out at 10 m/s: it brakes, at least comfortably
+    assert -6.0 <= outcome[True] <= -2.0
