@@ -8,7 +8,8 @@ inbound lane never conflict (that is car following).
 How a pair is decided. The asker (the *decider*) holds both intentions and sees both positions.
 No conflict in the footprint-derived table → nothing to do. Otherwise:
 
-1. a vehicle that can no longer stop before its conflict zone, braking hard, goes first;
+1. a vehicle already in the junction goes first over one that is not; then a vehicle that can
+   no longer stop before its conflict zone, braking hard, goes first;
 2. else priority A over B — straight > left > right; closer to the conflict point; lanes 3 and 7
    before 1 and 5 — and B is mapped onto A's path as B' (:mod:`.rwa_areas`): in a forbidden area
    B yields; in A's free area ahead of it B goes first; in A's free area behind it B follows
@@ -28,9 +29,10 @@ lane) are in the junction at once.
 
 Deadlock. Pairwise orders can form a cycle (three heads, each yielding to the next), and then
 they all stand. Among the lane heads that have stood still for ``rwa_deadlock_wait_s``, the one
-standing longest goes first over the other standing ones — every vehicle sees the same frame, so
-all agree, and no moving vehicle is ever asked to yield by it — and the break is recorded on its
-junction entry.
+standing longest (every vehicle sees the same frame) takes the right of way over the other
+standing ones and tells each of them (``row_override``); no moving vehicle is ever asked to yield
+by it, and a standing one loses at most one tick before it hears. The break is recorded on the
+winner's junction entry.
 """
 
 from __future__ import annotations
@@ -56,6 +58,7 @@ ROW_ASSIGN = "row_assign"
 ROW_REQUEST = "row_request"
 ROW_REPLY = "row_reply"
 RELEASE = "release"
+ROW_OVERRIDE = "row_override"  # a deadlock break: the sender goes first
 NO_CONFLICT = -1
 
 
@@ -64,7 +67,8 @@ class Relation:
     """The order of one conflicting pair, as this vehicle knows it."""
 
     first: int  # vehicle id that goes first, or NO_CONFLICT
-    area: str  # how it was decided: an Area value, "committed", "granted", "refused", "none", "deadlock"
+    #: how it was decided: an Area value, "in_junction", "committed", "granted", "refused", "none", "deadlock"
+    area: str
     pending: bool = False  # a request or its answer is on its way: the first above is provisional
     cleared: bool = False  # the first has left its conflict zone: the pair is over
 
@@ -106,6 +110,12 @@ class RwaStrategy:
         if c is None:
             return NO_CONFLICT, "none"
         p = self.params
+        # a vehicle already past its stop line goes first: it may have moved on since the frame
+        # this is decided on, while a lane head not yet settled can always stop at its line
+        my_in = my[2] > self.world.path(my[0], my[1]).s_entry + 1e-9
+        its_in = its[2] > self.world.path(its[0], its[1]).s_entry + 1e-9
+        if my_in != its_in:
+            return (me if my_in else other), "in_junction"
         my_commit = self.committed_to_zone(my[2], my[3], c.a_interval[0])
         its_commit = self.committed_to_zone(its[2], its[3], c.b_interval[0])
         if my_commit != its_commit:
@@ -213,6 +223,8 @@ class RwaStrategy:
                 relations[x] = Relation(me if granted else x, "granted" if granted else "refused")
             elif m.kind == RELEASE and x in relations:
                 relations[x] = replace(relations[x], cleared=True)
+            elif m.kind == ROW_OVERRIDE:
+                relations[x] = Relation(x, "deadlock")
 
         # 2. pairs this vehicle decides
         mine = (path.lane_in, path.movement, ego.s_m, ego.speed_mps)
@@ -259,12 +271,14 @@ class RwaStrategy:
             resolved = all(x in relations and not relations[x].pending for x in partners)
             winner, standing = self.deadlock_winner(view, ego.t_s)
         note = ""
-        if winner is not None and me in standing:
-            for x, rel in relations.items():
-                if (x == winner or (me == winner and x in standing)) and rel.binds and rel.first != winner:
-                    relations[x] = Relation(winner, "deadlock")
-                    if me == winner:
-                        note = "deadlock_break"
+        if winner == me:  # the winner goes first over the standing partners, and tells them
+            for x, rel in list(relations.items()):
+                if x in standing and rel.binds and rel.first != me:
+                    relations[x] = Relation(me, "deadlock")
+                    out.append(_reply(ROW_OVERRIDE, x))
+                    note = "deadlock_break"
+            if note:
+                resolved = all(x in relations and not relations[x].pending for x in partners)
 
         # 5. acceleration
         accel = p.accel_max_mps2
