@@ -49,8 +49,8 @@ def test_rwa_passing_order_and_messages():
         (203, 2, "intent_reply", (1,), ("R",)),
         (203, 3, "intent_reply", (1,), ("S",)),
         (203, 3, "intent_reply", (2,), ("S",)),
-        # 0 is in the junction and cannot stop: it goes first
-        (204, 1, "row_assign", (0,), (0, "committed")),
+        # 0 is already in the junction: it goes first
+        (204, 1, "row_assign", (0,), (0, "in_junction")),
         # left before right; 2's image lies alongside 1: forbidden, 2 yields
         (204, 1, "row_assign", (2,), (1, "overlap")),
         # straight before left; 1's image is far behind 3: free, 3 first, nothing binds
