@@ -232,6 +232,15 @@ def decode(payload: bytes) -> Tick | Frame | V2X | End:
     return End(_int(last, "last_tick"), drained, tuple(_int(q, "queued vehicle") for q in _seq(queued, "queued")))
 
 
+def decode_or_log(payload: bytes, topic: str, log) -> "Tick | Frame | V2X | End | None":
+    """:func:`decode`, or None after logging why the payload on ``topic`` is not a message."""
+    try:
+        return decode(payload)
+    except MessageError as exc:
+        log.warning("dropped a malformed message on %s: %s", topic, exc)
+        return None
+
+
 class Topics:
     """Key expressions of one run on the bus."""
 

@@ -17,7 +17,7 @@ import msgpack
 
 from .bus import Delivery
 from .geometry import World
-from .messages import End, Frame, MessageError, Tick, Topics, V2X, decode
+from .messages import End, Frame, Tick, Topics, V2X, decode_or_log
 from .metrics import VehicleRow
 from .params import RunConfig
 from .safety import SafetyChecker
@@ -86,11 +86,9 @@ class Recorder:
     def handle(self, d: Delivery) -> None:
         if d.alive is not None:
             return
-        try:
-            msg = decode(d.payload)
-        except MessageError as exc:
+        msg = decode_or_log(d.payload, d.topic, log)
+        if msg is None:
             self.malformed += 1
-            log.warning("malformed message on %s: %s", d.topic, exc)
             return
         size = len(d.payload)
         if isinstance(msg, V2X):

@@ -15,7 +15,7 @@ import logging
 from shared.bus import Bus, Delivery
 from shared.demand import Arrival, generate
 from shared.geometry import World
-from shared.messages import ArrivalInfo, End, Frame, MessageError, Spawn, Tick, Topics, decode, encode
+from shared.messages import ArrivalInfo, End, Frame, Spawn, Tick, Topics, decode_or_log, encode
 from shared.params import RunConfig
 from shared.point_queue import PointQueues
 
@@ -60,11 +60,9 @@ class ClockCore:
             if self.tick is None and len(self.alive) >= self.expect_hosts:
                 self._send_tick(1, [], 0)
             return
-        try:
-            msg = decode(d.payload)
-        except MessageError as exc:
+        msg = decode_or_log(d.payload, d.topic, log)
+        if msg is None:
             self.malformed += 1
-            log.warning("dropped a malformed message on %s: %s", d.topic, exc)
             return
         if not isinstance(msg, Frame) or self.tick is None or self.done:
             return

@@ -14,7 +14,7 @@ from collections import defaultdict
 
 from shared.bus import Bus, Delivery
 from shared.geometry import World
-from shared.messages import End, Frame, MessageError, Tick, Topics, V2X, decode, encode
+from shared.messages import End, Frame, Tick, Topics, V2X, decode_or_log, encode
 from shared.params import RunConfig
 from shared.perception import Perception
 from shared.strategies import make_strategy
@@ -50,11 +50,9 @@ class AgentHost:
     def handle(self, d: Delivery) -> None:
         if d.alive is not None:
             return
-        try:
-            msg = decode(d.payload)
-        except MessageError as exc:
+        msg = decode_or_log(d.payload, d.topic, log)
+        if msg is None:
             self.malformed += 1
-            log.warning("dropped a malformed message on %s: %s", d.topic, exc)
             return
         if isinstance(msg, Tick):
             self.ticks.setdefault(msg.tick, msg)
