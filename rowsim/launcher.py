@@ -93,6 +93,12 @@ def _record(bus, rec: Recorder, procs: list[subprocess.Popen], progress: bool, s
         if time.monotonic() - last_change > stall_timeout_s:
             raise RunFailed(f"no tick completed for {stall_timeout_s:.0f} s (last: tick {rec.last_tick})")
     bar.close()
+    # V2X messages of the last tick may still be on their way (no order across publishers)
+    deadline = time.monotonic() + 5.0
+    while rec.v2x_observed < rec.v2x_reported and time.monotonic() < deadline:
+        d = bus.receive(timeout_s=0.2)
+        if d is not None:
+            rec.handle(d)
     for p in procs:
         try:
             p.wait(timeout=15)

@@ -27,12 +27,16 @@ class Progress:
         rec, cfg = self.rec, self.rec.config
         exited = sum(1 for r in rec.vehicles.values() if r.exit_s is not None)
         wall = now - self.t0
-        phase = "demand" if rec.t_s <= cfg.duration_s else "draining"
         speed = rec.t_s / wall if wall > 0 else 0.0
-        eta = (cfg.duration_s - rec.t_s) / speed if speed > 0 and rec.t_s < cfg.duration_s else 0.0
+        if rec.t_s < cfg.duration_s:
+            left = f"~{(cfg.duration_s - rec.t_s) / speed:4.0f} s left" if speed > 0 else ""
+            phase = "demand"
+        else:  # how long the drain takes is not known in advance
+            left = f"draining, at most {cfg.duration_s + cfg.max_drain_s - rec.t_s:5.0f} simulated s more"
+            phase = "drain"
         self.stream.write(
             f"\r  t = {rec.t_s:7.1f} s ({phase})  on road {rec.on_road:4d}  arrived {len(rec.vehicles):5d}"
-            f"  exited {exited:5d}  {speed:6.0f}× real time  ~{eta:4.0f} s left   "
+            f"  exited {exited:5d}  {speed:6.0f}× real time  {left}   "
         )
         self.stream.flush()
 

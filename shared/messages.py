@@ -7,7 +7,7 @@ crashing a service or skewing a result.
 
 Channels (see ``topics``):
 
-* control — :class:`Tick` (clock → all) and :class:`End`; never counted as V2X;
+* control — :class:`RunInfo`, :class:`Tick` (clock → all) and :class:`End`; never counted as V2X;
 * sensing — :class:`Frame`, one per agent process per tick: the true state of the vehicles it
   hosts, which the simulated sensors of every vehicle read (and which doubles as the process's
   "tick done" report to the clock); counted apart from V2X;
@@ -48,6 +48,7 @@ class VehicleEvent(NamedTuple):
     kind: str  # "enter_junction" | "exit"
     t_s: float  # when, interpolated inside the tick
     detail: str  # free text, e.g. "lane_order_tie" for an RSS entry won on the final tie-break
+    value: float  # for "exit": the delay the agent computed for itself (s); else 0
 
 
 class ArrivalInfo(NamedTuple):
@@ -105,6 +106,14 @@ class V2X:
 
 
 @dataclass(frozen=True)
+class RunInfo:
+    """Published by the clock before tick 1: what the run is, so that a watcher can follow it."""
+
+    config_json: str  # RunConfig.to_dict() as JSON
+    expect_hosts: int
+
+
+@dataclass(frozen=True)
 class End:
     """The run is over after tick ``last_tick``."""
 
@@ -113,13 +122,13 @@ class End:
     queued: tuple[int, ...]  # vehicles still in a point queue
 
 
-_CODES = {Tick: 1, Frame: 2, V2X: 3, End: 4}
+_CODES = {Tick: 1, Frame: 2, V2X: 3, End: 4, RunInfo: 5}
 _TYPES = {v: k for k, v in _CODES.items()}
 _MOVEMENTS = ("S", "L", "R")
 _LANES = (1, 3, 5, 7)
 
 
-def encode(msg: Tick | Frame | V2X | End) -> bytes:
+def encode(msg: "Tick | Frame | V2X | End | RunInfo") -> bytes:
     """Bytes of a message, as sent on the bus."""
     code = _CODES.get(type(msg))
     if code is None:
@@ -173,8 +182,10 @@ def _record(r) -> VehicleRecord:
 
 
 def _event(e) -> VehicleEvent:
-    _seq(e, "vehicle event", 4)
-    return VehicleEvent(_int(e[0], "vehicle_id"), _str(e[1], "kind"), _num(e[2], "t_s"), _str(e[3], "detail"))
+    _seq(e, "vehicle event", 5)
+    return VehicleEvent(
+        _int(e[0], "vehicle_id"), _str(e[1], "kind"), _num(e[2], "t_s"), _str(e[3], "detail"), _num(e[4], "value")
+    )
 
 
 def _arrival(a) -> ArrivalInfo:
@@ -226,6 +237,9 @@ def decode(payload: bytes) -> Tick | Frame | V2X | End:
             _str(kind, "kind"), _int(tick, "tick"), _int(sender, "sender"),
             tuple(_int(r, "receiver") for r in _seq(receivers, "receivers")), _int(seq, "seq"), _seq(body, "body"),
         )
+    if cls is RunInfo:
+        cfg, n = fields
+        return RunInfo(_str(cfg, "config_json"), _int(n, "expect_hosts"))
     last, drained, queued = fields
     if not isinstance(drained, bool):
         raise MessageError(f"drained must be a boolean, got {drained!r}")
@@ -250,6 +264,7 @@ class Topics:
         self.root = f"rowsim/{run_id}"
         self.tick = f"{self.root}/tick"
         self.end = f"{self.root}/end"
+        self.info = f"{self.root}/info"
         self.frames = f"{self.root}/frame"
         self.v2x = f"{self.root}/v2x"
         self.alive = f"{self.root}/alive"

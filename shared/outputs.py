@@ -52,6 +52,7 @@ def build_summary(rec: Recorder, wall_s: float | None = None, transport: str = "
         # wire-level frames and ticks: these depend on the number of agent processes
         "transport_messages": {k: c.to_dict(with_receivers=False) for k, c in sorted(rec.transport.items())},
         "malformed_messages": rec.malformed,
+        "checks": rec.checks(),
         "agents": cfg.agents,
         "transport": transport,
         "wall_s": None if wall_s is None else round(wall_s, 3),

@@ -17,7 +17,7 @@ import msgpack
 
 from .bus import Delivery
 from .geometry import World
-from .messages import End, Frame, Tick, Topics, V2X, decode_or_log
+from .messages import End, Frame, RunInfo, Tick, Topics, V2X, decode_or_log
 from .metrics import VehicleRow
 from .params import RunConfig
 from .safety import SafetyChecker
@@ -69,6 +69,10 @@ class Recorder:
         self._frames: dict[int, dict[str, tuple[Frame, int]]] = defaultdict(dict)
         self.end: End | None = None
         self.last_tick = 0  # last tick fully processed
+        self.info: RunInfo | None = None
+        # cross-checks: what the agents say against what this recorder saw or recomputes
+        self.v2x_reported = 0  # sum of the frames' v2x_sent
+        self.delay_mismatches: list[tuple[int, float, float]] = []  # (vehicle, reported, recomputed)
         self.on_road = 0
         self.notes: dict[str, int] = defaultdict(int)  # junction entries decided by a tie-break, deadlock break
 
@@ -108,7 +112,28 @@ class Recorder:
             self.transport["end"].messages += 1
             self.transport["end"].bytes += size
             self.end = msg
+        elif isinstance(msg, RunInfo):
+            self.transport["info"].messages += 1
+            self.transport["info"].bytes += size
+            self.info = msg
         self._advance()
+
+    @property
+    def v2x_observed(self) -> int:
+        return sum(c.messages for c in self.v2x.values())
+
+    def checks(self) -> dict:
+        """Cross-checks of a finished run: counts seen on the wire against what agents reported,
+        delays recomputed here against the agents' own."""
+        ok = self.v2x_observed == self.v2x_reported and not self.delay_mismatches and self.malformed == 0
+        return {
+            "ok": ok,
+            "v2x_observed": self.v2x_observed,
+            "v2x_reported": self.v2x_reported,
+            "delay_mismatches": len(self.delay_mismatches),
+            "first_delay_mismatches": [list(m) for m in self.delay_mismatches[:10]],
+            "malformed_messages": self.malformed,
+        }
 
     def _advance(self) -> None:
         while True:
@@ -140,6 +165,7 @@ class Recorder:
             self.transport["frame"].bytes += size
             self.sensing.messages += len(frame.records)
             self.sensing.bytes += sum(len(packb(r)) for r in frame.records)
+            self.v2x_reported += frame.v2x_sent
             records.extend(frame.records)
             for ev in frame.events:
                 row = self.vehicles.get(ev.vehicle_id)
@@ -147,6 +173,8 @@ class Recorder:
                     continue
                 if ev.kind == "exit":
                     row.exit_s = ev.t_s
+                    if abs(row.delay_s - ev.value) > 1e-6 and len(self.delay_mismatches) < 1000:
+                        self.delay_mismatches.append((ev.vehicle_id, ev.value, row.delay_s))
                 elif ev.kind == "enter_junction":
                     row.enter_junction_s = ev.t_s
                     row.note = ev.detail

@@ -10,12 +10,13 @@ The run ends after the demand window once every vehicle has left, or after ``max
 
 from __future__ import annotations
 
+import json
 import logging
 
 from shared.bus import Bus, Delivery
 from shared.demand import Arrival, generate
 from shared.geometry import World
-from shared.messages import ArrivalInfo, End, Frame, Spawn, Tick, Topics, decode_or_log, encode
+from shared.messages import ArrivalInfo, End, Frame, RunInfo, Spawn, Tick, Topics, decode_or_log, encode
 from shared.params import RunConfig
 from shared.point_queue import PointQueues
 
@@ -58,6 +59,7 @@ class ClockCore:
             if d.alive is False and self.tick is not None and not self.done:
                 log.error("agent process %s disappeared during tick %d", host, self.tick.tick)
             if self.tick is None and len(self.alive) >= self.expect_hosts:
+                self.bus.publish(self.topics.info, encode(RunInfo(json.dumps(self.config.to_dict()), self.expect_hosts)))
                 self._send_tick(1, [], 0)
             return
         msg = decode_or_log(d.payload, d.topic, log)

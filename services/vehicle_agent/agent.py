@@ -69,12 +69,16 @@ class VehicleAgent:
         self.s, self.v, self.a = s1, v1, (v1 - v0) / dt
         events = []
         if s0 <= path.s_entry < s1:
-            events.append(VehicleEvent(self.vehicle_id, "enter_junction", _crossing(t_start, dt, s0, s1, path.s_entry), decision.note))
+            events.append(
+                VehicleEvent(self.vehicle_id, "enter_junction", _crossing(t_start, dt, s0, s1, path.s_entry), decision.note, 0.0)
+            )
         outbox = tuple(
             V2X(m.kind, tick, self.vehicle_id, m.receivers, seq, m.body) for seq, m in enumerate(decision.messages)
         )
         if s1 >= path.length:
-            events.append(VehicleEvent(self.vehicle_id, "exit", _crossing(t_start, dt, s0, s1, path.length), ""))
+            t_exit = _crossing(t_start, dt, s0, s1, path.length)
+            delay = (t_exit - self.arrival_s) - path.free_flow_s  # the agent's own figure, cross-checked
+            events.append(VehicleEvent(self.vehicle_id, "exit", t_exit, "", delay))
             return StepResult(None, tuple(events), outbox)
         if v1 <= p.stopped_speed_mps:
             if self.stopped_since is None:

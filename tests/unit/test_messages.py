@@ -4,7 +4,7 @@ import msgpack
 import pytest
 
 from shared.messages import (
-    ArrivalInfo, End, Frame, MessageError, SCHEMA_VERSION, Spawn, Tick, Topics, V2X, VehicleEvent, VehicleRecord,
+    ArrivalInfo, End, Frame, MessageError, RunInfo, SCHEMA_VERSION, Spawn, Tick, Topics, V2X, VehicleEvent, VehicleRecord,
     decode, encode,
 )
 
@@ -12,9 +12,10 @@ SAMPLES = [
     Tick(3, 0.30000000000000004, ("agent-0", "agent-1"), (ArrivalInfo(4, 5, "L", 0.21),),
          (Spawn(4, "agent-0", 5, "L", 0.21, 5.0),), 2, 0),
     Frame(3, "agent-1", (VehicleRecord(1, 3, "S", 12.5, 9.8, -2.0, None), VehicleRecord(2, 7, "R", 197.0, 0.0, 0.0, 12.3)),
-          (VehicleEvent(1, "exit", 0.25, ""),), 1),
+          (VehicleEvent(1, "exit", 0.25, "", 3.5),), 1),
     V2X("intent", 9, 4, (1, 2, 3), 0, ("L", 12.0)),
     End(12000, False, (5, 6)),
+    RunInfo('{"strategy": "rss"}', 2),
 ]
 
 
