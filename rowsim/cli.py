@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import sys
+import uuid
 import time
 from pathlib import Path
 
@@ -94,7 +96,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         if args.transport == "inprocess":
             from .inprocess import run_inprocess
 
-            rec = run_inprocess(config, keep_trace=trace, progress=progress)
+            rec = run_inprocess(config, keep_trace=trace, progress=progress, run_id=uuid.uuid4().hex[:12])
         else:
             from .launcher import run_distributed
 
@@ -107,6 +109,15 @@ def cmd_run(args: argparse.Namespace) -> int:
         return 1
     summary = build_summary(rec, wall_s=time.monotonic() - t0, transport=args.transport)
     write_outputs(out_dir, rec, summary)
+    if args.db:
+        from services.metrics_api.ingest import save_recorder
+        from services.metrics_api.store import Store
+
+        store = Store(args.db)
+        try:
+            save_recorder(store, rec.topics.root.split("/")[1], rec, source="rowsim-run", summary=summary)
+        finally:
+            store.close()
     print_summary(summary, out_dir)
     if not summary["safe"]["safe"]:
         print(
@@ -115,6 +126,17 @@ def cmd_run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return EXIT_UNSAFE
+    return 0
+
+
+def cmd_metrics_api(args: argparse.Namespace) -> int:
+    if not 0 < args.port < 65536:
+        print(f"rowsim metrics-api: error: port must be 1–65535, got {args.port}", file=sys.stderr)
+        return 2
+    from services.metrics_api.__main__ import main as serve
+
+    print(f"rowsim metrics API on http://{args.host}:{args.port}/api/v1/runs (store {args.db})", file=sys.stderr)
+    serve(args.port, args.db, args.connect, args.host, args.log_level)
     return 0
 
 
@@ -137,7 +159,18 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--no-trace", dest="trace", action="store_false")
     run.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a model parameter (repeatable)")
     run.add_argument("--quiet", action="store_true", help="no progress line")
+    run.add_argument("--db", default=os.environ.get("ROWSIM_DB", "runs/rowsim.sqlite"),
+                     help="also store the run in this SQLite file, for the metrics API (env ROWSIM_DB)")
+    run.add_argument("--no-db", dest="db", action="store_const", const=None, help="do not store the run")
     run.set_defaults(func=cmd_run)
+    api = sub.add_parser("metrics-api", help="the metrics service: REST over the stored runs, watching the bus")
+    api.add_argument("--port", type=int, default=8000)
+    api.add_argument("--host", default="127.0.0.1")
+    api.add_argument("--db", default=os.environ.get("ROWSIM_DB", "runs/rowsim.sqlite"), help="SQLite file (env ROWSIM_DB)")
+    api.add_argument("--connect", default=os.environ.get("ROWSIM_ZENOH"),
+                     help="Zenoh router endpoint to watch, e.g. tcp/127.0.0.1:7447 (env ROWSIM_ZENOH); none: serve the store only")
+    api.add_argument("--log-level", default="WARNING")
+    api.set_defaults(func=cmd_metrics_api)
     return ap
 
 

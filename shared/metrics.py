@@ -58,3 +58,30 @@ def summarize_vehicles(rows: list[VehicleRow], duration_s: float, end_s: float, 
 
 def per_vehicle(total: float, vehicles: int) -> float:
     return total / vehicles if vehicles else 0.0
+
+
+def breakdown(rows: list[VehicleRow], duration_s: float, end_s: float, drained: bool, key) -> dict[str, dict]:
+    """:func:`summarize_vehicles` for each group of vehicles, e.g. by lane or by movement."""
+    groups: dict[str, list[VehicleRow]] = {}
+    for r in rows:
+        groups.setdefault(str(key(r)), []).append(r)
+    return {k: summarize_vehicles(v, duration_s, end_s, drained) for k, v in sorted(groups.items())}
+
+
+def timeline(rows: list[VehicleRow], end_s: float, step_s: float = 60.0) -> list[dict]:
+    """Per simulated minute: arrivals, exits, and the mean delay of the vehicles that exited in it."""
+    n = int(end_s // step_s) + 1
+    out = [{"minute": i, "start_s": i * step_s, "arrived": 0, "exited": 0, "avg_delay_exited_s": None} for i in range(n)]
+    delays: list[list[float]] = [[] for _ in range(n)]
+    for r in rows:
+        i = int(r.arrival_s // step_s)
+        if i < n:
+            out[i]["arrived"] += 1
+        if r.exit_s is not None:
+            j = min(int(r.exit_s // step_s), n - 1)
+            out[j]["exited"] += 1
+            delays[j].append(r.delay_s)
+    for i, ds in enumerate(delays):
+        if ds:
+            out[i]["avg_delay_exited_s"] = fmean(ds)
+    return out

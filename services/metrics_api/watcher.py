@@ -1,0 +1,118 @@
+"""Watches every run on the bus and keeps the store up to date.
+
+The inbound side stays thin: each delivery is routed by run id to that run's
+:class:`~shared.recording.Recorder` — the same code that produces ``summary.json`` for
+``rowsim run`` — which counts what crossed the wire. A run becomes known from its ``RunInfo``;
+until then (at most ``max_early`` messages) its traffic is held back, and then replayed.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import threading
+import time
+from collections import defaultdict
+
+from shared.bus import Bus, Delivery
+from shared.messages import RunInfo, decode_or_log
+from shared.params import ConfigError, RunConfig
+from shared.recording import Recorder
+
+from .ingest import detailed_metrics, save_recorder
+from .store import Store
+
+log = logging.getLogger("rowsim.metrics_api")
+
+
+class Watcher:
+    def __init__(self, bus: Bus, store: Store, save_every_s: float = 1.0, max_early: int = 10000):
+        self.bus = bus
+        self.store = store
+        self.save_every_s = save_every_s
+        self.max_early = max_early
+        self.recorders: dict[str, Recorder] = {}
+        self._early: dict[str, list[Delivery]] = defaultdict(list)
+        self._saved: dict[str, float] = {}
+        self._counts: dict[str, int] = defaultdict(int)
+        self._lock = threading.Lock()
+        self.connected = False
+        self.stopped = threading.Event()
+
+    def start(self) -> None:
+        self.bus.subscribe("rowsim")
+        self.connected = True
+
+    # --- the bus side ---------------------------------------------------------------------------
+    def handle(self, d: Delivery) -> None:
+        parts = d.topic.split("/")
+        if d.alive is not None or len(parts) < 3 or parts[0] != "rowsim":
+            return
+        run_id, channel = parts[1], parts[2]
+        with self._lock:
+            self._counts[channel] += 1
+            rec = self.recorders.get(run_id)
+            if rec is None:
+                if channel != "info":
+                    early = self._early[run_id]
+                    if len(early) < self.max_early:
+                        early.append(d)
+                    return
+                rec = self._begin(run_id, d)
+                if rec is None:
+                    return
+                for e in self._early.pop(run_id, []):
+                    rec.handle(e)
+            rec.handle(d)
+            self._maybe_save(run_id, rec)
+
+    def _begin(self, run_id: str, d: Delivery) -> Recorder | None:
+        msg = decode_or_log(d.payload, d.topic, log)
+        if not isinstance(msg, RunInfo):
+            self._counts["malformed"] += 1
+            return None
+        try:
+            config = RunConfig.from_dict(json.loads(msg.config_json))
+        except (ValueError, TypeError) as exc:
+            log.warning("run %s announced a configuration that is not valid: %s", run_id, exc)
+            self._counts["malformed"] += 1
+            return None
+        rec = Recorder(config, run_id)
+        self.recorders[run_id] = rec
+        log.info("watching run %s (%s, λ = %g)", run_id, config.strategy, config.rate_veh_per_lane_h)
+        return rec
+
+    def _maybe_save(self, run_id: str, rec: Recorder) -> None:
+        now = time.monotonic()
+        if rec.done:
+            if rec.v2x_observed >= rec.v2x_reported or now - self._saved.get(run_id, now) > 5.0:
+                save_recorder(self.store, run_id, rec, source="watched", transport="zenoh")
+                del self.recorders[run_id]
+                self._saved.pop(run_id, None)
+            return
+        if now - self._saved.get(run_id, 0.0) >= self.save_every_s:
+            self._saved[run_id] = now
+            save_recorder(self.store, run_id, rec, source="watched", transport="zenoh")
+
+    def serve(self) -> None:
+        """Receive until :attr:`stopped` is set (run it in a thread beside the web server)."""
+        while not self.stopped.is_set():
+            d = self.bus.receive(timeout_s=0.2)
+            if d is not None:
+                try:
+                    self.handle(d)
+                except Exception:  # never let one run's trouble stop the service
+                    log.exception("failed to handle a message on %s", d.topic)
+                    self._counts["errors"] += 1
+
+    # --- what the API asks --------------------------------------------------------------------
+    def live_figures(self, run_id: str) -> dict | None:
+        with self._lock:
+            rec = self.recorders.get(run_id)
+            if rec is None:
+                return None
+            return {"run_id": run_id, "status": "running", **detailed_metrics(rec)}
+
+    def counters(self) -> dict[str, int]:
+        with self._lock:
+            return dict(self._counts)
