@@ -45,29 +45,36 @@ def service_commands(config: RunConfig, endpoint: str, run_id: str, log_level: s
 
 def run_distributed(
     config: RunConfig, keep_trace: bool = False, progress: bool = False, stall_timeout_s: float = 60.0,
-    port: int | None = None,
+    port: int | None = None, router_endpoint: str | None = None, run_id: str | None = None,
 ) -> Recorder:
-    """Play a run over Zenoh between separate processes; returns the recorder of this process."""
+    """Play a run over Zenoh between separate processes; returns the recorder of this process.
+
+    With ``router_endpoint`` the run joins a router that is already up (where a metrics service
+    may be watching); otherwise it starts its own on ``port`` (default: a free one).
+    """
     config.validate()
-    run_id = uuid.uuid4().hex[:12]
-    endpoint = f"tcp/127.0.0.1:{port or free_port()}"
+    run_id = run_id or uuid.uuid4().hex[:12]
+    endpoint = router_endpoint or f"tcp/127.0.0.1:{port or free_port()}"
     rec = Recorder(config, run_id, keep_trace=keep_trace)
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    router = subprocess.Popen(
-        [sys.executable, "-m", "services.router", "--listen", endpoint], env=env, stdout=subprocess.PIPE, text=True
-    )
+    router = None
+    if router_endpoint is None:
+        router = subprocess.Popen(
+            [sys.executable, "-m", "services.router", "--listen", endpoint], env=env, stdout=subprocess.PIPE, text=True
+        )
     procs: list[subprocess.Popen] = []
     try:
-        line = router.stdout.readline()  # the router says when it listens: a handshake, not a sleep
-        if "listening" not in line:
-            raise RunFailed(f"the Zenoh router did not start (exit code {router.poll()})")
+        if router is not None:
+            line = router.stdout.readline()  # the router says when it listens: a handshake, not a sleep
+            if "listening" not in line:
+                raise RunFailed(f"the Zenoh router did not start (exit code {router.poll()})")
         with ZenohBus(zenoh_config("client", connect=[endpoint])) as bus:
             rec.subscribe(bus)
             # subprocess execs a fresh interpreter at once: no Python-level fork of a session
             procs.extend(subprocess.Popen(cmd, env=env) for cmd in service_commands(config, endpoint, run_id))
             _record(bus, rec, procs, progress, stall_timeout_s)
     finally:
-        _stop([*procs, router])
+        _stop([*procs, *([router] if router is not None else [])])
     return rec
 
 
