@@ -212,13 +212,38 @@ class World:
             (lane, mv): Path(lane, mv, params) for lane in INBOUND_LANES for mv in MOVEMENTS
         }
         self._occupancy = {key: _junction_occupancy(path) for key, path in self.paths.items()}
+        self._divergence = {
+            (lane, a, b): _divergence(self.paths[(lane, a)], self.paths[(lane, b)])
+            for lane in INBOUND_LANES for a in MOVEMENTS for b in MOVEMENTS if a != b
+        }
 
     def path(self, lane_in: int, movement: str) -> Path:
         return self.paths[(lane_in, movement)]
 
+    def divergence(self, lane_in: int, ahead: str, behind: str) -> float:
+        """Front arc length past which a vehicle going ``ahead`` can no longer touch, with its
+        body, the path of a vehicle from the same lane going ``behind``; infinite when the two go
+        the same way (m). Until then it is the other's leader in car following."""
+        if ahead == behind:
+            return math.inf
+        return self._divergence[(lane_in, ahead, behind)]
+
     def junction_occupancy(self, lane_in: int, movement: str) -> tuple[float, float]:
         """Interval of front-bumper arc length over which the body touches the junction (m)."""
         return self._occupancy[(lane_in, movement)]
+
+
+def _divergence(ahead: Path, behind: Path, step_m: float = 0.05) -> float:
+    """Where ``ahead``'s body stops touching the corridor swept by bodies on ``behind``'s path."""
+    p = ahead.params
+    L, W = p.vehicle_length_m, p.vehicle_width_m
+    sa = np.arange(ahead.s_entry, ahead.s_exit + 2 * L, step_m)
+    sb = np.arange(behind.s_entry - L, behind.s_exit + 2 * L, step_m)
+    xa, ya, ha = ahead.body_pose(sa)
+    xb, yb, hb = behind.body_pose(sb)
+    i, j = np.nonzero((xa[:, None] - xb[None, :]) ** 2 + (ya[:, None] - yb[None, :]) ** 2 < L * L + W * W)
+    hit = rectangles_overlap(footprint_corners(xa, ya, ha, L, W)[i], footprint_corners(xb, yb, hb, L, W)[j])
+    return float(sa[i[hit]].max() + step_m) if hit.any() else ahead.s_entry
 
 
 def _junction_occupancy(path: Path, step_m: float = 0.01) -> tuple[float, float]:

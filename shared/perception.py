@@ -38,6 +38,7 @@ class Perception:
         self.length = p.vehicle_length_m
         self.records: dict[int, VehicleRecord] = {}
         inbound: dict[int, list[tuple[float, float, int]]] = {lane: [] for lane in INBOUND_LANES}
+        by_lane: dict[int, list[tuple[float, float, int, str]]] = {lane: [] for lane in INBOUND_LANES}
         outbound: dict[int, list[tuple[float, float, int]]] = {}
         occupants: list[int] = []
         heads: dict[int, LaneHead] = {}
@@ -48,6 +49,8 @@ class Perception:
             s = r.s_m
             if s - self.length < path.s_entry:  # rear still on the inbound lane
                 inbound[r.lane_in].append((s, r.speed_mps, r.vehicle_id))
+            if s < path.s_exit + self.length:  # not yet wholly on its outbound lane
+                by_lane[r.lane_in].append((s, r.speed_mps, r.vehicle_id, r.movement))
             if s >= path.s_exit:  # front on the outbound lane
                 outbound.setdefault(path.lane_out, []).append((path.outbound_coordinate(s), r.speed_mps, r.vehicle_id))
             lo, hi = world.junction_occupancy(r.lane_in, r.movement)
@@ -64,6 +67,9 @@ class Perception:
                     )
         for lst in inbound.values():
             lst.sort()
+        for lst in by_lane.values():
+            lst.sort()
+        self._by_lane = by_lane
         for lst in outbound.values():
             lst.sort()
         self._inbound = inbound
@@ -71,19 +77,35 @@ class Perception:
         self.junction_occupants: tuple[int, ...] = tuple(occupants)
         self.lane_heads: dict[int, LaneHead] = heads
 
+    def blocked(self, lane_in: int, s: float, within_m: float, standing_mps: float) -> bool:
+        """Whether a standing vehicle of the same inbound lane is within ``within_m`` ahead of a
+        front at ``s`` (rear to front), whatever its movement."""
+        lst = self._by_lane[lane_in]
+        for s_a, v_a, _, _ in lst[bisect.bisect_right(lst, (s, float("inf"), 1 << 62, "")):]:
+            if s_a - self.length - s > within_m:
+                return False
+            if v_a <= standing_mps:
+                return True
+        return False
+
     def leader(self, lane_in: int, movement: str, s: float) -> tuple[float, float, int] | None:
         """Nearest vehicle ahead on the path (lane_in, movement) of a front bumper at ``s``.
 
         Returns (leader's front in this path's arc length, its speed, its id). Candidates are the
-        vehicles of the same inbound lane whose rear is still on it, and the vehicles whose front
-        is on this path's outbound lane: the two stretches a sensor attributes to the path.
+        vehicles of the same inbound lane whose bodies can still touch this path — the whole way
+        for the same movement, until its turn has carried it clear (``World.divergence``, from the
+        footprints) for another — measured along the shared arc length, and the vehicles whose
+        front is on this path's outbound lane, measured along that lane. A sensor sees both from
+        positions and headings alone.
         """
         path = self.world.path(lane_in, movement)
         best = None
-        lst = self._inbound[lane_in]
-        i = bisect.bisect_right(lst, (s, float("inf"), 1 << 62))
-        if i < len(lst):
-            best = lst[i]
+        lst = self._by_lane[lane_in]
+        for k in range(bisect.bisect_right(lst, (s, float("inf"), 1 << 62, "")), len(lst)):
+            s_a, v_a, vid, mv_a = lst[k]
+            if s_a < self.world.divergence(lane_in, mv_a, movement):  # its body can still touch my path
+                best = (s_a, v_a, vid)
+                break
         out = self._outbound.get(path.lane_out)
         if out:
             u = path.outbound_coordinate(s)

@@ -28,10 +28,13 @@ stop at its stop line. At most ``rwa_max_streams`` streams (a stream: the vehicl
 lane) are in the junction at once.
 
 Deadlock. Pairwise orders can form a cycle (three heads, each yielding to the next), and then
-they all stand. Among the lane heads that have stood still for ``rwa_deadlock_wait_s``, the one
-standing longest (every vehicle sees the same frame) takes the right of way over the other
+they all stand. Among the lane heads that have stood still for ``rwa_deadlock_wait_s`` and are not
+stuck right behind a standing vehicle of their own lane, the one standing longest (every vehicle
+sees the same frame) takes the right of way over the other
 standing ones and tells each of them (``row_override``); no moving vehicle is ever asked to yield
-by it, and a standing one loses at most one tick before it hears. The break is recorded on the
+by it. One that started to move in the very tick of the break, and is past its line when it
+hears, refuses (``row_override_refused``) and keeps going first; the winner, barely off its line,
+yields when it hears. The break is recorded on the
 winner's junction entry.
 """
 
@@ -59,6 +62,7 @@ ROW_REQUEST = "row_request"
 ROW_REPLY = "row_reply"
 RELEASE = "release"
 ROW_OVERRIDE = "row_override"  # a deadlock break: the sender goes first
+OVERRIDE_REFUSED = "row_override_refused"  # the receiver had already entered the junction
 NO_CONFLICT = -1
 
 
@@ -171,21 +175,33 @@ class RwaStrategy:
         hard = kin.max_accel_for_bound(ego.s_m, ego.speed_mps, bound, 1 / (2 * p.brake_max_mps2), 0.0, const, p.dt_s, p.brake_max_mps2)
         return min(-p.brake_min_mps2, hard)
 
+    def _moving_inside(self, view: Perception, vid: int) -> bool:
+        r = view.records.get(vid)
+        if r is None:
+            return True  # gone: nothing to wait for
+        return r.s_m > self.world.path(r.lane_in, r.movement).s_entry + 1e-9 and r.speed_mps > self.params.stopped_speed_mps
+
     def deadlock_winner(self, view: Perception, t_s: float) -> tuple[int | None, frozenset[int]]:
         """The lane head that has stood longest, and the heads standing for ``rwa_deadlock_wait_s``.
 
         Among standing heads the winner goes first over the others; a moving vehicle is never
         asked to yield by this, so the rule is safe whatever the relations were.
         """
-        wait = self.params.rwa_deadlock_wait_s
+        p = self.params
         standing = [
             h for h in view.lane_heads.values()
-            if h.in_control_zone and h.stopped_since_s is not None and t_s - h.stopped_since_s >= wait
+            if h.in_control_zone and h.stopped_since_s is not None and t_s - h.stopped_since_s >= p.rwa_deadlock_wait_s
         ]
-        if len(standing) < 2:
+        # a head standing right behind a standing vehicle of its own lane could not move if it won
+        free = [
+            h for h in standing
+            if not view.blocked(h.lane_in, p.spawn_distance_m - p.junction_half_m - h.distance_m,
+                                p.standstill_gap_m + 1.0, p.stopped_speed_mps)
+        ]
+        if len(standing) < 2 or not free:
             return None, frozenset()
-        order = self.params.rss_lane_order
-        w = min(standing, key=lambda h: (h.stopped_since_s, order.index(h.lane_in)))
+        order = p.rss_lane_order
+        w = min(free, key=lambda h: (h.stopped_since_s, order.index(h.lane_in)))
         return w.vehicle_id, frozenset(h.vehicle_id for h in standing)
 
     def decide(self, ego: Ego, view: Perception, inbox: Sequence[V2X], memory: Any, rng: np.random.Generator) -> Decision:
@@ -224,7 +240,13 @@ class RwaStrategy:
             elif m.kind == RELEASE and x in relations:
                 relations[x] = replace(relations[x], cleared=True)
             elif m.kind == ROW_OVERRIDE:
-                relations[x] = Relation(x, "deadlock")
+                if ego.s_m > path.s_entry + 1e-9:  # too late: already inside, it goes first
+                    relations[x] = Relation(me, "in_junction")
+                    out.append(_reply(OVERRIDE_REFUSED, x))
+                else:
+                    relations[x] = Relation(x, "deadlock")
+            elif m.kind == OVERRIDE_REFUSED:
+                relations[x] = Relation(x, "in_junction")
 
         # 2. pairs this vehicle decides
         mine = (path.lane_in, path.movement, ego.s_m, ego.speed_mps)
@@ -291,7 +313,14 @@ class RwaStrategy:
                 if a is not None:
                     accel = min(accel, a)
         if before_line and not self.committed_to_zone(ego.s_m, ego.speed_mps, path.s_entry):
-            hold = not (is_head and resolved)
+            # a vehicle that still has to let someone go first waits at its line — it may follow
+            # into the junction only vehicles already in it and moving. Vehicles in the junction
+            # then only wait for ones that entered before them: no cycle can form inside it.
+            yields = any(
+                rel.binds and rel.first != me and not self._moving_inside(view, rel.first)
+                for rel in relations.values()
+            )
+            hold = not (is_head and resolved) or yields
             if not hold:  # at most rwa_max_streams streams in the junction
                 streams = {view.records[v].lane_in for v in view.junction_occupants} - {path.lane_in}
                 hold = len(streams) >= p.rwa_max_streams

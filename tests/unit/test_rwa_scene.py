@@ -61,11 +61,12 @@ def test_rwa_passing_order_and_messages():
         # each first vehicle tells its second when it has left the conflict zone
         (205, 0, "release", (3,), ()),
         (209, 0, "release", (1,), ()),
-        (219, 3, "release", (1,), ()),
+        (223, 3, "release", (1,), ()),
         (411, 1, "release", (2,), ()),
     ]
     assert order == [0, 3, 1, 2]
-    # 3 only waits for 0 to clear their crossing, not for the junction to empty as under RSS
+    # 3 follows 0 through the junction (eq. 1) once 0 is in it, instead of waiting for the
+    # junction to empty as under RSS
     rss, rss_order, rss_log = play("rss")
     assert rss_order == [0, 3, 1, 2] and rss_log == []
     assert rec.vehicles[3].delay_s < rss.vehicles[3].delay_s - 0.5
