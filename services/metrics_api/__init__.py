@@ -1,5 +1,4 @@
-"""The metrics service (FastAPI over the bus). Not built yet: see issue 5.
-
-Its aggregation will reuse :mod:`shared.recording` and :mod:`shared.metrics`, the same code that
-produces ``summary.json`` for ``rowsim run``.
+"""The metrics service: watches runs on the bus (``watcher``), keeps them in SQLite (``store``)
+and answers over REST (``app``). Its figures come from :mod:`shared.recording` and
+:mod:`shared.metrics`, the same code that writes ``summary.json`` for ``rowsim run``.
 """
