@@ -112,6 +112,17 @@ def accel_to_stop_before(s: float, v: float, s_stop: float, brake: float, p: Mod
     )
 
 
+def accel_to_stop_comfortably(s: float, v: float, bound: float, const: float, p: ModelParams) -> float:
+    """Largest acceleration that keeps a stop before ``bound`` possible (``const``: distance the
+    obstacle will still cover, as in :func:`max_accel_for_bound`): braking comfortably (b_min)
+    where that suffices, else at least comfortably and no harder than a stop at b_max needs."""
+    comfy = max_accel_for_bound(s, v, bound, 1.0 / (2.0 * p.brake_min_mps2), 0.0, const, p.dt_s, p.brake_max_mps2)
+    if comfy >= -p.brake_min_mps2:
+        return comfy
+    hard = max_accel_for_bound(s, v, bound, 1.0 / (2.0 * p.brake_max_mps2), 0.0, const, p.dt_s, p.brake_max_mps2)
+    return min(-p.brake_min_mps2, hard)
+
+
 def can_stop_before(s: float, v: float, s_stop: float, brake: float, tol: float = 1e-9) -> bool:
     """Whether braking at ``brake`` stops the front bumper at or before ``s_stop``."""
     return s + v * v / (2.0 * brake) <= s_stop + tol

@@ -54,13 +54,7 @@ def stop_line_accel(ego: Ego, world: World) -> float:
     Comfortable braking (b_min) where that suffices; otherwise the gentlest braking of at least
     b_min that keeps a hard stop (b_max) possible.
     """
-    p = world.params
-    s_stop = ego.path.s_entry
-    comfy = kin.accel_to_stop_before(ego.s_m, ego.speed_mps, s_stop, p.brake_min_mps2, p)
-    if comfy >= -p.brake_min_mps2:
-        return comfy
-    hard = kin.accel_to_stop_before(ego.s_m, ego.speed_mps, s_stop, p.brake_max_mps2, p)
-    return min(-p.brake_min_mps2, hard)
+    return kin.accel_to_stop_comfortably(ego.s_m, ego.speed_mps, ego.path.s_entry, 0.0, world.params)
 
 
 class RssStrategy:

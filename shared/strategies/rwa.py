@@ -145,7 +145,7 @@ class RwaStrategy:
         c = self.conflict(ego.path.lane_in, ego.path.movement, r.lane_in, movement)
         if c is None:
             return None
-        my_lo, (its_lo, its_hi) = c.a_interval[0], c.b_interval
+        my_lo, its_hi = c.a_interval[0], c.b_interval[1]
         if r.s_m >= its_hi:  # it has left the conflict zone
             return None
         s_f, v_f = kin.braking_advance(r.s_m, r.speed_mps, p.brake_max_mps2, p.dt_s)
@@ -156,24 +156,16 @@ class RwaStrategy:
                 p.reaction_time_s, v_f * v_f / (2 * p.brake_max_mps2), p.dt_s, p.brake_max_mps2,
             )
         else:  # eq. 2: keep B' behind A's rear by F_rear
-            follow = self._comfortable_bound(ego, rear_in_mine - p.standstill_gap_m, v_f * v_f / (2 * p.brake_max_mps2))
+            follow = kin.accel_to_stop_comfortably(
+                ego.s_m, ego.speed_mps, rear_in_mine - p.standstill_gap_m, v_f * v_f / (2 * p.brake_max_mps2), p
+            )
         # [rowsim] waiting at the edge of its own zone is as safe while the first is still in its
         # zone; a vehicle not yet in the junction waits at its stop line, never inside
         wait_at = my_lo - p.rwa_zone_margin_m
         if ego.s_m <= ego.path.s_entry + 1e-9:
             wait_at = min(wait_at, ego.path.s_entry)
-        wait_at_zone = self._comfortable_bound(ego, wait_at, 0.0)
+        wait_at_zone = kin.accel_to_stop_comfortably(ego.s_m, ego.speed_mps, wait_at, 0.0, p)
         return max(follow, wait_at_zone)
-
-    def _comfortable_bound(self, ego: Ego, bound: float, const: float) -> float:
-        """Largest acceleration that keeps a stop before ``bound`` (less ``const``) possible braking
-        comfortably where that suffices, and at least comfortably but no harder than needed else."""
-        p = self.params
-        comfy = kin.max_accel_for_bound(ego.s_m, ego.speed_mps, bound, 1 / (2 * p.brake_min_mps2), 0.0, const, p.dt_s, p.brake_max_mps2)
-        if comfy >= -p.brake_min_mps2:
-            return comfy
-        hard = kin.max_accel_for_bound(ego.s_m, ego.speed_mps, bound, 1 / (2 * p.brake_max_mps2), 0.0, const, p.dt_s, p.brake_max_mps2)
-        return min(-p.brake_min_mps2, hard)
 
     def _moving_inside(self, view: Perception, vid: int) -> bool:
         r = view.records.get(vid)
