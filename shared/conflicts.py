@@ -15,7 +15,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .geometry import INBOUND_LANES, MOVEMENTS, Path, World, footprint_corners, rectangles_overlap
+from .geometry import INBOUND_LANES, MOVEMENTS, Path, World, overlapping_samples
 from .params import ModelParams
 
 SAMPLE_M = 0.1  # sampling step along each path (m); intervals are rounded outward by one step
@@ -41,30 +41,18 @@ class Conflict:
         return Conflict(self.b, self.a, self.kind, self.b_interval, self.a_interval, self.b_point_s, self.a_point_s, self.point_xy)
 
 
-def _samples(path: Path, lo: float, hi: float):
-    s = np.arange(lo, hi + SAMPLE_M / 2, SAMPLE_M)
-    x, y, h = path.body_pose(s)
-    return s, x, y, h
+def _samples(lo: float, hi: float) -> np.ndarray:
+    return np.arange(lo, hi + SAMPLE_M / 2, SAMPLE_M)
 
 
 def _conflict(pa: Path, pb: Path, world: World) -> Conflict | None:
-    p = world.params
-    L, W = p.vehicle_length_m, p.vehicle_width_m
-    reach2 = L * L + W * W  # centres farther apart than two half-diagonals cannot overlap
+    L = world.params.vehicle_length_m
     # a over a generous stretch around the junction; b only where its body touches the junction
-    sa, xa, ya, ha = _samples(pa, pa.s_entry - L, world.junction_occupancy(pa.lane_in, pa.movement)[1] + 2 * L)
-    lo_b, hi_b = world.junction_occupancy(pb.lane_in, pb.movement)
-    sb, xb, yb, hb = _samples(pb, lo_b, hi_b)
-    d2 = (xa[:, None] - xb[None, :]) ** 2 + (ya[:, None] - yb[None, :]) ** 2
-    i, j = np.nonzero(d2 < reach2)
-    if len(i) == 0:
+    sa = _samples(pa.s_entry - L, world.junction_occupancy(pa.lane_in, pa.movement)[1] + 2 * L)
+    sb = _samples(*world.junction_occupancy(pb.lane_in, pb.movement))
+    ia, jb = overlapping_samples(pa, sa, pb, sb, margin=1e-9)
+    if len(ia) == 0:
         return None
-    ca = footprint_corners(xa, ya, ha, L, W)
-    cb = footprint_corners(xb, yb, hb, L, W)
-    hit = rectangles_overlap(ca[i], cb[j], margin=1e-9)
-    if not hit.any():
-        return None
-    ia, jb = i[hit], j[hit]
     a_int = (float(sa[ia].min() - SAMPLE_M), float(sa[ia].max() + SAMPLE_M))
     b_int = (float(sb[jb].min() - SAMPLE_M), float(sb[jb].max() + SAMPLE_M))
     if pa.lane_out == pb.lane_out:

@@ -233,17 +233,32 @@ class World:
         return self._occupancy[(lane_in, movement)]
 
 
+def overlapping_samples(
+    pa: Path, sa: np.ndarray, pb: Path, sb: np.ndarray, margin: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs (i, j) where the body with its front at ``sa[i]`` on ``pa`` overlaps the body
+    at ``sb[j]`` on ``pb``: centres pruned by distance first, then the separating-axis test."""
+    p = pa.params
+    L, W = p.vehicle_length_m, p.vehicle_width_m
+    xa, ya, ha = pa.body_pose(sa)
+    xb, yb, hb = pb.body_pose(sb)
+    # centres farther apart than two half-diagonals cannot overlap
+    i, j = np.nonzero((xa[:, None] - xb[None, :]) ** 2 + (ya[:, None] - yb[None, :]) ** 2 < L * L + W * W)
+    if len(i) == 0:
+        return i, j
+    hit = rectangles_overlap(
+        footprint_corners(xa, ya, ha, L, W)[i], footprint_corners(xb, yb, hb, L, W)[j], margin=margin
+    )
+    return i[hit], j[hit]
+
+
 def _divergence(ahead: Path, behind: Path, step_m: float = 0.05) -> float:
     """Where ``ahead``'s body stops touching the corridor swept by bodies on ``behind``'s path."""
-    p = ahead.params
-    L, W = p.vehicle_length_m, p.vehicle_width_m
+    L = ahead.params.vehicle_length_m
     sa = np.arange(ahead.s_entry, ahead.s_exit + 2 * L, step_m)
     sb = np.arange(behind.s_entry - L, behind.s_exit + 2 * L, step_m)
-    xa, ya, ha = ahead.body_pose(sa)
-    xb, yb, hb = behind.body_pose(sb)
-    i, j = np.nonzero((xa[:, None] - xb[None, :]) ** 2 + (ya[:, None] - yb[None, :]) ** 2 < L * L + W * W)
-    hit = rectangles_overlap(footprint_corners(xa, ya, ha, L, W)[i], footprint_corners(xb, yb, hb, L, W)[j])
-    return float(sa[i[hit]].max() + step_m) if hit.any() else ahead.s_entry
+    i, _ = overlapping_samples(ahead, sa, behind, sb)
+    return float(sa[i].max() + step_m) if len(i) else ahead.s_entry
 
 
 def _junction_occupancy(path: Path, step_m: float = 0.01) -> tuple[float, float]:

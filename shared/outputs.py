@@ -30,7 +30,7 @@ def build_summary(rec: Recorder, wall_s: float | None = None, transport: str = "
     end_s = rec.end.last_tick * cfg.model.dt_s
     rows = sorted(rec.vehicles.values(), key=lambda r: r.vehicle_id)
     traffic = summarize_vehicles(rows, cfg.duration_s, end_s, rec.end.drained)
-    v2x_msgs = sum(c.messages for c in rec.v2x.values())
+    v2x_msgs = rec.v2x_observed
     v2x_bytes = sum(c.bytes for c in rec.v2x.values())
     n = traffic["generated"]
     return {

@@ -37,7 +37,6 @@ class Perception:
         self.world = world
         self.length = p.vehicle_length_m
         self.records: dict[int, VehicleRecord] = {}
-        inbound: dict[int, list[tuple[float, float, int]]] = {lane: [] for lane in INBOUND_LANES}
         by_lane: dict[int, list[tuple[float, float, int, str]]] = {lane: [] for lane in INBOUND_LANES}
         outbound: dict[int, list[tuple[float, float, int]]] = {}
         occupants: list[int] = []
@@ -47,8 +46,6 @@ class Perception:
             self.records[r.vehicle_id] = r
             path = world.path(r.lane_in, r.movement)
             s = r.s_m
-            if s - self.length < path.s_entry:  # rear still on the inbound lane
-                inbound[r.lane_in].append((s, r.speed_mps, r.vehicle_id))
             if s < path.s_exit + self.length:  # not yet wholly on its outbound lane
                 by_lane[r.lane_in].append((s, r.speed_mps, r.vehicle_id, r.movement))
             if s >= path.s_exit:  # front on the outbound lane
@@ -65,23 +62,22 @@ class Perception:
                         committed=r.speed_mps**2 / (2 * p.brake_max_mps2) > dist + 1e-9,
                         in_control_zone=s >= cz_start,
                     )
-        for lst in inbound.values():
-            lst.sort()
-        for lst in by_lane.values():
+        for lst in (*by_lane.values(), *outbound.values()):
             lst.sort()
         self._by_lane = by_lane
-        for lst in outbound.values():
-            lst.sort()
-        self._inbound = inbound
         self._outbound = outbound
         self.junction_occupants: tuple[int, ...] = tuple(occupants)
         self.lane_heads: dict[int, LaneHead] = heads
 
+    def _ahead(self, lane_in: int, s: float) -> list[tuple[float, float, int, str]]:
+        """The vehicles of inbound lane ``lane_in`` with fronts beyond ``s``, nearest first."""
+        lst = self._by_lane[lane_in]
+        return lst[bisect.bisect_right(lst, (s, float("inf"), 1 << 62, "")):]
+
     def blocked(self, lane_in: int, s: float, within_m: float, standing_mps: float) -> bool:
         """Whether a standing vehicle of the same inbound lane is within ``within_m`` ahead of a
         front at ``s`` (rear to front), whatever its movement."""
-        lst = self._by_lane[lane_in]
-        for s_a, v_a, _, _ in lst[bisect.bisect_right(lst, (s, float("inf"), 1 << 62, "")):]:
+        for s_a, v_a, _, _ in self._ahead(lane_in, s):
             if s_a - self.length - s > within_m:
                 return False
             if v_a <= standing_mps:
@@ -100,9 +96,7 @@ class Perception:
         """
         path = self.world.path(lane_in, movement)
         best = None
-        lst = self._by_lane[lane_in]
-        for k in range(bisect.bisect_right(lst, (s, float("inf"), 1 << 62, "")), len(lst)):
-            s_a, v_a, vid, mv_a = lst[k]
+        for s_a, v_a, vid, mv_a in self._ahead(lane_in, s):
             if s_a < self.world.divergence(lane_in, mv_a, movement):  # its body can still touch my path
                 best = (s_a, v_a, vid)
                 break

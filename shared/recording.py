@@ -33,6 +33,12 @@ class Count:
     bytes: int = 0
     receivers: int = 0
 
+    def add(self, size: int, receivers: int = 0) -> None:
+        """One more message of ``size`` bytes, reaching ``receivers`` vehicles."""
+        self.messages += 1
+        self.bytes += size
+        self.receivers += receivers
+
     def to_dict(self, with_receivers: bool = True) -> dict:
         d = {"messages": self.messages, "bytes": self.bytes}
         if with_receivers:
@@ -61,7 +67,6 @@ class Recorder:
         self.trace: list[TraceRow] = []
         self.vehicles: dict[int, VehicleRow] = {}
         self.v2x: dict[str, Count] = defaultdict(Count)
-        self.v2x_by_sender: dict[int, int] = defaultdict(int)
         self.sensing = Count()  # per vehicle state published: the same whatever the process layout
         self.transport: dict[str, Count] = defaultdict(Count)  # frames, ticks, end: depend on the layout
         self.malformed = 0
@@ -69,7 +74,6 @@ class Recorder:
         self._frames: dict[int, dict[str, tuple[Frame, int]]] = defaultdict(dict)
         self.end: End | None = None
         self.last_tick = 0  # last tick fully processed
-        self.info: RunInfo | None = None
         # cross-checks: what the agents say against what this recorder saw or recomputes
         self.v2x_reported = 0  # sum of the frames' v2x_sent
         self.delay_mismatches: list[tuple[int, float, float]] = []  # (vehicle, reported, recomputed)
@@ -96,26 +100,18 @@ class Recorder:
             return
         size = len(d.payload)
         if isinstance(msg, V2X):
-            c = self.v2x[msg.kind]
-            c.messages += 1
-            c.bytes += size
-            c.receivers += len(msg.receivers)
-            self.v2x_by_sender[msg.sender] += 1
+            self.v2x[msg.kind].add(size, len(msg.receivers))
             return
         if isinstance(msg, Tick):
-            self.transport["tick"].messages += 1
-            self.transport["tick"].bytes += size
+            self.transport["tick"].add(size)
             self._ticks.setdefault(msg.tick, msg)
         elif isinstance(msg, Frame):
             self._frames[msg.tick].setdefault(msg.host, (msg, size))
         elif isinstance(msg, End):
-            self.transport["end"].messages += 1
-            self.transport["end"].bytes += size
+            self.transport["end"].add(size)
             self.end = msg
         elif isinstance(msg, RunInfo):
-            self.transport["info"].messages += 1
-            self.transport["info"].bytes += size
-            self.info = msg
+            self.transport["info"].add(size)
         self._advance()
 
     @property
@@ -161,8 +157,7 @@ class Recorder:
                 row.insert_s = tick.t_s
         records = []
         for frame, size in frames:
-            self.transport["frame"].messages += 1
-            self.transport["frame"].bytes += size
+            self.transport["frame"].add(size)
             self.sensing.messages += len(frame.records)
             self.sensing.bytes += sum(len(packb(r)) for r in frame.records)
             self.v2x_reported += frame.v2x_sent
