@@ -102,7 +102,7 @@ def _record(bus, rec: Recorder, procs: list[subprocess.Popen], progress: bool, s
     bar.close()
     # V2X messages of the last tick may still be on their way (no order across publishers)
     deadline = time.monotonic() + 5.0
-    while rec.v2x_observed < rec.v2x_reported and time.monotonic() < deadline:
+    while not rec.settled and time.monotonic() < deadline:
         d = bus.receive(timeout_s=0.2)
         if d is not None:
             rec.handle(d)

@@ -115,6 +115,12 @@ class Recorder:
         self._advance()
 
     @property
+    def settled(self) -> bool:
+        """Ended, and every V2X message the agents reported has arrived (nothing orders the last
+        tick's V2X messages against its frames)."""
+        return self.done and self.v2x_observed >= self.v2x_reported
+
+    @property
     def v2x_observed(self) -> int:
         return sum(c.messages for c in self.v2x.values())
 

@@ -85,7 +85,7 @@ class Watcher:
     def _maybe_save(self, run_id: str, rec: Recorder) -> None:
         now = time.monotonic()
         if rec.done:
-            if rec.v2x_observed >= rec.v2x_reported or now - self._saved.get(run_id, now) > 5.0:
+            if rec.settled or now - self._saved.get(run_id, now) > 5.0:
                 save_recorder(self.store, run_id, rec, source="watched", transport="zenoh")
                 del self.recorders[run_id]
                 self._saved.pop(run_id, None)
