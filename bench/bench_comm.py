@@ -28,8 +28,8 @@ from bench_rss import machine  # noqa: E402
 from rowsim.inprocess import run_inprocess  # noqa: E402
 from rowsim.launcher import free_port, run_distributed, start_metrics_service, start_router, stop_processes  # noqa: E402
 from rowsim.sweep import parse_rates, parse_strategies  # noqa: E402
-from shared.outputs import build_summary  # noqa: E402
-from shared.params import STRATEGIES, RunConfig  # noqa: E402
+from shared.results.outputs import build_summary  # noqa: E402
+from shared.model.params import STRATEGIES, RunConfig  # noqa: E402
 
 
 def get(url: str) -> dict:

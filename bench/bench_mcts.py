@@ -3,7 +3,7 @@
     python bench/bench_mcts.py [--sizes 4,8,...] [--budgets 50,...] [--snapshots 20] [--out bench/mcts_gap.json]
     python bench/bench_mcts.py --in-run 200,500,800 [--duration 300]
 
-For every snapshot size, ``--snapshots`` random instances (``shared.schedule.random_problem``:
+For every snapshot size, ``--snapshots`` random instances (``shared.strategies.mcts.schedule.random_problem``:
 vehicles over four lanes, movements 3 : 3 : 4, releases 1.5 s apart on average — a congested
 junction) are solved exactly (``exact_order``), greedily, and by tree search at each budget.
 Gap = (delay − optimum) / optimum over the instances (instances with a zero optimum are counted
@@ -23,9 +23,9 @@ import time
 
 import numpy as np
 
-from shared.mcts import search
-from shared.params import ModelParams
-from shared.schedule import exact_order, greedy_order, random_problem
+from shared.strategies.mcts.search import search
+from shared.model.params import ModelParams
+from shared.strategies.mcts.schedule import exact_order, greedy_order, random_problem
 
 
 def main() -> None:
@@ -77,8 +77,8 @@ def main() -> None:
 
 def in_run(rates: list[float], duration_s: float) -> None:
     from rowsim.inprocess import run_inprocess
-    from shared.params import RunConfig
-    from shared.strategies.mcts import MctsStrategy
+    from shared.model.params import RunConfig
+    from shared.strategies.mcts.strategy import MctsStrategy
 
     print("| λ veh/(lane·h) | plans | vehicles ordered (mean / max) | CPU per plan, ms (mean / max) |")
     print("|---|---|---|---|")

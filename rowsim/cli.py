@@ -15,8 +15,8 @@ import uuid
 import time
 from pathlib import Path
 
-from shared.outputs import build_summary, write_outputs
-from shared.params import STRATEGIES, ConfigError, ModelParams, RunConfig
+from shared.results.outputs import build_summary, write_outputs
+from shared.model.params import STRATEGIES, ConfigError, ModelParams, RunConfig
 
 EXIT_UNSAFE = 3
 
@@ -193,7 +193,7 @@ def cmd_metrics_api(args: argparse.Namespace) -> int:
 
 
 def cmd_up(args: argparse.Namespace) -> int:
-    from shared.settings import check_run_id, settings_from_env
+    from shared.runtime.settings import check_run_id, settings_from_env
 
     try:
         env = settings_from_env()  # the ROWSIM_* defaults, each overridden by its option

@@ -12,7 +12,7 @@ from pathlib import Path
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from shared.params import STRATEGIES
+from shared.model.params import STRATEGIES
 
 from . import paper
 from .tables import CellFigures, Spread, onsets

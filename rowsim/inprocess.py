@@ -7,9 +7,9 @@ from typing import Callable
 from services.clock.core import ClockCore
 from services.vehicle_agent.host import AgentHost
 from shared.bus import Delivery, MemoryNetwork
-from shared.demand import Arrival
-from shared.params import RunConfig
-from shared.recording import Recorder
+from shared.model.demand import Arrival
+from shared.model.params import RunConfig
+from shared.results.recording import Recorder
 
 from .progress import Progress
 

@@ -25,9 +25,9 @@ from typing import Callable
 
 from services.clock.core import DEFAULT_HOST_TIMEOUT_S
 from shared.bus.zenoh_bus import ZenohBus, zenoh_config
-from shared.params import RunConfig
-from shared.recording import Recorder
-from shared.service import wait_for_ready
+from shared.model.params import RunConfig
+from shared.results.recording import Recorder
+from shared.runtime.service import wait_for_ready
 
 from .inprocess import host_ids
 from .progress import Progress

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 import time
 
-from shared.recording import Recorder
+from shared.results.recording import Recorder
 
 
 class Progress:

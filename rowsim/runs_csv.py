@@ -12,7 +12,7 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
-from shared.metrics import per_vehicle
+from shared.results.metrics import per_vehicle
 
 #: The fixed columns and their types, in order; the per-kind V2X columns follow them.
 COLUMNS: tuple[tuple[str, type], ...] = (
@@ -57,7 +57,7 @@ class RunsCsvError(ValueError):
 
 
 def flatten(summary: dict, run_dir: str) -> dict:
-    """One row of runs.csv from a run's summary (as ``shared.outputs.build_summary`` makes it)."""
+    """One row of runs.csv from a run's summary (as ``shared.results.outputs.build_summary`` makes it)."""
     row = {name: summary.get(name) for name, _ in COLUMNS}
     row.update(
         run_dir=run_dir,

@@ -27,8 +27,8 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 
-from shared.outputs import build_summary, write_outputs
-from shared.params import STRATEGIES, ConfigError, RunConfig
+from shared.results.outputs import build_summary, write_outputs
+from shared.model.params import STRATEGIES, ConfigError, RunConfig
 
 from . import runs_csv
 from .inprocess import run_inprocess

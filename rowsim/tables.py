@@ -10,7 +10,7 @@ from __future__ import annotations
 import statistics
 from dataclasses import dataclass
 
-from shared.params import STRATEGIES
+from shared.model.params import STRATEGIES
 
 from . import paper
 from .runs_csv import kinds

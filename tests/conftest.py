@@ -1,7 +1,7 @@
 import pytest
 
-from shared.geometry import World
-from shared.params import ModelParams
+from shared.model.geometry import World
+from shared.model.params import ModelParams
 
 
 @pytest.fixture(scope="session")

@@ -12,7 +12,7 @@ when the clock holds its frame *and* the checkpoint of its agents after tick k f
 that now hosts them. A process whose liveliness token vanishes, or which is the only one whose
 part of the current tick is not done within ``host_timeout_s`` (a frozen process keeps its
 token), is declared failed: the tick is held, each part it was responsible for goes to a survivor
-(by position over the sorted survivors) in a :class:`~shared.messages.Takeover` carrying the
+(by position over the sorted survivors) in a :class:`~shared.protocol.messages.Takeover` carrying the
 agents' states after tick k-1, and the survivor redoes that part. The failed process is never
 listed again.
 """
@@ -25,13 +25,13 @@ import time
 from typing import Callable
 
 from shared.bus import Bus, Delivery
-from shared.demand import Arrival, generate
-from shared.geometry import World
-from shared.messages import (
+from shared.model.demand import Arrival, generate
+from shared.model.geometry import World
+from shared.protocol.messages import (
     ArrivalInfo, Checkpoint, End, Frame, RunInfo, Spawn, Takeover, Tick, Topics, decode_or_log, encode,
 )
-from shared.params import RunConfig
-from shared.point_queue import PointQueues
+from shared.model.params import RunConfig
+from shared.model.point_queue import PointQueues
 
 log = logging.getLogger("rowsim.clock")
 

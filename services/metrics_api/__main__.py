@@ -6,9 +6,9 @@ import argparse
 import os
 import threading
 
-from shared.params import ConfigError
-from shared.service import Stopped, setup_logging, stop_on_signals, wait_for_endpoint
-from shared.settings import check_endpoint
+from shared.model.params import ConfigError
+from shared.runtime.service import Stopped, setup_logging, stop_on_signals, wait_for_endpoint
+from shared.runtime.settings import check_endpoint
 
 
 def main(port: int, db: str, connect: str | None, host: str = "127.0.0.1", log_level: str = "WARNING") -> None:

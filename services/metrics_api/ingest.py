@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from shared.metrics import breakdown, timeline
-from shared.outputs import build_summary
-from shared.recording import Recorder
+from shared.results.metrics import breakdown, timeline
+from shared.results.outputs import build_summary
+from shared.results.recording import Recorder
 
 from .store import Store
 

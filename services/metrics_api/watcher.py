@@ -1,7 +1,7 @@
 """Watches every run on the bus and keeps the store up to date.
 
 The inbound side stays thin: each delivery is routed by run id to that run's
-:class:`~shared.recording.Recorder` — the same code that produces ``summary.json`` for
+:class:`~shared.results.recording.Recorder` — the same code that produces ``summary.json`` for
 ``rowsim run`` — which counts what crossed the wire. A run becomes known from its ``RunInfo``;
 until then (at most ``max_early`` messages) its traffic is held back, and then replayed.
 """
@@ -15,9 +15,9 @@ import time
 from collections import defaultdict
 
 from shared.bus import Bus, Delivery
-from shared.messages import RunInfo, decode_or_log
-from shared.params import ConfigError, RunConfig
-from shared.recording import Recorder
+from shared.protocol.messages import RunInfo, decode_or_log
+from shared.model.params import ConfigError, RunConfig
+from shared.results.recording import Recorder
 
 from .ingest import detailed_metrics, save_recorder
 from .store import Store

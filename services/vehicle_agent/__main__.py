@@ -14,8 +14,8 @@ import socket
 import sys
 
 from shared.bus.zenoh_bus import ZenohBus, zenoh_config
-from shared.params import RunConfig
-from shared.service import (Stopped, common_arguments, log_level, resolve_common, serve, setup_logging, stop_on_signals,
+from shared.model.params import RunConfig
+from shared.runtime.service import (Stopped, common_arguments, log_level, resolve_common, serve, setup_logging, stop_on_signals,
                             wait_for_endpoint)
 
 from .host import AgentHost

@@ -1,6 +1,6 @@
 """One vehicle as an agent: its own state, its own random stream, a strategy that decides for it.
 
-The agent knows about other vehicles only through the :class:`~shared.perception.Perception`
+The agent knows about other vehicles only through the :class:`~shared.model.perception.Perception`
 built from sensing frames and the V2X messages in its inbox.
 """
 
@@ -8,12 +8,12 @@ from __future__ import annotations
 
 from typing import Any, NamedTuple, Sequence
 
-from shared import kinematics as kin
-from shared.demand import STREAM_VEHICLE, stream
-from shared.geometry import World
-from shared.messages import V2X, VehicleEvent, VehicleRecord
-from shared.perception import Perception
-from shared.statecodec import StateError
+from shared.model import kinematics as kin
+from shared.model.demand import STREAM_VEHICLE, stream
+from shared.model.geometry import World
+from shared.protocol.messages import V2X, VehicleEvent, VehicleRecord
+from shared.model.perception import Perception
+from shared.protocol.statecodec import StateError
 from shared.strategies import Ego, Strategy
 
 #: Layout of :meth:`VehicleAgent.state`; bump when a field is added or changes meaning.
@@ -57,7 +57,7 @@ class VehicleAgent:
         )
 
     def state(self) -> list:
-        """Everything this agent needs to go on elsewhere, in values :mod:`shared.statecodec`
+        """Everything this agent needs to go on elsewhere, in values :mod:`shared.protocol.statecodec`
         encodes: its kinematic state, its strategy's memory and its random stream's state (a
         list, which msgpack packs natively: a checkpoint costs little per vehicle)."""
         return [

@@ -6,8 +6,8 @@ of the world, steps each of its vehicles in id order, publishes the vehicles' V2
 its frame of tick k. Which process hosts a vehicle never changes a result: an agent's step depends
 only on its own state, the perception and its inbox in (sender, sequence) order.
 
-Fault tolerance: after its frame it publishes a :class:`~shared.messages.Checkpoint` of its agents
-(for the clock only). On a :class:`~shared.messages.Takeover` naming it the adopter, it rebuilds a
+Fault tolerance: after its frame it publishes a :class:`~shared.protocol.messages.Checkpoint` of its agents
+(for the clock only). On a :class:`~shared.protocol.messages.Takeover` naming it the adopter, it rebuilds a
 failed process's agents from their states after tick k-1 and redoes that process's part of tick k
 — the same V2X messages, frame and checkpoint, bit for bit — then hosts those vehicles. That is
 why it keeps the frames and V2X messages of one tick more than it needs for itself, and why V2X
@@ -21,11 +21,11 @@ import logging
 from collections import defaultdict
 
 from shared.bus import Bus, Delivery
-from shared.geometry import World
-from shared.messages import Checkpoint, End, Frame, Takeover, Tick, Topics, V2X, decode_or_log, encode
-from shared.params import RunConfig
-from shared.perception import Perception
-from shared.statecodec import StateError, pack_states, unpack_states
+from shared.model.geometry import World
+from shared.protocol.messages import Checkpoint, End, Frame, Takeover, Tick, Topics, V2X, decode_or_log, encode
+from shared.model.params import RunConfig
+from shared.model.perception import Perception
+from shared.protocol.statecodec import StateError, pack_states, unpack_states
 from shared.strategies import make_strategy
 
 from .agent import VehicleAgent

@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections import deque
 from typing import Callable
 
-from .port import Delivery
+from shared.bus.port import Delivery
 
 
 def _matches(prefix: str, topic: str) -> bool:

@@ -15,7 +15,7 @@ import queue
 
 import zenoh
 
-from .port import Delivery
+from shared.bus.port import Delivery
 
 
 def zenoh_config(mode: str = "client", listen: list[str] | None = None, connect: list[str] | None = None) -> zenoh.Config:

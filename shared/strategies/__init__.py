@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from typing import Callable
 
-from ..geometry import World
-from .base import Decision, Ego, Outgoing, Strategy
-from .mcts import MctsStrategy
-from .rss import RssStrategy
-from .rwa import RwaStrategy
+from shared.model.geometry import World
+from shared.strategies.base import Decision, Ego, Outgoing, Strategy
+from shared.strategies.mcts.strategy import MctsStrategy
+from shared.strategies.rss.strategy import RssStrategy
+from shared.strategies.rwa.strategy import RwaStrategy
 
 REGISTRY: dict[str, Callable[[World], Strategy]] = {
     "rss": RssStrategy,

@@ -6,9 +6,9 @@ from typing import Any, NamedTuple, Protocol, Sequence
 
 import numpy as np
 
-from ..geometry import Path
-from ..messages import V2X
-from ..perception import Perception
+from shared.model.geometry import Path
+from shared.protocol.messages import V2X
+from shared.model.perception import Perception
 
 
 class Ego(NamedTuple):
@@ -34,7 +34,7 @@ class Decision(NamedTuple):
     accel_mps2: float
     messages: tuple[Outgoing, ...] = ()
     #: handed back to the strategy at the next tick; it goes into the agent's checkpoints, so it
-    #: must be built from plain values and types registered with shared.statecodec.register
+    #: must be built from plain values and types registered with shared.protocol.statecodec.register
     memory: Any = None
     note: str = ""  # recorded on the vehicle's junction-entry event (e.g. a tie-break)
 

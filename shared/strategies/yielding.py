@@ -9,11 +9,11 @@ allows more; a vehicle not yet in the junction waits at its stop line, never ins
 
 from __future__ import annotations
 
-from .. import kinematics as kin
-from ..conflicts import Conflict
-from ..messages import VehicleRecord
-from ..params import ModelParams
-from .base import Ego
+from shared.model import kinematics as kin
+from shared.model.conflicts import Conflict
+from shared.protocol.messages import VehicleRecord
+from shared.model.params import ModelParams
+from shared.strategies.base import Ego
 
 
 def keep_behind(ego: Ego, first: VehicleRecord, c: Conflict, same_intention: bool, margin_m: float,

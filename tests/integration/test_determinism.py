@@ -6,9 +6,9 @@ import pytest
 
 from rowsim.inprocess import run_inprocess
 from rowsim.launcher import run_distributed
-from shared.outputs import build_summary, write_outputs
+from shared.results.outputs import build_summary, write_outputs
 from same_run import comparable
-from shared.params import RunConfig
+from shared.model.params import RunConfig
 
 pytestmark = pytest.mark.integration
 

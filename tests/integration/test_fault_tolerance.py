@@ -10,8 +10,8 @@ import pytest
 
 from rowsim.inprocess import run_inprocess
 from rowsim.launcher import run_distributed
-from shared.outputs import build_summary, write_outputs
-from shared.params import RunConfig
+from shared.results.outputs import build_summary, write_outputs
+from shared.model.params import RunConfig
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 

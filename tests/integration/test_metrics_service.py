@@ -8,8 +8,8 @@ import pytest
 
 from rowsim.launcher import free_port, run_distributed, start_metrics_service
 from same_run import get_json as get
-from shared.outputs import build_summary, write_outputs
-from shared.params import RunConfig
+from shared.results.outputs import build_summary, write_outputs
+from shared.model.params import RunConfig
 
 pytestmark = pytest.mark.integration
 

@@ -3,7 +3,7 @@
 import pytest
 
 from services.vehicle_agent.agent import VehicleAgent
-from shared.perception import Perception
+from shared.model.perception import Perception
 from shared.strategies import Decision
 
 

@@ -3,9 +3,9 @@
 from services.clock.core import ClockCore
 from services.vehicle_agent.host import AgentHost
 from shared.bus import MemoryNetwork
-from shared.messages import Topics
-from shared.params import RunConfig
-from shared.recording import Recorder
+from shared.protocol.messages import Topics
+from shared.model.params import RunConfig
+from shared.results.recording import Recorder
 from rowsim.inprocess import run_inprocess
 
 GARBAGE = [b"", b"\x00\x01\x02", b"\x93\x01\x02\x03", b"\x92\x63\x01"]

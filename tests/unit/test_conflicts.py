@@ -4,8 +4,8 @@ from collections import Counter
 
 import pytest
 
-from shared.conflicts import SAMPLE_M, conflict_table
-from shared.geometry import INBOUND_LANES, MOVEMENTS, outbound_lane
+from shared.model.conflicts import SAMPLE_M, conflict_table
+from shared.model.geometry import INBOUND_LANES, MOVEMENTS, outbound_lane
 
 ROTATE = {5: 3, 3: 1, 1: 7, 7: 5}  # a quarter turn counter-clockwise: S -> E -> N -> W -> S
 

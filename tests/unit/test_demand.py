@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from shared.demand import generate, lane_arrivals
+from shared.model.demand import generate, lane_arrivals
 
 
 def test_poisson_rate_and_exponential_gaps():

@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from shared.geometry import INBOUND_LANES, MOVEMENTS, footprint_corners, outbound_lane, rectangles_overlap
+from shared.model.geometry import INBOUND_LANES, MOVEMENTS, footprint_corners, outbound_lane, rectangles_overlap
 
 
 def test_outbound_lanes_follow_spec_numbering():

@@ -3,8 +3,8 @@ import math
 import numpy as np
 import pytest
 
-from shared import kinematics as kin
-from shared.params import ModelParams
+from shared.model import kinematics as kin
+from shared.model.params import ModelParams
 
 P = ModelParams()
 

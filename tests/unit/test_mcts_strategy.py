@@ -1,11 +1,11 @@
 """Cooperative driving by MCTS as a strategy: who plans, what goes on the bus, bad messages."""
 
-from shared.geometry import World
-from shared.messages import V2X, VehicleRecord, decode
-from shared.params import ModelParams, RunConfig
-from shared.perception import Perception
+from shared.model.geometry import World
+from shared.protocol.messages import V2X, VehicleRecord, decode
+from shared.model.params import ModelParams, RunConfig
+from shared.model.perception import Perception
 from shared.strategies import Ego
-from shared.strategies.mcts import PLAN, STATE_SHARE, MctsMemory, MctsStrategy, Plan, Slot
+from shared.strategies.mcts.strategy import PLAN, STATE_SHARE, MctsMemory, MctsStrategy, Plan, Slot
 from rowsim.inprocess import run_inprocess
 from test_rwa_scene import SCENE  # the RWA golden scene's four vehicles
 

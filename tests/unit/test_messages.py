@@ -3,7 +3,7 @@ import math
 import msgpack
 import pytest
 
-from shared.messages import (
+from shared.protocol.messages import (
     ArrivalInfo, End, Frame, MessageError, RunInfo, SCHEMA_VERSION, Spawn, Tick, Topics, V2X, VehicleEvent, VehicleRecord,
     decode, encode,
 )

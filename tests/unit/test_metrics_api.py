@@ -9,8 +9,8 @@ from rowsim.inprocess import run_inprocess
 from services.metrics_api.app import create_app
 from services.metrics_api.ingest import save_recorder
 from services.metrics_api.store import Store
-from shared.outputs import build_summary
-from shared.params import RunConfig
+from shared.results.outputs import build_summary
+from shared.model.params import RunConfig
 
 
 @pytest.fixture(scope="module")

@@ -2,10 +2,10 @@
 
 import pytest
 
-from shared.messages import VehicleRecord as R
-from shared.perception import Perception
+from shared.protocol.messages import VehicleRecord as R
+from shared.model.perception import Perception
 from shared.strategies import Ego
-from shared.strategies.rss import RssStrategy, priority_vehicle
+from shared.strategies.rss.strategy import RssStrategy, priority_vehicle
 
 ORDER = (3, 7, 1, 5)
 

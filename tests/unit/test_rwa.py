@@ -4,13 +4,13 @@ on pure functions that need no bus."""
 import numpy as np
 import pytest
 
-from shared.conflicts import conflict_table
-from shared.geometry import footprint_corners, rectangles_overlap
-from shared.messages import V2X, VehicleRecord as R
-from shared.perception import Perception
+from shared.model.conflicts import conflict_table
+from shared.model.geometry import footprint_corners, rectangles_overlap
+from shared.protocol.messages import V2X, VehicleRecord as R
+from shared.model.perception import Perception
 from shared.strategies import Ego
-from shared.strategies.rwa import ROW_REPLY, ROW_REQUEST, NO_CONFLICT, RwaMemory, RwaStrategy
-from shared.strategies.rwa_areas import Area, classify, f_front, f_front_plus_n, f_rear, f_same_intention
+from shared.strategies.rwa.strategy import ROW_REPLY, ROW_REQUEST, NO_CONFLICT, RwaMemory, RwaStrategy
+from shared.strategies.rwa.areas import Area, classify, f_front, f_front_plus_n, f_rear, f_same_intention
 
 
 def test_area_lengths_by_hand(params):

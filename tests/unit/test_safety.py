@@ -2,11 +2,11 @@
 
 import pytest
 
-from shared import params as params_module
+from shared.model import params as params_module
 from shared import strategies
-from shared.messages import VehicleRecord as R
-from shared.params import RunConfig
-from shared.safety import SafetyChecker
+from shared.protocol.messages import VehicleRecord as R
+from shared.model.params import RunConfig
+from shared.results.safety import SafetyChecker
 from shared.strategies import Decision
 from rowsim.inprocess import run_inprocess
 

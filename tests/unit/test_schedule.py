@@ -5,10 +5,10 @@ import itertools
 import numpy as np
 import pytest
 
-from shared.mcts import search
-from shared.params import ModelParams
-from shared.schedule import Problem, Vehicle, exact_order, follow_order, greedy_order, random_problem
-from shared.subzones import Crossing, subzone_table
+from shared.strategies.mcts.search import search
+from shared.model.params import ModelParams
+from shared.strategies.mcts.schedule import Problem, Vehicle, exact_order, follow_order, greedy_order, random_problem
+from shared.strategies.mcts.subzones import Crossing, subzone_table
 
 P = ModelParams()
 

@@ -5,8 +5,8 @@ import sys
 
 import pytest
 
-from shared.params import ConfigError
-from shared.settings import VARIABLES, settings_from_env
+from shared.model.params import ConfigError
+from shared.runtime.settings import VARIABLES, settings_from_env
 
 
 def test_defaults_are_the_documented_ones():

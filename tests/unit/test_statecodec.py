@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from services.vehicle_agent.agent import VehicleAgent
-from shared.statecodec import StateError, from_wire, pack_states, register, to_wire, unpack_states
+from shared.protocol.statecodec import StateError, from_wire, pack_states, register, to_wire, unpack_states
 from shared.strategies import make_strategy
-from shared.strategies.rwa import Relation, RwaMemory
+from shared.strategies.rwa.strategy import Relation, RwaMemory
 
 
 def roundtrip(x):

@@ -6,7 +6,7 @@ import pytest
 
 from rowsim.cli import main
 from rowsim.sweep import Cell, Sweep, SweepConflict, check_folder, parse_rates, parse_strategies, seeds_up_to
-from shared.params import STRATEGIES, ConfigError, RunConfig
+from shared.model.params import STRATEGIES, ConfigError, RunConfig
 
 
 def test_rates_as_a_range_include_the_last_and_as_a_list_keep_their_order():

@@ -10,9 +10,9 @@ from rowsim.inprocess import host_ids, run_inprocess
 from services.clock.core import ClockCore, RunAborted
 from services.vehicle_agent.host import AgentHost
 from shared.bus import MemoryNetwork
-from shared.outputs import build_summary, write_outputs
-from shared.params import RunConfig
-from shared.recording import Recorder
+from shared.results.outputs import build_summary, write_outputs
+from shared.model.params import RunConfig
+from shared.results.recording import Recorder
 from shared.strategies import REGISTRY
 
 LAYOUT_KEYS = {"wall_s", "transport", "agents", "transport_messages"}
@@ -134,7 +134,7 @@ def test_checkpoints_change_nothing(reference, tmp_path):
 @pytest.mark.parametrize("strategy", sorted(REGISTRY))
 def test_every_strategy_can_be_taken_over(tmp_path, strategy):
     """Every strategy's memory goes into checkpoints (its types registered with
-    shared.statecodec, or the first checkpoint raises) and a takeover changes nothing."""
+    shared.protocol.statecodec, or the first checkpoint raises) and a takeover changes nothing."""
     cfg = RunConfig(strategy=strategy, rate_veh_per_lane_h=600, duration_s=20, seed=8, max_drain_s=20, agents=2)
     rec = run_inprocess(cfg, keep_trace=True)
     ref = tmp_path / "ref"

@@ -98,7 +98,7 @@ def _default(obj: Any) -> msgpack.ExtType:
         return msgpack.ExtType(_FROZENSET if t is frozenset else _SET, _pack(items))
     if t is int:  # beyond 64 bits
         return msgpack.ExtType(_BIGINT, obj.to_bytes((obj.bit_length() + 8) // 8, "big", signed=True))
-    raise TypeError(f"a {t.__qualname__} cannot go into a checkpoint: register it in shared.statecodec")
+    raise TypeError(f"a {t.__qualname__} cannot go into a checkpoint: register it in shared.protocol.statecodec")
 
 
 _packers: list[msgpack.Packer] = []  # one per nesting depth: a packer is not re-entrant

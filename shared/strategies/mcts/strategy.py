@@ -8,11 +8,11 @@ A planning round, every ``mcts_replan_period_s`` (tick k with k a multiple of th
 
 1. tick k — every vehicle that has not yet cleared the junction sends its state and intention
    (``state_share``: round, lane, movement, s, v) to the planner; the planner keeps its own;
-2. tick k+1 — the planner builds the scheduling problem (:mod:`shared.schedule`): vehicles that
+2. tick k+1 — the planner builds the scheduling problem (:mod:`shared.strategies.mcts.schedule`): vehicles that
    can no longer stop before the junction once the plan arrives (two ticks later) keep their
    place, in the previous plan's order; the others, up to ``mcts_max_per_lane`` per lane, are
-   ordered by the tree search (:mod:`shared.mcts`, budget ``mcts_iterations``, the planner's own
-   seeded stream) or exactly (:func:`shared.schedule.exact_order`) when there are at most
+   ordered by the tree search (:mod:`shared.strategies.mcts.search`, budget ``mcts_iterations``, the planner's own
+   seeded stream) or exactly (:func:`shared.strategies.mcts.schedule.exact_order`) when there are at most
    ``mcts_exact_up_to`` of them. It broadcasts the ``plan`` — the whole order with entry times —
    in one message to every vehicle in range (the next planner must know it);
 3. tick k+2 — every vehicle drives by the newest plan it holds.
@@ -35,18 +35,18 @@ from typing import Any, NamedTuple, Sequence
 
 import numpy as np
 
-from .. import kinematics as kin
-from ..conflicts import conflict_table
-from ..geometry import INBOUND_LANES, MOVEMENTS, World
-from ..messages import V2X
-from ..mcts import search
-from ..perception import Perception
-from ..schedule import Problem, Vehicle, exact_order, follow_order
-from ..statecodec import register
-from ..subzones import Crossing
-from .base import Decision, Ego, Outgoing
-from .rss import stop_line_accel
-from .yielding import keep_behind
+from shared.model import kinematics as kin
+from shared.model.conflicts import conflict_table
+from shared.model.geometry import INBOUND_LANES, MOVEMENTS, World
+from shared.protocol.messages import V2X
+from shared.strategies.mcts.search import search
+from shared.model.perception import Perception
+from shared.strategies.mcts.schedule import Problem, Vehicle, exact_order, follow_order
+from shared.protocol.statecodec import register
+from shared.strategies.mcts.subzones import Crossing
+from shared.strategies.base import Decision, Ego, Outgoing
+from shared.strategies.rss.strategy import stop_line_accel
+from shared.strategies.yielding import keep_behind
 
 # message kinds, as counted
 STATE_SHARE = "state_share"
@@ -96,7 +96,7 @@ class MctsMemory(NamedTuple):
     part: MyPart | None = None  # this vehicle's part of ``plan``, kept up to date
 
 
-# what a checkpoint may carry of this strategy's memory (agent takeover, shared.statecodec)
+# what a checkpoint may carry of this strategy's memory (agent takeover, shared.protocol.statecodec)
 register(Slot, "mcts.slot", version=1)
 register(Plan, "mcts.plan", version=1)
 register(Share, "mcts.share", version=1)

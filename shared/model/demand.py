@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .geometry import INBOUND_LANES
+from shared.model.geometry import INBOUND_LANES
 
 # Stream keys: the first element of a SeedSequence spawn_key names what the stream is for.
 STREAM_ARRIVALS = 1

@@ -13,9 +13,9 @@ import time
 import urllib.request
 from typing import Protocol
 
-from .bus import Bus, Delivery
-from .params import ConfigError, RunConfig
-from .settings import VARIABLES, check_endpoint, check_run_id, run_config_from_env
+from shared.bus import Bus, Delivery
+from shared.model.params import ConfigError, RunConfig
+from shared.runtime.settings import VARIABLES, check_endpoint, check_run_id, run_config_from_env
 
 
 class Node(Protocol):

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from enum import Enum
 
-from ..params import ModelParams
+from shared.model.params import ModelParams
 
 
 class Area(str, Enum):

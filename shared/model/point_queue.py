@@ -9,10 +9,10 @@ from __future__ import annotations
 
 from collections import deque
 
-from . import kinematics as kin
-from .demand import Arrival
-from .geometry import INBOUND_LANES, World
-from .messages import VehicleRecord
+from shared.model import kinematics as kin
+from shared.model.demand import Arrival
+from shared.model.geometry import INBOUND_LANES, World
+from shared.protocol.messages import VehicleRecord
 
 
 class PointQueues:

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from .params import ModelParams
+from shared.model.params import ModelParams
 
 MOVEMENTS = ("S", "L", "R")  # straight, left, right
 INBOUND_LANES = (1, 3, 5, 7)  # from N, E, S, W (SPEC §1)

@@ -15,9 +15,9 @@ from functools import lru_cache
 
 import numpy as np
 
-from .geometry import INBOUND_LANES, MOVEMENTS, World, footprint_corners, rectangles_overlap
-from .kinematics import earliest_arrival_s
-from .params import ModelParams
+from shared.model.geometry import INBOUND_LANES, MOVEMENTS, World, footprint_corners, rectangles_overlap
+from shared.model.kinematics import earliest_arrival_s
+from shared.model.params import ModelParams
 
 SAMPLE_M = 0.01  # sampling step along a path (m)
 
@@ -65,7 +65,7 @@ def subzone_table(params: ModelParams) -> dict[tuple[int, str], tuple[CellUse, .
 
 
 class Crossing:
-    """Cell times of a vehicle crossing the junction, for the planner (``shared.schedule``)."""
+    """Cell times of a vehicle crossing the junction, for the planner (``shared.strategies.mcts.schedule``)."""
 
     def __init__(self, params: ModelParams):
         self.params = params
@@ -85,7 +85,7 @@ class Crossing:
 
     def vehicle(self, vehicle_id: int, lane_in: int, movement: str, release_s: float, v_free_mps: float):
         """A vehicle to plan, crossing at ``v_free_mps`` when it is not held, else from rest."""
-        from .schedule import Vehicle
+        from shared.strategies.mcts.schedule import Vehicle
 
         return Vehicle(vehicle_id, lane_in, movement, release_s,
                        self.uses(lane_in, movement, v_free_mps), self.uses(lane_in, movement, 0.0))

@@ -9,8 +9,8 @@ from pathlib import Path as FsPath
 
 import numpy as np
 
-from .metrics import per_vehicle, summarize_vehicles
-from .recording import Recorder
+from shared.results.metrics import per_vehicle, summarize_vehicles
+from shared.results.recording import Recorder
 
 VEHICLE_COLUMNS = [
     "vehicle_id", "lane_in", "movement", "arrival_s", "insert_s", "exit_s", "path_length_m", "free_flow_s", "delay_s",

@@ -15,7 +15,7 @@ from typing import NamedTuple, Sequence
 
 import numpy as np
 
-from .schedule import Placement, Problem, greedy_choice, greedy_order
+from shared.strategies.mcts.schedule import Placement, Problem, greedy_choice, greedy_order
 
 
 class SearchResult(NamedTuple):

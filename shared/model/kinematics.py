@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-from .params import ModelParams
+from shared.model.params import ModelParams
 
 
 def advance(s: float, v: float, a: float, dt: float, v_lim: float) -> tuple[float, float]:

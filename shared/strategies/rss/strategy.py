@@ -14,11 +14,11 @@ from __future__ import annotations
 
 from typing import Any, Sequence
 
-from .. import kinematics as kin
-from ..geometry import World
-from ..messages import V2X
-from ..perception import LaneHead, Perception
-from .base import Decision, Ego
+from shared.model import kinematics as kin
+from shared.model.geometry import World
+from shared.protocol.messages import V2X
+from shared.model.perception import LaneHead, Perception
+from shared.strategies.base import Decision, Ego
 
 
 def at_line(head: LaneHead, window_m: float) -> bool:

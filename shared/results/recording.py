@@ -20,12 +20,12 @@ from dataclasses import dataclass, field
 
 import msgpack
 
-from .bus import Delivery
-from .geometry import World
-from .messages import End, Frame, RunInfo, Takeover, Tick, Topics, V2X, decode_or_log
-from .metrics import VehicleRow
-from .params import RunConfig
-from .safety import SafetyChecker
+from shared.bus import Delivery
+from shared.model.geometry import World
+from shared.protocol.messages import End, Frame, RunInfo, Takeover, Tick, Topics, V2X, decode_or_log
+from shared.results.metrics import VehicleRow
+from shared.model.params import RunConfig
+from shared.results.safety import SafetyChecker
 
 log = logging.getLogger("rowsim.recorder")
 

@@ -14,8 +14,8 @@ import bisect
 from dataclasses import dataclass
 from typing import Iterable
 
-from .geometry import INBOUND_LANES, World
-from .messages import VehicleRecord
+from shared.model.geometry import INBOUND_LANES, World
+from shared.protocol.messages import VehicleRecord
 
 
 @dataclass(frozen=True)

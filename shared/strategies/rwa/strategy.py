@@ -45,16 +45,16 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .. import kinematics as kin
-from ..conflicts import Conflict, conflict_table
-from ..geometry import World
-from ..messages import V2X
-from ..perception import Perception
-from ..statecodec import register
-from .base import Decision, Ego, Outgoing
-from .rss import stop_line_accel
-from .rwa_areas import Area, classify, priority_key
-from .yielding import keep_behind
+from shared.model import kinematics as kin
+from shared.model.conflicts import Conflict, conflict_table
+from shared.model.geometry import World
+from shared.protocol.messages import V2X
+from shared.model.perception import Perception
+from shared.protocol.statecodec import register
+from shared.strategies.base import Decision, Ego, Outgoing
+from shared.strategies.rss.strategy import stop_line_accel
+from shared.strategies.rwa.areas import Area, classify, priority_key
+from shared.strategies.yielding import keep_behind
 
 # message kinds, as counted
 INTENT_QUERY = "intent_query"
@@ -90,7 +90,7 @@ class RwaMemory:
     relations: dict[int, Relation] = field(default_factory=dict)
 
 
-# what a checkpoint may carry of this strategy's memory (shared.statecodec); bump on field changes
+# what a checkpoint may carry of this strategy's memory (shared.protocol.statecodec); bump on field changes
 register(Relation, "rwa.relation", version=1)
 register(RwaMemory, "rwa.memory", version=1)
 register(Area, "rwa.area", version=1)

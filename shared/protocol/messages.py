@@ -128,12 +128,12 @@ class End:
 @dataclass(frozen=True)
 class Checkpoint:
     """The full state of the agents behind ``host``'s frame of ``tick``, after it (see
-    :mod:`shared.statecodec`); published by ``sender``, which holds them from then on."""
+    :mod:`shared.protocol.statecodec`); published by ``sender``, which holds them from then on."""
 
     tick: int
     host: str  # the frame this checkpoint goes with (a failed process's, when redone by another)
     sender: str  # the process that published it
-    agents: bytes  # shared.statecodec.pack_states of the agents' states, opaque to the clock
+    agents: bytes  # shared.protocol.statecodec.pack_states of the agents' states, opaque to the clock
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ entry time T that is
   latest vehicle before it in the order reached that cell (SPEC §6.3), and
 * [rowsim] not before that vehicle has left the cell (``T + t_out`` of the one before): the
   footprint must be out before the next comes in. The offsets ``t_in``, ``t_out`` come from the
-  vehicle's crossing profile (:class:`shared.subzones.Crossing`): at its free speed when it gets
+  vehicle's crossing profile (:class:`shared.strategies.mcts.subzones.Crossing`): at its free speed when it gets
   the junction within ``wait_tol_s`` of its release, else from a standstill at the line.
 
 Vehicles of one lane share their first cell, so Δ is also their minimum headway. The objective
@@ -17,7 +17,7 @@ is the total delay Σ (T − r) of the planned vehicles. Every later entry time 
 function of when each cell is free again — max(latest entry + Δ, latest exit), and the latest
 exit is never later than the latest entry — so a partial order is summarised by (vehicles placed
 per lane, that vector, delay so far), which is what both the tree search
-(:mod:`shared.mcts`) and the exact dynamic programme below work on.
+(:mod:`shared.strategies.mcts.search`) and the exact dynamic programme below work on.
 
 Times are in seconds on the run's clock.
 """
@@ -269,8 +269,8 @@ def random_problem(params, n_vehicles: int, rng, arrival_window_s: float | None 
     movements L : R : S = 3 : 3 : 4, release times uniform over a window that grows with the
     number of vehicles (by default 1.5 s per vehicle: a congested junction), lane order by
     release, every vehicle reaching its line at its speed limit when free."""
-    from .geometry import INBOUND_LANES
-    from .subzones import Crossing
+    from shared.model.geometry import INBOUND_LANES
+    from shared.strategies.mcts.subzones import Crossing
 
     crossing = Crossing(params)
     window = 1.5 * n_vehicles if arrival_window_s is None else arrival_window_s

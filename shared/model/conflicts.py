@@ -15,8 +15,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from .geometry import INBOUND_LANES, MOVEMENTS, Path, World, overlapping_samples
-from .params import ModelParams
+from shared.model.geometry import INBOUND_LANES, MOVEMENTS, Path, World, overlapping_samples
+from shared.model.params import ModelParams
 
 SAMPLE_M = 0.1  # sampling step along each path (m); intervals are rounded outward by one step
 

@@ -2,7 +2,7 @@
 its default and its check, for the containers of ``compose.yaml`` and for ``rowsim up``.
 
 Read once, in a service's ``__main__`` (never at import). A bad value raises
-:class:`~shared.params.ConfigError` naming the variable; the services turn it into exit code 2,
+:class:`~shared.model.params.ConfigError` naming the variable; the services turn it into exit code 2,
 and compose's default ``restart: "no"`` keeps a misconfigured container from looping.
 """
 
@@ -14,7 +14,7 @@ import re
 from dataclasses import dataclass
 from typing import Callable, Mapping
 
-from .params import ConfigError, RunConfig
+from shared.model.params import ConfigError, RunConfig
 
 RUN_ID_PATTERN = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")  # a key-expression chunk, and the REST path's pattern
 ENDPOINT_PATTERN = re.compile(r"^(tcp|udp|tls|quic)/[^\s/:]+:\d{1,5}$")
