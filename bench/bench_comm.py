@@ -29,7 +29,8 @@ from rowsim.inprocess import run_inprocess  # noqa: E402
 from rowsim.launcher import free_port, run_distributed, start_metrics_service, start_router, stop_processes  # noqa: E402
 from rowsim.sweep import parse_rates, parse_strategies  # noqa: E402
 from shared.results.outputs import build_summary  # noqa: E402
-from shared.model.params import STRATEGIES, RunConfig  # noqa: E402
+from shared.config import RunConfig  # noqa: E402
+from shared.strategies import REGISTRY  # noqa: E402
 
 
 def get(url: str) -> dict:
@@ -64,7 +65,7 @@ def counted(messages: dict) -> tuple[dict, dict]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--strategies", default=",".join(STRATEGIES), help="default: every strategy built")
+    ap.add_argument("--strategies", default=",".join(REGISTRY.names), help="default: every strategy built")
     ap.add_argument("--rates", default="200,600")
     ap.add_argument("--duration", type=float, default=120.0)
     ap.add_argument("--max-drain", type=float, default=300.0)

@@ -3,7 +3,7 @@
     python bench/bench_mcts.py [--sizes 4,8,...] [--budgets 50,...] [--snapshots 20] [--out bench/mcts_gap.json]
     python bench/bench_mcts.py --in-run 200,500,800 [--duration 300]
 
-For every snapshot size, ``--snapshots`` random instances (``shared.strategies.mcts.schedule.random_problem``:
+For every snapshot size, ``--snapshots`` random instances (``shared.strategies.mcts.snapshots.random_problem``:
 vehicles over four lanes, movements 3 : 3 : 4, releases 1.5 s apart on average — a congested
 junction) are solved exactly (``exact_order``), greedily, and by tree search at each budget.
 Gap = (delay − optimum) / optimum over the instances (instances with a zero optimum are counted
@@ -16,6 +16,7 @@ budget): every call of the planner is timed, with the number of vehicles it orde
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import platform
 import statistics
@@ -25,7 +26,9 @@ import numpy as np
 
 from shared.strategies.mcts.search import search
 from shared.model.params import ModelParams
-from shared.strategies.mcts.schedule import exact_order, greedy_order, random_problem
+from shared.strategies.mcts.schedule import exact_order, greedy_order
+from shared.strategies.mcts.params import MctsParams
+from shared.strategies.mcts.snapshots import random_problem
 
 
 def main() -> None:
@@ -40,7 +43,7 @@ def main() -> None:
     if args.in_run:
         in_run([float(x) for x in args.in_run.split(",")], args.duration)
         return
-    p = ModelParams()
+    p, m = ModelParams(), MctsParams()
     sizes = [int(x) for x in args.sizes.split(",")]
     budgets = [int(x) for x in args.budgets.split(",")]
     rows = []
@@ -51,7 +54,7 @@ def main() -> None:
             found = {}
             for b in budgets:
                 t0 = time.process_time()
-                found[b] = search(problem, b, np.random.default_rng([n, k, b]), p.mcts_uct_c, p.mcts_rollout_greedy_prob)
+                found[b] = search(problem, b, np.random.default_rng([n, k, b]), m.uct_c, m.rollout_greedy_prob)
                 acc[f"time_{b}"].append(time.process_time() - t0)
             t0 = time.process_time()
             # the best search result as the incumbent bound only speeds the exact solver up
@@ -77,7 +80,7 @@ def main() -> None:
 
 def in_run(rates: list[float], duration_s: float) -> None:
     from rowsim.inprocess import run_inprocess
-    from shared.model.params import RunConfig
+    from shared.config import RunConfig
     from shared.strategies.mcts.strategy import MctsStrategy
 
     print("| λ veh/(lane·h) | plans | vehicles ordered (mean / max) | CPU per plan, ms (mean / max) |")
@@ -95,7 +98,7 @@ def in_run(rates: list[float], duration_s: float) -> None:
         from shared.strategies import REGISTRY
 
         saved = REGISTRY["mcts"]
-        REGISTRY["mcts"] = Timed
+        REGISTRY["mcts"] = dataclasses.replace(saved, build=Timed)
         try:
             run_inprocess(RunConfig(strategy="mcts", rate_veh_per_lane_h=rate, duration_s=duration_s, seed=1, agents=1, max_drain_s=0))
         finally:

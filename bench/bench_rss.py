@@ -25,7 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from rowsim.inprocess import run_inprocess  # noqa: E402
 from rowsim.launcher import run_distributed  # noqa: E402
 from shared.results.outputs import write_vehicles  # noqa: E402
-from shared.model.params import RunConfig  # noqa: E402
+from shared.config import RunConfig  # noqa: E402
 
 
 def machine() -> str:

@@ -16,31 +16,21 @@ import time
 from pathlib import Path
 
 from shared.results.outputs import build_summary, write_outputs
-from shared.model.params import STRATEGIES, ConfigError, ModelParams, RunConfig
+from shared.model.params import ConfigError
+from shared.config import RunConfig, param_names, parse_param, split_flat
+from shared.strategies import REGISTRY
 
 EXIT_UNSAFE = 3
 
 
-def _model_overrides(pairs: list[str]) -> dict:
-    fields = {f.name: f for f in dataclasses.fields(ModelParams)}
+def _param_overrides(pairs: list[str]) -> dict:
+    """``NAME=VALUE`` pairs of ``--param`` as flat parameters (``shared.config``)."""
     out = {}
     for pair in pairs:
         key, sep, value = pair.partition("=")
-        if not sep or key not in fields:
-            raise ConfigError(f"--param takes NAME=VALUE with NAME one of: {', '.join(sorted(fields))}; got {pair!r}")
-        try:
-            if key == "rss_lane_order":
-                out[key] = tuple(int(x) for x in value.split(","))
-            elif fields[key].type in ("bool", bool):
-                if value.lower() not in ("true", "false", "1", "0"):
-                    raise ValueError
-                out[key] = value.lower() in ("true", "1")
-            elif fields[key].type in ("int", int):
-                out[key] = int(value)
-            else:
-                out[key] = float(value)
-        except ValueError:
-            raise ConfigError(f"--param {key}: not a valid value: {value!r}") from None
+        if not sep:
+            raise ConfigError(f"--param takes NAME=VALUE with NAME one of: {', '.join(param_names())}; got {pair!r}")
+        out[key] = parse_param(key, value)
     return out
 
 
@@ -50,7 +40,7 @@ def shared_run_options(args: argparse.Namespace) -> dict:
         "duration_s": args.duration,
         "agents": args.agents,
         "max_drain_s": args.max_drain,
-        "model": ModelParams(**_model_overrides(args.param or [])),
+        **dict(zip(("model", "strategy_params"), split_flat(_param_overrides(args.param or [])))),
     }
 
 
@@ -78,7 +68,7 @@ def print_summary(s: dict, out_dir: Path, stream=sys.stdout) -> None:
             f"{f(s['avg_delay_all_s'])} s" + ("  (lower bound: not drained)" if s["avg_delay_all_is_lower_bound"] else ""),
         ),
         ("V2X per vehicle", f"{s['v2x_messages_per_vehicle']:.2f} messages, {s['v2x_bytes_per_vehicle']:.1f} bytes"),
-        ("RSS lane-order ties / RWA deadlock breaks", f"{s['rss_lane_order_ties']} / {s['rwa_deadlock_breaks']}"),
+        *((key.replace("_", " "), str(s[key])) for key in REGISTRY.counts()),
         ("safety", "OK" if safe["safe"] else f"FAILED {safe['violations']}"),
         ("wall time", f"{f(s['wall_s'], '.1f')} s"),
         ("results", str(out_dir)),
@@ -227,7 +217,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="rowsim", description="Right-of-way strategies at a non-signalized intersection.")
     sub = ap.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="one run: clock and vehicle agents over Zenoh (or in-process)")
-    run.add_argument("--strategy", default="rss", help=f"one of: {', '.join(STRATEGIES)} (default rss)")
+    run.add_argument("--strategy", default="rss", help=f"one of: {', '.join(REGISTRY.names)} (default rss)")
     run.add_argument("--rate", type=float, default=200.0, help="arrival rate λ, veh/(lane·h) (default 200)")
     run.add_argument("--seed", type=int, default=1, help="run seed (default 1)")
     _add_run_options(run, agents=2)
@@ -244,8 +234,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--no-db", dest="db", action="store_const", const=None, help="do not store the run")
     run.set_defaults(func=cmd_run)
     sweep = sub.add_parser("sweep", help="every strategy × rate × seed of a grid, in-process in parallel; resumable")
-    sweep.add_argument("--strategies", default=",".join(STRATEGIES),
-                       help=f"comma-separated, from: {', '.join(STRATEGIES)} (default all)")
+    sweep.add_argument("--strategies", default=",".join(REGISTRY.names),
+                       help=f"comma-separated, from: {', '.join(REGISTRY.names)} (default all)")
     sweep.add_argument("--rates", default="100:800:100",
                        help="λ in veh/(lane·h): FIRST:LAST:STEP (LAST included) or a comma-separated list (default 100:800:100)")
     sweep.add_argument("--seeds", type=int, default=5, help="seeds 1 … N (default 5)")

@@ -12,7 +12,7 @@ from pathlib import Path
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from shared.model.params import STRATEGIES
+from shared.strategies import REGISTRY
 
 from . import paper
 from .tables import CellFigures, Spread, onsets
@@ -22,7 +22,7 @@ RATE_LABEL = "arrival rate λ, veh/(lane·h)"
 
 
 def _colour(strategy: str) -> str:
-    known = list(STRATEGIES)
+    known = list(REGISTRY.names)
     return f"C{known.index(strategy) % 10}" if strategy in known else f"C{(len(known) + sum(map(ord, strategy))) % 10}"
 
 

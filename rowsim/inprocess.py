@@ -8,7 +8,7 @@ from services.clock.core import ClockCore
 from services.vehicle_agent.host import AgentHost
 from shared.bus import Delivery, MemoryNetwork
 from shared.model.demand import Arrival
-from shared.model.params import RunConfig
+from shared.config import RunConfig
 from shared.results.recording import Recorder
 
 from .progress import Progress

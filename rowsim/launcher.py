@@ -25,7 +25,7 @@ from typing import Callable
 
 from services.clock.core import DEFAULT_HOST_TIMEOUT_S
 from shared.bus.zenoh_bus import ZenohBus, zenoh_config
-from shared.model.params import RunConfig
+from shared.config import RunConfig
 from shared.results.recording import Recorder
 from shared.runtime.service import wait_for_ready
 

@@ -11,7 +11,7 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from shared.model.params import RunConfig
+from shared.config import RunConfig
 
 from . import figures, paper, runs_csv, tables
 from .sweep import RUNS_FILE, SETTINGS_FILE

@@ -13,6 +13,7 @@ import csv
 from pathlib import Path
 
 from shared.results.metrics import per_vehicle
+from shared.strategies import REGISTRY
 
 #: The fixed columns and their types, in order; the per-kind V2X columns follow them.
 COLUMNS: tuple[tuple[str, type], ...] = (
@@ -37,8 +38,7 @@ COLUMNS: tuple[tuple[str, type], ...] = (
     ("safety_violations", int),  # every violation the checker found, of any kind
     ("checks_ok", bool),  # wire counts and delays agree with what the agents reported
     ("malformed_messages", int),
-    ("rss_lane_order_ties", int),
-    ("rwa_deadlock_breaks", int),
+    *((key, int) for key in REGISTRY.counts()),  # each strategy's counted junction-entry notes
     ("v2x_messages", int),
     ("v2x_bytes", int),
     ("v2x_messages_per_vehicle", float),

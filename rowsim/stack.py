@@ -14,7 +14,7 @@ import sys
 import time
 from typing import TextIO
 
-from shared.model.params import RunConfig
+from shared.config import RunConfig
 from shared.runtime.service import Stopped, stop_on_signals
 
 from .launcher import RunFailed, service_commands, service_env, spawn, start_metrics_service, start_router, stop_processes

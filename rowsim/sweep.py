@@ -28,7 +28,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from shared.results.outputs import build_summary, write_outputs
-from shared.model.params import STRATEGIES, ConfigError, RunConfig
+from shared.model.params import ConfigError
+from shared.config import RunConfig
+from shared.strategies import REGISTRY
 
 from . import runs_csv
 from .inprocess import run_inprocess
@@ -44,12 +46,12 @@ class SweepConflict(RuntimeError):
 
 # --- the grid ---------------------------------------------------------------------------------
 def parse_strategies(text: str) -> tuple[str, ...]:
-    """``"rss,rwa"`` → ("rss", "rwa"); every name must be in ``shared.params.STRATEGIES``."""
+    """``"rss,rwa"`` → ("rss", "rwa"); every name must be in ``shared.strategies.REGISTRY``."""
     names = tuple(s.strip() for s in text.split(","))
-    unknown = [s for s in names if s not in STRATEGIES]
+    unknown = [s for s in names if s not in REGISTRY.names]
     if not names or unknown:
         raise ConfigError(f"--strategies: unknown strategy {', '.join(map(repr, unknown)) or repr(text)}; "
-                          f"choose from {', '.join(STRATEGIES)}")
+                          f"choose from {', '.join(REGISTRY.names)}")
     _no_repeats("--strategies", names)
     return names
 

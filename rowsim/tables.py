@@ -10,7 +10,7 @@ from __future__ import annotations
 import statistics
 from dataclasses import dataclass
 
-from shared.model.params import STRATEGIES
+from shared.strategies import REGISTRY
 
 from . import paper
 from .runs_csv import kinds
@@ -59,9 +59,9 @@ class CellFigures:
 
 
 def strategy_order(names) -> list[str]:
-    """Strategies as ``shared.params.STRATEGIES`` lists them; unknown names after, sorted."""
+    """Strategies as ``shared.strategies.REGISTRY`` lists them; unknown names after, sorted."""
     names = set(names)
-    return [s for s in STRATEGIES if s in names] + sorted(names - set(STRATEGIES))
+    return [s for s in REGISTRY.names if s in names] + sorted(names - set(REGISTRY.names))
 
 
 def cells(rows: list[dict]) -> list[CellFigures]:
@@ -220,7 +220,8 @@ def notes_line(cs: list[CellFigures]) -> str:
     totals: dict[tuple[str, str], int] = {}
     for c in cs:
         for r in c.runs:
-            for column, what in (("rss_lane_order_ties", "lane-order ties"), ("rwa_deadlock_breaks", "deadlock breaks")):
+            for column in REGISTRY.counts():
+                what = column.split("_", 1)[1].replace("_", " ")  # rss_lane_order_ties → lane order ties
                 totals[(c.strategy, what)] = totals.get((c.strategy, what), 0) + r[column]
     return ", ".join(f"{s} {what}: {n}" for (s, what), n in totals.items() if n)
 

@@ -14,7 +14,7 @@ import sys
 import time
 
 from shared.bus.zenoh_bus import ZenohBus, zenoh_config
-from shared.model.params import RunConfig
+from shared.config import RunConfig
 from shared.runtime.service import (Stopped, common_arguments, log_level, resolve_common, serve, setup_logging, stop_on_signals,
                             wait_for_endpoint, wait_for_ready)
 

@@ -28,9 +28,10 @@ from shared.bus import Bus, Delivery
 from shared.model.demand import Arrival, generate
 from shared.model.geometry import World
 from shared.protocol.messages import (
-    ArrivalInfo, Checkpoint, End, Frame, RunInfo, Spawn, Takeover, Tick, Topics, decode_or_log, encode,
+    ArrivalInfo, Checkpoint, End, Frame, RunInfo, Spawn, Takeover, Tick, decode_or_log, encode,
 )
-from shared.model.params import RunConfig
+from shared.protocol.topics import Topics
+from shared.config import RunConfig
 from shared.model.point_queue import PointQueues
 
 log = logging.getLogger("rowsim.clock")

@@ -11,7 +11,8 @@ from typing import Any, NamedTuple, Sequence
 from shared.model import kinematics as kin
 from shared.model.demand import STREAM_VEHICLE, stream
 from shared.model.geometry import World
-from shared.protocol.messages import V2X, VehicleEvent, VehicleRecord
+from shared.protocol.messages import V2X
+from shared.model.records import VehicleEvent, VehicleRecord
 from shared.model.perception import Perception
 from shared.protocol.statecodec import StateError
 from shared.strategies import Ego, Strategy

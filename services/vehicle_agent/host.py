@@ -22,8 +22,9 @@ from collections import defaultdict
 
 from shared.bus import Bus, Delivery
 from shared.model.geometry import World
-from shared.protocol.messages import Checkpoint, End, Frame, Takeover, Tick, Topics, V2X, decode_or_log, encode
-from shared.model.params import RunConfig
+from shared.protocol.messages import Checkpoint, End, Frame, Takeover, Tick, V2X, decode_or_log, encode
+from shared.protocol.topics import Topics
+from shared.config import RunConfig
 from shared.model.perception import Perception
 from shared.protocol.statecodec import StateError, pack_states, unpack_states
 from shared.strategies import make_strategy
@@ -45,7 +46,7 @@ class AgentHost:
         self.host_id = host_id
         self.checkpoints = checkpoints
         self.world = World(config.model)
-        self.strategy = make_strategy(config.strategy, self.world)
+        self.strategy = make_strategy(config.strategy, self.world, config.params)
         self.agents: dict[int, VehicleAgent] = {}
         self.ticks: dict[int, Tick] = {}  # received, not yet stepped
         self.stepped: dict[int, Tick] = {}  # the last two stepped: who was listed, what to redo

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from typing import Iterable
 
 from shared.model.geometry import INBOUND_LANES, World
-from shared.protocol.messages import VehicleRecord
+from shared.model.records import VehicleRecord
 
 
 @dataclass(frozen=True)

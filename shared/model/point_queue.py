@@ -12,7 +12,7 @@ from collections import deque
 from shared.model import kinematics as kin
 from shared.model.demand import Arrival
 from shared.model.geometry import INBOUND_LANES, World
-from shared.protocol.messages import VehicleRecord
+from shared.model.records import VehicleRecord
 
 
 class PointQueues:

@@ -25,33 +25,13 @@ from typing import NamedTuple
 
 import msgpack
 
+from shared.model.records import VehicleEvent, VehicleRecord
+
 SCHEMA_VERSION = 1
 
 
 class MessageError(ValueError):
     """A payload that is not a valid message of this schema."""
-
-
-class VehicleRecord(NamedTuple):
-    """True state of one vehicle at the end of a tick (sensing channel)."""
-
-    vehicle_id: int
-    lane_in: int
-    movement: str
-    s_m: float  # front-bumper arc length on its path
-    speed_mps: float
-    accel_mps2: float  # realised over the tick: (v' - v)/dt
-    stopped_since_s: float | None  # since when it has been standing still (anywhere), None if moving
-
-
-class VehicleEvent(NamedTuple):
-    """Something that happened to a vehicle during a tick."""
-
-    vehicle_id: int
-    kind: str  # "enter_junction" | "exit"
-    t_s: float  # when, interpolated inside the tick
-    detail: str  # free text, e.g. "lane_order_tie" for an RSS entry won on the final tie-break
-    value: float  # for "exit": the delay the agent computed for itself (s); else 0
 
 
 class ArrivalInfo(NamedTuple):
@@ -295,36 +275,3 @@ def decode_or_log(payload: bytes, topic: str, log) -> "Tick | Frame | V2X | End 
     except MessageError as exc:
         log.warning("dropped a malformed message on %s: %s", topic, exc)
         return None
-
-
-class Topics:
-    """Key expressions of one run on the bus."""
-
-    def __init__(self, run_id: str):
-        if not run_id or any(c in run_id for c in "/*$?#"):
-            raise ValueError(f"run id must be a non-empty key chunk, got {run_id!r}")
-        self.root = f"rowsim/{run_id}"
-        self.tick = f"{self.root}/tick"
-        self.end = f"{self.root}/end"
-        self.info = f"{self.root}/info"
-        self.frames = f"{self.root}/frame"
-        self.v2x = f"{self.root}/v2x"
-        self.alive = f"{self.root}/alive"
-        self.checkpoints = f"{self.root}/ckpt"
-        self.takeover = f"{self.root}/takeover"
-
-    def frame(self, host: str) -> str:
-        return f"{self.frames}/{host}"
-
-    def v2x_of(self, kind: str, sender: int) -> str:
-        return f"{self.v2x}/{kind}/{sender}"
-
-    def checkpoint(self, host: str) -> str:
-        return f"{self.checkpoints}/{host}"
-
-    def alive_of(self, host: str) -> str:
-        return f"{self.alive}/{host}"
-
-    @staticmethod
-    def leaf(topic: str) -> str:
-        return topic.rsplit("/", 1)[-1]

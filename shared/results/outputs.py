@@ -10,6 +10,7 @@ from pathlib import Path as FsPath
 import numpy as np
 
 from shared.results.metrics import per_vehicle, summarize_vehicles
+from shared.strategies import REGISTRY
 from shared.results.recording import Recorder
 
 VEHICLE_COLUMNS = [
@@ -41,8 +42,8 @@ def build_summary(rec: Recorder, wall_s: float | None = None, transport: str = "
         **traffic,
         "end_s": round(end_s, 6),
         "safe": rec.safety.verdict(),
-        "rss_lane_order_ties": rec.notes.get("lane_order_tie", 0),
-        "rwa_deadlock_breaks": rec.notes.get("deadlock_break", 0),
+        # each strategy's counted junction-entry notes (every summary has every strategy's keys)
+        **{key: rec.notes.get(note, 0) for key, note in REGISTRY.counts().items()},
         "v2x": {k: c.to_dict() for k, c in sorted(rec.v2x.items())},
         "v2x_messages": v2x_msgs,
         "v2x_bytes": v2x_bytes,

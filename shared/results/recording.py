@@ -22,9 +22,10 @@ import msgpack
 
 from shared.bus import Delivery
 from shared.model.geometry import World
-from shared.protocol.messages import End, Frame, RunInfo, Takeover, Tick, Topics, V2X, decode_or_log
+from shared.protocol.messages import End, Frame, RunInfo, Takeover, Tick, V2X, decode_or_log
+from shared.protocol.topics import Topics
 from shared.results.metrics import VehicleRow
-from shared.model.params import RunConfig
+from shared.config import RunConfig
 from shared.results.safety import SafetyChecker
 
 log = logging.getLogger("rowsim.recorder")

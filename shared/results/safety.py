@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from shared.model.geometry import World, footprint_corners, rectangles_overlap
-from shared.protocol.messages import VehicleRecord
+from shared.model.records import VehicleRecord
 
 TOL = 1e-6  # numerical slack on bounds (m, m/s, m/s²)
 

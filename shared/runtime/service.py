@@ -14,7 +14,8 @@ import urllib.request
 from typing import Protocol
 
 from shared.bus import Bus, Delivery
-from shared.model.params import ConfigError, RunConfig
+from shared.model.params import ConfigError
+from shared.config import RunConfig
 from shared.runtime.settings import VARIABLES, check_endpoint, check_run_id, run_config_from_env
 
 

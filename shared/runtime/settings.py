@@ -14,7 +14,9 @@ import re
 from dataclasses import dataclass
 from typing import Callable, Mapping
 
-from shared.model.params import ConfigError, RunConfig
+from shared.model.params import ConfigError
+
+from shared.config import RunConfig
 
 RUN_ID_PATTERN = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")  # a key-expression chunk, and the REST path's pattern
 ENDPOINT_PATTERN = re.compile(r"^(tcp|udp|tls|quic)/[^\s/:]+:\d{1,5}$")
@@ -24,7 +26,7 @@ VARIABLES: dict[str, tuple[str, str]] = {
     "ROWSIM_ROUTER": ("tcp/127.0.0.1:7447", "Zenoh endpoint of the router every service connects to"),
     "ROWSIM_RUN_ID": ("demo", "the demo run's id (letters, digits, _ . -)"),
     "ROWSIM_AGENTS": ("2", "vehicle-agent processes the clock waits for before tick 1; equal to --scale"),
-    "ROWSIM_STRATEGY": ("rss", "rss or rwa"),
+    "ROWSIM_STRATEGY": ("rss", "a strategy of shared.strategies.REGISTRY: rss, rwa or mcts"),
     "ROWSIM_RATE": ("400", "arrival rate λ per inbound lane, veh/(lane·h)"),
     "ROWSIM_DURATION": ("120", "demand window, s"),
     "ROWSIM_SEED": ("1", "run seed"),

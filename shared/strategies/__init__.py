@@ -1,27 +1,25 @@
-"""Right-of-way strategies, picked by name from :data:`REGISTRY`."""
+"""Right-of-way strategies: one folder each, listed once in :data:`REGISTRY`."""
 
 from __future__ import annotations
 
-from typing import Callable
+from typing import Any
 
 from shared.model.geometry import World
+from shared.strategies import mcts, rss, rwa
 from shared.strategies.base import Decision, Ego, Outgoing, Strategy
-from shared.strategies.mcts.strategy import MctsStrategy
-from shared.strategies.rss.strategy import RssStrategy
-from shared.strategies.rwa.strategy import RwaStrategy
+from shared.strategies.registry import Registry, StrategySpec
 
-REGISTRY: dict[str, Callable[[World], Strategy]] = {
-    "rss": RssStrategy,
-    "rwa": RwaStrategy,
-    "mcts": MctsStrategy,
-}
+#: every strategy rowsim knows, in the order of tables and figures
+REGISTRY = Registry(rss.SPEC, rwa.SPEC, mcts.SPEC)
 
 
-def make_strategy(name: str, world: World) -> Strategy:
+def make_strategy(name: str, world: World, params: Any = None) -> Strategy:
+    """Strategy ``name`` for ``world``, with its own ``params`` (default: the spec's defaults)."""
     try:
-        return REGISTRY[name](world)
-    except KeyError:
-        raise ValueError(f"unknown strategy {name!r}; known: {', '.join(sorted(REGISTRY))}") from None
+        spec = REGISTRY[name]
+    except KeyError as exc:
+        raise ValueError(exc.args[0]) from None
+    return spec.build(world, spec.params() if params is None else params)
 
 
-__all__ = ["Decision", "Ego", "Outgoing", "Strategy", "REGISTRY", "make_strategy"]
+__all__ = ["Decision", "Ego", "Outgoing", "Strategy", "REGISTRY", "StrategySpec", "make_strategy"]

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from shared.model import kinematics as kin
 from shared.model.conflicts import Conflict
-from shared.protocol.messages import VehicleRecord
+from shared.model.records import VehicleRecord
 from shared.model.params import ModelParams
 from shared.strategies.base import Ego
 

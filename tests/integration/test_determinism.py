@@ -8,7 +8,7 @@ from rowsim.inprocess import run_inprocess
 from rowsim.launcher import run_distributed
 from shared.results.outputs import build_summary, write_outputs
 from same_run import comparable
-from shared.model.params import RunConfig
+from shared.config import RunConfig
 
 pytestmark = pytest.mark.integration
 

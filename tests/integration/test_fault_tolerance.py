@@ -11,7 +11,7 @@ import pytest
 from rowsim.inprocess import run_inprocess
 from rowsim.launcher import run_distributed
 from shared.results.outputs import build_summary, write_outputs
-from shared.model.params import RunConfig
+from shared.config import RunConfig
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 

@@ -9,7 +9,7 @@ import pytest
 from rowsim.launcher import free_port, run_distributed, start_metrics_service
 from same_run import get_json as get
 from shared.results.outputs import build_summary, write_outputs
-from shared.model.params import RunConfig
+from shared.config import RunConfig
 
 pytestmark = pytest.mark.integration
 

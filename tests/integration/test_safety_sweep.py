@@ -9,7 +9,7 @@ import pytest
 
 from rowsim.inprocess import run_inprocess
 from rowsim.launcher import run_distributed
-from shared.model.params import RunConfig
+from shared.config import RunConfig
 
 pytestmark = pytest.mark.slow
 

@@ -12,7 +12,7 @@ import pytest
 
 from rowsim.launcher import free_port, start_router, stop_processes
 from shared.bus.zenoh_bus import ZenohBus, zenoh_config
-from shared.model.params import RunConfig
+from shared.config import RunConfig
 
 pytestmark = pytest.mark.integration
 

@@ -13,7 +13,7 @@ import pytest
 
 from rowsim.launcher import free_port
 from same_run import get_json, inprocess_views, rest_views
-from shared.model.params import RunConfig
+from shared.config import RunConfig
 
 pytestmark = pytest.mark.integration
 

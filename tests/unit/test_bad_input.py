@@ -3,8 +3,8 @@
 from services.clock.core import ClockCore
 from services.vehicle_agent.host import AgentHost
 from shared.bus import MemoryNetwork
-from shared.protocol.messages import Topics
-from shared.model.params import RunConfig
+from shared.protocol.topics import Topics
+from shared.config import RunConfig
 from shared.results.recording import Recorder
 from rowsim.inprocess import run_inprocess
 

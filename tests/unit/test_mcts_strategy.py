@@ -1,10 +1,15 @@
 """Cooperative driving by MCTS as a strategy: who plans, what goes on the bus, bad messages."""
 
+from dataclasses import replace
+
 from shared.model.geometry import World
-from shared.protocol.messages import V2X, VehicleRecord, decode
-from shared.model.params import ModelParams, RunConfig
+from shared.protocol.messages import V2X, decode
+from shared.model.records import VehicleRecord
+from shared.model.params import ModelParams
+from shared.config import RunConfig
 from shared.model.perception import Perception
 from shared.strategies import Ego
+from shared.strategies.mcts import MctsParams
 from shared.strategies.mcts.strategy import PLAN, STATE_SHARE, MctsMemory, MctsStrategy, Plan, Slot
 from rowsim.inprocess import run_inprocess
 from test_rwa_scene import SCENE  # the RWA golden scene's four vehicles
@@ -12,10 +17,11 @@ from test_rwa_scene import SCENE  # the RWA golden scene's four vehicles
 import numpy as np
 
 P = ModelParams()
+M = MctsParams()
 WORLD = World(P)
 
 
-def play(model=P):
+def play(config=RunConfig()):
     log = []
 
     def tap(d):
@@ -23,7 +29,7 @@ def play(model=P):
             m = decode(d.payload)
             log.append(m)
 
-    cfg = RunConfig(strategy="mcts", rate_veh_per_lane_h=0, duration_s=60, agents=1, model=model)
+    cfg = replace(config, strategy="mcts", rate_veh_per_lane_h=0, duration_s=60, agents=1)
     rec = run_inprocess(cfg, arrivals=SCENE, tap=tap)
     return rec, log
 
@@ -32,7 +38,7 @@ def test_rounds_on_the_bus():
     rec, log = play()
     assert rec.safety.safe
     assert {m.kind for m in log} == {STATE_SHARE, PLAN}
-    period = round(P.mcts_replan_period_s / P.dt_s)
+    period = round(M.replan_period_s / P.dt_s)
     shares = [m for m in log if m.kind == STATE_SHARE]
     plans = [m for m in log if m.kind == PLAN]
     for m in shares:  # sent at round ticks, to one planner, with the round in the body
@@ -54,7 +60,7 @@ def test_rounds_on_the_bus():
 def test_exact_and_tree_search_plan_this_scene_alike():
     """Four vehicles: the tree search's plans have the optimum's delay, so the runs agree."""
     rec_mcts, _ = play()
-    rec_exact, _ = play(ModelParams(mcts_exact_up_to=40))
+    rec_exact, _ = play(RunConfig().with_params({"mcts_exact_up_to": 40}))
     delays = lambda rec: [round(r.exit_s - r.arrival_s, 6) for r in sorted(rec.vehicles.values(), key=lambda r: r.vehicle_id)]
     assert delays(rec_mcts) == delays(rec_exact)
 
@@ -64,7 +70,7 @@ def ego_at(vid, lane, mv, s, v, tick):
 
 
 def test_planner_election_skips_vehicles_about_to_leave():
-    strat = MctsStrategy(WORLD)
+    strat = MctsStrategy(WORLD, M)
     leaving = WORLD.path(1, "S").length - 1.0
     view = Perception([VehicleRecord(4, 1, "S", leaving, 10.0, 0.0, None), VehicleRecord(7, 3, "L", 50.0, 5.0, 0.0, None)], WORLD)
     assert strat.planner(view) == 7
@@ -72,7 +78,7 @@ def test_planner_election_skips_vehicles_about_to_leave():
 
 
 def test_malformed_plan_is_counted_and_ignored():
-    strat = MctsStrategy(WORLD)
+    strat = MctsStrategy(WORLD, M)
     good = Plan(5, (Slot(3, 3, "L", 12.0), Slot(1, 1, "S", 14.0)))
     mem = MctsMemory(plan=good)
     view = Perception([VehicleRecord(1, 1, "S", 150.0, 10.0, 0.0, None)], WORLD)
@@ -90,7 +96,7 @@ def test_malformed_plan_is_counted_and_ignored():
 
 
 def test_a_vehicle_without_a_slot_stops_at_its_line():
-    strat = MctsStrategy(WORLD)
+    strat = MctsStrategy(WORLD, M)
     path = WORLD.path(5, "S")
     s, v = path.s_entry - 20.0, 10.0  # 20 m out at 10 m/s: a comfortable stop needs 25 m
     view = Perception([VehicleRecord(2, 5, "S", s, v, 0.0, None)], WORLD)

@@ -4,9 +4,10 @@ import msgpack
 import pytest
 
 from shared.protocol.messages import (
-    ArrivalInfo, End, Frame, MessageError, RunInfo, SCHEMA_VERSION, Spawn, Tick, Topics, V2X, VehicleEvent, VehicleRecord,
-    decode, encode,
+    ArrivalInfo, End, Frame, MessageError, RunInfo, SCHEMA_VERSION, Spawn, Tick, V2X, decode, encode,
 )
+from shared.model.records import VehicleEvent, VehicleRecord
+from shared.protocol.topics import Topics
 
 SAMPLES = [
     Tick(3, 0.30000000000000004, ("agent-0", "agent-1"), (ArrivalInfo(4, 5, "L", 0.21),),

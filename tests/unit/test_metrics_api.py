@@ -10,7 +10,7 @@ from services.metrics_api.app import create_app
 from services.metrics_api.ingest import save_recorder
 from services.metrics_api.store import Store
 from shared.results.outputs import build_summary
-from shared.model.params import RunConfig
+from shared.config import RunConfig
 
 
 @pytest.fixture(scope="module")

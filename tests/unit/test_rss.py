@@ -2,9 +2,10 @@
 
 import pytest
 
-from shared.protocol.messages import VehicleRecord as R
+from shared.model.records import VehicleRecord as R
 from shared.model.perception import Perception
 from shared.strategies import Ego
+from shared.strategies.rss.params import RssParams
 from shared.strategies.rss.strategy import RssStrategy, priority_vehicle
 
 ORDER = (3, 7, 1, 5)
@@ -19,7 +20,7 @@ def test_closer_vehicle_has_priority_and_is_released(world):
     far = R(2, 3, "S", 173.0, 10.0, 0.0, None)  # 24 m: a comfortable stop (25 m) no longer fits
     view = Perception([near, far], world)
     assert priority_vehicle(view, ORDER) == (1, False)
-    rss = RssStrategy(world)
+    rss = RssStrategy(world, RssParams())
     assert rss.decide(ego_of(world, near), view, (), None).accel_mps2 > 0  # free to go
     a_far = rss.decide(ego_of(world, far), view, (), None).accel_mps2
     assert a_far == pytest.approx(-2.0, abs=0.3)  # must keep able to stop: brakes comfortably
@@ -41,7 +42,7 @@ def test_exact_tie_is_settled_by_lane_order_and_reported(world):
     b = R(2, 3, "S", 196.9, 0.0, 0.0, 4.0)
     view = Perception([a, b], world)
     assert priority_vehicle(view, ORDER) == (2, True)  # lane 3 before lane 5
-    d = RssStrategy(world).decide(ego_of(world, b), view, (), None)
+    d = RssStrategy(world, RssParams()).decide(ego_of(world, b), view, (), None)
     assert d.note == "lane_order_tie" and d.accel_mps2 > 0
 
 
@@ -50,7 +51,7 @@ def test_no_entry_while_another_body_is_in_the_junction(world):
     waiting = R(2, 3, "S", 197.0, 0.0, 0.0, 3.0)  # standing on its line
     view = Perception([inside, waiting], world)
     assert view.junction_occupants == (1,)
-    assert RssStrategy(world).decide(ego_of(world, waiting), view, (), None).accel_mps2 <= 0.0
+    assert RssStrategy(world, RssParams()).decide(ego_of(world, waiting), view, (), None).accel_mps2 <= 0.0
 
 
 def test_vehicles_outside_the_control_zone_take_no_part(world):

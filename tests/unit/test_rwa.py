@@ -6,9 +6,11 @@ import pytest
 
 from shared.model.conflicts import conflict_table
 from shared.model.geometry import footprint_corners, rectangles_overlap
-from shared.protocol.messages import V2X, VehicleRecord as R
+from shared.protocol.messages import V2X
+from shared.model.records import VehicleRecord as R
 from shared.model.perception import Perception
 from shared.strategies import Ego
+from shared.strategies.rwa.params import RwaParams
 from shared.strategies.rwa.strategy import ROW_REPLY, ROW_REQUEST, NO_CONFLICT, RwaMemory, RwaStrategy
 from shared.strategies.rwa.areas import Area, classify, f_front, f_front_plus_n, f_rear, f_same_intention
 
@@ -78,7 +80,7 @@ def test_point_mapping_would_collide_zone_mapping_does_not(params, world):
 
 @pytest.fixture(scope="module")
 def rwa(world):
-    return RwaStrategy(world)
+    return RwaStrategy(world, RwaParams())
 
 
 def test_pair_outcomes(rwa, params):

@@ -2,12 +2,12 @@
 
 import pytest
 
-from shared.model import params as params_module
 from shared import strategies
-from shared.protocol.messages import VehicleRecord as R
-from shared.model.params import RunConfig
+from shared.model.records import VehicleRecord as R
+from shared.config import RunConfig
 from shared.results.safety import SafetyChecker
 from shared.strategies import Decision
+from shared.strategies.registry import NoParams, StrategySpec
 from rowsim.inprocess import run_inprocess
 
 
@@ -59,7 +59,7 @@ class Reckless:
 
     name = "reckless"
 
-    def __init__(self, world):
+    def __init__(self, world, params):
         pass
 
     def decide(self, ego, view, inbox, memory, rng=None):
@@ -67,8 +67,7 @@ class Reckless:
 
 
 def test_planted_collision_in_a_full_run_is_caught(monkeypatch):
-    monkeypatch.setitem(strategies.REGISTRY, "reckless", Reckless)
-    monkeypatch.setattr(params_module, "STRATEGIES", ("rss", "reckless"))
+    monkeypatch.setitem(strategies.REGISTRY, "reckless", StrategySpec("reckless", Reckless, NoParams, "ignores everyone"))
     cfg = RunConfig(strategy="reckless", rate_veh_per_lane_h=600, duration_s=120, seed=3, agents=1, max_drain_s=60)
     rec = run_inprocess(cfg)
     verdict = rec.safety.verdict()

@@ -7,7 +7,9 @@ import pytest
 
 from shared.strategies.mcts.search import search
 from shared.model.params import ModelParams
-from shared.strategies.mcts.schedule import Problem, Vehicle, exact_order, follow_order, greedy_order, random_problem
+from shared.strategies.mcts.schedule import Problem, Vehicle, exact_order, follow_order, greedy_order
+from shared.strategies.mcts.params import MctsParams
+from shared.strategies.mcts.snapshots import random_problem
 from shared.strategies.mcts.subzones import Crossing, subzone_table
 
 P = ModelParams()
@@ -20,7 +22,7 @@ def brute_force(problem: Problem) -> float:
 
 # --- subzones -------------------------------------------------------------------------------
 def test_subzones_follow_from_the_footprints():
-    table = subzone_table(P)
+    table = subzone_table(P, 2)
     entry_cell = {1: 0, 3: 1, 5: 3, 7: 2}  # NW, NE, SE, SW: the quadrant each inbound lane enters
     for (lane, mv), uses in table.items():
         assert uses[0].cell == entry_cell[lane] and uses[0].offset_s == pytest.approx(0.0, abs=0.01)
@@ -65,7 +67,7 @@ def test_order_to_times_by_hand():
 
 
 def test_order_to_times_on_the_real_subzones():
-    crossing = Crossing(P)
+    crossing = Crossing(P, 2)
     n = crossing.vehicle(0, 1, "S", 5.0, 10.0)
     e = crossing.vehicle(1, 3, "S", 5.0, 10.0)
     s = crossing.vehicle(2, 5, "S", 5.0, 10.0)
@@ -82,8 +84,8 @@ def test_order_to_times_on_the_real_subzones():
 
 
 def test_a_held_vehicle_starts_from_rest_and_clears_later():
-    crossing = Crossing(P)
-    table = subzone_table(P)
+    crossing = Crossing(P, 2)
+    table = subzone_table(P, 2)
     # from rest at 2 m/s², a straight body leaves its far cell 9.5 m past the line after sqrt(9.5)
     # s (the 10 m/s limit is not reached); moving at 10 m/s it takes 0.95 s
     far = table[(1, "S")][1]
@@ -144,7 +146,7 @@ def test_exact_solver_equals_enumeration(n):
 def test_mcts_finds_the_optimum_of_small_instances(n):
     for k in range(5):
         pr = random_problem(P, n, np.random.default_rng([n, k]))
-        res = search(pr, 1000, np.random.default_rng(k), P.mcts_uct_c, P.mcts_rollout_greedy_prob)
+        res = search(pr, 1000, np.random.default_rng(k), MctsParams().uct_c, MctsParams().rollout_greedy_prob)
         assert res.delay_s == pytest.approx(exact_order(pr)[1], abs=1e-9)
         assert pr.times(res.order)[1] == pytest.approx(res.delay_s, abs=1e-9)
 

@@ -6,7 +6,9 @@ import pytest
 
 from rowsim.cli import main
 from rowsim.sweep import Cell, Sweep, SweepConflict, check_folder, parse_rates, parse_strategies, seeds_up_to
-from shared.model.params import STRATEGIES, ConfigError, RunConfig
+from shared.model.params import ConfigError
+from shared.config import RunConfig
+from shared.strategies import REGISTRY
 
 
 def test_rates_as_a_range_include_the_last_and_as_a_list_keep_their_order():
@@ -25,7 +27,7 @@ def test_bad_rates_say_what_is_wrong(text, message):
 
 
 def test_strategies_are_those_of_shared_params():
-    assert parse_strategies(",".join(STRATEGIES)) == STRATEGIES
+    assert parse_strategies(",".join(REGISTRY.names)) == REGISTRY.names
     with pytest.raises(ConfigError, match="unknown strategy 'teleport'"):
         parse_strategies("rss,teleport")
     with pytest.raises(ConfigError, match="listed more than once"):

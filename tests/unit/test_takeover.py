@@ -11,7 +11,7 @@ from services.clock.core import ClockCore, RunAborted
 from services.vehicle_agent.host import AgentHost
 from shared.bus import MemoryNetwork
 from shared.results.outputs import build_summary, write_outputs
-from shared.model.params import RunConfig
+from shared.config import RunConfig
 from shared.results.recording import Recorder
 from shared.strategies import REGISTRY
 

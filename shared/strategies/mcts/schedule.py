@@ -262,23 +262,3 @@ def _le(a: tuple[float, ...], b: tuple[float, ...]) -> bool:
 
 def _dominated(delay: float, last: tuple[float, ...], bucket: list[tuple]) -> bool:
     return any(b[0] <= delay and _le(b[1], last) for b in bucket)
-
-
-def random_problem(params, n_vehicles: int, rng, arrival_window_s: float | None = None) -> Problem:
-    """A random snapshot for benchmarks and tests: ``n_vehicles`` spread over the four lanes,
-    movements L : R : S = 3 : 3 : 4, release times uniform over a window that grows with the
-    number of vehicles (by default 1.5 s per vehicle: a congested junction), lane order by
-    release, every vehicle reaching its line at its speed limit when free."""
-    from shared.model.geometry import INBOUND_LANES
-    from shared.strategies.mcts.subzones import Crossing
-
-    crossing = Crossing(params)
-    window = 1.5 * n_vehicles if arrival_window_s is None else arrival_window_s
-    lanes = rng.integers(0, 4, size=n_vehicles)
-    moves = rng.choice(np.array(["L", "R", "S"]), size=n_vehicles, p=[0.3, 0.3, 0.4])
-    releases = rng.uniform(0.0, window, size=n_vehicles)
-    queues: list[list[Vehicle]] = [[] for _ in INBOUND_LANES]
-    for i in np.argsort(releases, kind="stable"):
-        lane, mv = INBOUND_LANES[lanes[i]], str(moves[i])
-        queues[lanes[i]].append(crossing.vehicle(int(i), lane, mv, float(releases[i]), params.speed_limit_mps(mv)))
-    return Problem(queues, params.mcts_subzone_grid**2, params.mcts_subzone_interval_s, params.mcts_wait_tolerance_s)

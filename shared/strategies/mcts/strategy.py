@@ -45,6 +45,7 @@ from shared.strategies.mcts.schedule import Problem, Vehicle, exact_order, follo
 from shared.protocol.statecodec import register
 from shared.strategies.mcts.subzones import Crossing
 from shared.strategies.base import Decision, Ego, Outgoing
+from shared.strategies.mcts.params import MctsParams
 from shared.strategies.rss.strategy import stop_line_accel
 from shared.strategies.yielding import keep_behind
 
@@ -107,13 +108,13 @@ register(MctsMemory, "mcts.memory", version=1)
 class MctsStrategy:
     name = "mcts"
 
-    def __init__(self, world: World):
+    def __init__(self, world: World, params: MctsParams):
         self.world = world
-        self.params = world.params
+        self.model = world.params
+        self.params = params
         self.table = conflict_table(world.params)
-        self.crossing = Crossing(world.params)
-        p = world.params
-        self.period_ticks = int(round(p.mcts_replan_period_s / p.dt_s))
+        self.crossing = Crossing(world.params, params.subzone_grid)
+        self.period_ticks = int(round(params.replan_period_s / world.params.dt_s))
         # past this front position a movement's body can no longer touch anyone's conflict zone
         self.clear_s = {
             key: max([world.junction_occupancy(*key)[1]] + [c.a_interval[1] for (a, _), c in self.table.items() if a == key])
@@ -135,7 +136,7 @@ class MctsStrategy:
     # --- planning ----------------------------------------------------------------------------
     def problem(self, shares: Sequence[Share], t_s: float, previous: Plan | None) -> Problem:
         """The scheduling problem of one round, from states taken at ``t_s``."""
-        p = self.params
+        p = self.model
         lookahead = PLAN_LATENCY_TICKS * p.dt_s
         by_lane: dict[int, list[tuple[Share, Vehicle, bool]]] = {lane: [] for lane in INBOUND_LANES}
         for sh in shares:
@@ -162,10 +163,10 @@ class MctsStrategy:
             lst = sorted(by_lane[lane], key=lambda x: (-x[0].s_m, x[0].vehicle_id))  # nearest the line first
             last_committed = max((i for i, x in enumerate(lst) if x[2]), default=-1)
             prefix.extend(lst[: last_committed + 1])
-            queues.append([v for _, v, _ in lst[last_committed + 1:][: p.mcts_max_per_lane]])
+            queues.append([v for _, v, _ in lst[last_committed + 1:][: self.params.max_per_lane]])
         prefix.sort(key=lambda x: (rank.get(x[0].vehicle_id, math.inf), x[1].release_s, x[0].vehicle_id))
         return Problem(
-            queues, p.mcts_subzone_grid**2, p.mcts_subzone_interval_s, p.mcts_wait_tolerance_s,
+            queues, self.params.subzone_grid**2, self.params.subzone_interval_s, self.params.wait_tolerance_s,
             prefix=[v for _, v, _ in prefix],
         )
 
@@ -176,14 +177,14 @@ class MctsStrategy:
         problem = self.problem(shares, t_s, previous)
         n_free = problem.n_vehicles
         order = None
-        if n_free <= p.mcts_exact_up_to:
+        if n_free <= p.exact_up_to:
             try:
                 order, _ = exact_order(problem, max_labels=EXACT_MAX_LABELS)
             except RuntimeError:  # too many undominated partial orders: search instead
                 order = None
         if order is None:
             carried = follow_order(problem, [s.vehicle_id for s in previous.slots])[0] if previous else None
-            order = search(problem, p.mcts_iterations, rng, p.mcts_uct_c, p.mcts_rollout_greedy_prob, carried).order
+            order = search(problem, p.iterations, rng, p.uct_c, p.rollout_greedy_prob, carried).order
         times, _ = problem.times(order)
         times.update(problem.prefix_times)
         slots = [
@@ -194,7 +195,7 @@ class MctsStrategy:
 
     # --- the decision ------------------------------------------------------------------------
     def decide(self, ego: Ego, view: Perception, inbox: Sequence[V2X], memory: Any, rng: np.random.Generator) -> Decision:
-        p = self.params
+        p = self.model
         path = ego.path
         me = ego.vehicle_id
         mem: MctsMemory = memory or MctsMemory()
@@ -273,7 +274,7 @@ class MctsStrategy:
         """Largest acceleration that keeps the plan — behind every earlier conflicting vehicle,
         not at the line before the planned entry time, at the line without a slot — and the part
         still binding (vehicles that have left their conflict zone are dropped for good)."""
-        p = self.params
+        p = self.model
         path = ego.path
         before_line = ego.s_m <= path.s_entry + 1e-9
         if part is None:
@@ -286,11 +287,11 @@ class MctsStrategy:
             r = view.records.get(vid)
             if r is None:
                 continue  # gone
-            a = keep_behind(ego, r, self.table[(mine, (lane, mv))], mv == path.movement, p.mcts_zone_margin_m, p)
+            a = keep_behind(ego, r, self.table[(mine, (lane, mv))], mv == path.movement, self.params.zone_margin_m, p)
             if a is not None:
                 accel = min(accel, a)
                 still.append((vid, lane, mv))
-        if p.mcts_track_entry_times and before_line:
+        if self.params.track_entry_times and before_line:
             accel = min(accel, kin.accel_to_arrive_not_before(
                 ego.s_m, ego.speed_mps, path.s_entry, ego.t_s, part.entry_s, path.speed_limit_mps, p))
         return accel, MyPart(part.entry_s, tuple(still))

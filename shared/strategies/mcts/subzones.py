@@ -18,6 +18,7 @@ import numpy as np
 from shared.model.geometry import INBOUND_LANES, MOVEMENTS, World, footprint_corners, rectangles_overlap
 from shared.model.kinematics import earliest_arrival_s
 from shared.model.params import ModelParams
+from shared.strategies.mcts.schedule import Vehicle
 
 SAMPLE_M = 0.01  # sampling step along a path (m)
 
@@ -35,10 +36,10 @@ class CellUse:
 
 
 @lru_cache(maxsize=4)
-def subzone_table(params: ModelParams) -> dict[tuple[int, str], tuple[CellUse, ...]]:
+def subzone_table(params: ModelParams, grid: int) -> dict[tuple[int, str], tuple[CellUse, ...]]:
     """Cells every movement uses, in the order its body reaches them."""
     world = World(params)
-    n = params.mcts_subzone_grid
+    n = grid
     half = params.junction_half_m
     side = 2 * half / n
     table = {}
@@ -67,9 +68,9 @@ def subzone_table(params: ModelParams) -> dict[tuple[int, str], tuple[CellUse, .
 class Crossing:
     """Cell times of a vehicle crossing the junction, for the planner (``shared.strategies.mcts.schedule``)."""
 
-    def __init__(self, params: ModelParams):
+    def __init__(self, params: ModelParams, grid: int):
         self.params = params
-        self.table = subzone_table(params)
+        self.table = subzone_table(params, grid)
 
     def uses(self, lane_in: int, movement: str, v_entry_mps: float) -> tuple[tuple[int, float, float], ...]:
         """(cell, t_in, t_out) after crossing the line at ``v_entry_mps`` and accelerating at
@@ -83,9 +84,7 @@ class Crossing:
             for u in self.table[(lane_in, movement)]
         )
 
-    def vehicle(self, vehicle_id: int, lane_in: int, movement: str, release_s: float, v_free_mps: float):
+    def vehicle(self, vehicle_id: int, lane_in: int, movement: str, release_s: float, v_free_mps: float) -> Vehicle:
         """A vehicle to plan, crossing at ``v_free_mps`` when it is not held, else from rest."""
-        from shared.strategies.mcts.schedule import Vehicle
-
         return Vehicle(vehicle_id, lane_in, movement, release_s,
                        self.uses(lane_in, movement, v_free_mps), self.uses(lane_in, movement, 0.0))

@@ -19,6 +19,7 @@ from shared.model.geometry import World
 from shared.protocol.messages import V2X
 from shared.model.perception import LaneHead, Perception
 from shared.strategies.base import Decision, Ego
+from shared.strategies.rss.params import RssParams
 
 
 def at_line(head: LaneHead, window_m: float) -> bool:
@@ -60,12 +61,13 @@ def stop_line_accel(ego: Ego, world: World) -> float:
 class RssStrategy:
     name = "rss"
 
-    def __init__(self, world: World):
+    def __init__(self, world: World, params: RssParams):
         self.world = world
-        self.params = world.params
+        self.model = world.params
+        self.params = params
 
     def decide(self, ego: Ego, view: Perception, inbox: Sequence[V2X], memory: Any, rng=None) -> Decision:
-        p = self.params
+        p, own = self.model, self.params
         path = ego.path
         accel = p.accel_max_mps2
         leader = view.leader(path.lane_in, path.movement, ego.s_m)
@@ -76,10 +78,10 @@ class RssStrategy:
             head = view.lane_heads.get(path.lane_in)
             released, tie = False, False
             if head is not None and head.vehicle_id == ego.vehicle_id:
-                winner, tie = priority_vehicle(view, p.rss_lane_order, p.rss_stopped_window_m)
+                winner, tie = priority_vehicle(view, p.lane_order, own.stopped_window_m)
                 others_inside = any(v != ego.vehicle_id for v in view.junction_occupants)
                 released = winner == ego.vehicle_id and not others_inside
-                if p.rss_stop_before_entry and not at_line(head, p.rss_stopped_window_m):
+                if own.stop_before_entry and not at_line(head, own.stopped_window_m):
                     released = False
             if not released:
                 accel = min(accel, stop_line_accel(ego, self.world))

@@ -52,6 +52,7 @@ from shared.protocol.messages import V2X
 from shared.model.perception import Perception
 from shared.protocol.statecodec import register
 from shared.strategies.base import Decision, Ego, Outgoing
+from shared.strategies.rwa.params import RwaParams
 from shared.strategies.rss.strategy import stop_line_accel
 from shared.strategies.rwa.areas import Area, classify, priority_key
 from shared.strategies.yielding import keep_behind
@@ -103,9 +104,10 @@ def _reply(kind: str, to: int, *body) -> Outgoing:
 class RwaStrategy:
     name = "rwa"
 
-    def __init__(self, world: World):
+    def __init__(self, world: World, params: RwaParams):
         self.world = world
-        self.params = world.params
+        self.model = world.params
+        self.params = params
         self.table = conflict_table(world.params)
 
     # --- geometry of a pair ---------------------------------------------------------------
@@ -114,14 +116,14 @@ class RwaStrategy:
 
     def committed_to_zone(self, s: float, v: float, zone_lo: float) -> bool:
         """Cannot stop before the conflict zone even braking at b_max."""
-        return s + v * v / (2 * self.params.brake_max_mps2) > zone_lo + 1e-9
+        return s + v * v / (2 * self.model.brake_max_mps2) > zone_lo + 1e-9
 
     def decide_pair(self, me: int, my: tuple[int, str, float, float], other: int, its: tuple[int, str, float, float]) -> tuple[int, str]:
         """The decider's verdict for a pair: (first vehicle or NO_CONFLICT, how)."""
         c = self.conflict(my[0], my[1], its[0], its[1])
         if c is None:
             return NO_CONFLICT, "none"
-        p = self.params
+        p = self.model
         # a vehicle already past its stop line goes first: it may have moved on since the frame
         # this is decided on, while a lane head not yet settled can always stop at its line
         my_in = my[2] > self.world.path(my[0], my[1]).s_entry + 1e-9
@@ -134,8 +136,8 @@ class RwaStrategy:
             return (me if my_commit else other), "committed"
         if my_commit and its_commit:  # both past stopping: the one nearer its zone (should not occur)
             return (me if c.a_interval[0] - my[2] <= c.b_interval[0] - its[2] else other), "committed"
-        my_key = priority_key(my[1], c.a_point_s - my[2], my[0], p.rss_lane_order)
-        its_key = priority_key(its[1], c.b_point_s - its[2], its[0], p.rss_lane_order)
+        my_key = priority_key(my[1], c.a_point_s - my[2], my[0], p.lane_order)
+        its_key = priority_key(its[1], c.b_point_s - its[2], its[0], p.lane_order)
         if my_key <= its_key:
             a, b, sa, va, sb, vb, za, zb = me, other, my[2], my[3], its[2], its[3], c.a_interval, c.b_interval
         else:
@@ -152,13 +154,13 @@ class RwaStrategy:
         c = self.conflict(ego.path.lane_in, ego.path.movement, r.lane_in, movement)
         if c is None:
             return None
-        return keep_behind(ego, r, c, movement == ego.path.movement, self.params.rwa_zone_margin_m, self.params)
+        return keep_behind(ego, r, c, movement == ego.path.movement, self.params.zone_margin_m, self.model)
 
     def _moving_inside(self, view: Perception, vid: int) -> bool:
         r = view.records.get(vid)
         if r is None:
             return True  # gone: nothing to wait for
-        return r.s_m > self.world.path(r.lane_in, r.movement).s_entry + 1e-9 and r.speed_mps > self.params.stopped_speed_mps
+        return r.s_m > self.world.path(r.lane_in, r.movement).s_entry + 1e-9 and r.speed_mps > self.model.stopped_speed_mps
 
     def deadlock_winner(self, view: Perception, t_s: float) -> tuple[int | None, frozenset[int]]:
         """The lane head that has stood longest, and the heads standing for ``rwa_deadlock_wait_s``.
@@ -166,10 +168,10 @@ class RwaStrategy:
         Among standing heads the winner goes first over the others; a moving vehicle is never
         asked to yield by this, so the rule is safe whatever the relations were.
         """
-        p = self.params
+        p = self.model
         standing = [
             h for h in view.lane_heads.values()
-            if h.in_control_zone and h.stopped_since_s is not None and t_s - h.stopped_since_s >= p.rwa_deadlock_wait_s
+            if h.in_control_zone and h.stopped_since_s is not None and t_s - h.stopped_since_s >= self.params.deadlock_wait_s
         ]
         # a head standing right behind a standing vehicle of its own lane could not move if it won
         free = [
@@ -179,12 +181,12 @@ class RwaStrategy:
         ]
         if len(standing) < 2 or not free:
             return None, frozenset()
-        order = p.rss_lane_order
+        order = p.lane_order
         w = min(free, key=lambda h: (h.stopped_since_s, order.index(h.lane_in)))
         return w.vehicle_id, frozenset(h.vehicle_id for h in standing)
 
     def decide(self, ego: Ego, view: Perception, inbox: Sequence[V2X], memory: Any, rng: np.random.Generator) -> Decision:
-        p = self.params
+        p = self.model
         me = ego.vehicle_id
         path = ego.path
         mem: RwaMemory = memory or RwaMemory()
@@ -210,7 +212,7 @@ class RwaStrategy:
                 if negotiate:  # I am B, in A's negotiation area: ask
                     out.append(_reply(ROW_REQUEST, x))
             elif m.kind == ROW_REQUEST:
-                granted = bool(rng.random() < p.rwa_accept_probability)
+                granted = bool(rng.random() < self.params.accept_probability)
                 relations[x] = Relation(x if granted else me, "granted" if granted else "refused")
                 out.append(_reply(ROW_REPLY, x, granted))
             elif m.kind == ROW_REPLY:
@@ -302,7 +304,7 @@ class RwaStrategy:
             hold = not (is_head and resolved) or yields
             if not hold:  # at most rwa_max_streams streams in the junction
                 streams = {view.records[v].lane_in for v in view.junction_occupants} - {path.lane_in}
-                hold = len(streams) >= p.rwa_max_streams
+                hold = len(streams) >= self.params.max_streams
             if hold:
                 accel = min(accel, stop_line_accel(ego, self.world))
         memory_out = RwaMemory(intents, frozenset(asked), relations)

@@ -1,0 +1,179 @@
+"""A run's configuration: the strategy with its parameters, the model, the demand, the seed, the
+process layout. The layer above the strategies (it reads their registry) and below the results.
+
+On the command line (``--param NAME=VALUE``) and in serialised configurations (``summary.json``'s
+``config``, ``RunInfo``) parameters are *flat*: the model's by their field names
+(``standstill_gap_m``), a strategy's as ``<strategy>_<field>`` (``rwa_accept_probability``). Every
+registered strategy's parameters are part of every configuration, so a sweep can share them across
+its strategies.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+from shared.model.params import ConfigError, ModelParams
+from shared.strategies import REGISTRY
+
+#: flat names that older versions wrote, and what they are now
+LEGACY_NAMES = {"rss_lane_order": "lane_order"}
+
+
+def default_strategy_params() -> dict[str, Any]:
+    """Every registered strategy's parameters at their defaults, by strategy name."""
+    return {name: spec.params() for name, spec in REGISTRY.items()}
+
+
+def _flat_fields() -> dict[str, tuple[str | None, dataclasses.Field]]:
+    """Flat parameter name → (strategy or None for the model, dataclass field)."""
+    out: dict[str, tuple[str | None, dataclasses.Field]] = {f.name: (None, f) for f in dataclasses.fields(ModelParams)}
+    for name, spec in REGISTRY.items():
+        for f in dataclasses.fields(spec.params):
+            flat = f"{name}_{f.name}"
+            if flat in out:
+                raise RuntimeError(f"parameter name {flat!r} is taken twice")
+            out[flat] = (name, f)
+    return out
+
+
+def param_names() -> list[str]:
+    """Every flat parameter name, sorted (for error messages and help)."""
+    return sorted(_flat_fields())
+
+
+def parse_param(name: str, text: str) -> Any:
+    """The value of flat parameter ``name`` from its text (``--param NAME=VALUE``): numbers,
+    integers, booleans (true/false/1/0), integer tuples as comma-separated lists."""
+    name = LEGACY_NAMES.get(name, name)
+    fields = _flat_fields()
+    if name not in fields:
+        raise ConfigError(f"--param takes NAME=VALUE with NAME one of: {', '.join(sorted(fields))}; got {name!r}")
+    kind = _field_type(fields[name][1])
+    try:
+        if kind is bool:
+            if text.lower() not in ("true", "false", "1", "0"):
+                raise ValueError
+            return text.lower() in ("true", "1")
+        if kind is int:
+            return int(text)
+        if kind is tuple:
+            return tuple(int(x) for x in text.split(","))
+        return float(text)
+    except ValueError:
+        raise ConfigError(f"--param {name}: not a valid value: {text!r}") from None
+
+
+def _field_type(f: dataclasses.Field) -> type:
+    t = f.type if not isinstance(f.type, str) else f.type.split("[")[0]
+    return {"bool": bool, "int": int, "float": float, "tuple": tuple}.get(t, t) if isinstance(t, str) else (
+        typing.get_origin(t) or t)
+
+
+def split_flat(flat: Mapping[str, Any]) -> tuple[ModelParams, dict[str, Any]]:
+    """(model parameters, every strategy's parameters) from flat names; unknown names are an error."""
+    fields = _flat_fields()
+    model: dict[str, Any] = {}
+    per: dict[str, dict[str, Any]] = {name: {} for name in REGISTRY}
+    unknown = []
+    for key, value in flat.items():
+        key = LEGACY_NAMES.get(key, key)
+        if key not in fields:
+            unknown.append(key)
+            continue
+        owner, f = fields[key]
+        if _field_type(f) is tuple and isinstance(value, list):
+            value = tuple(value)
+        (model if owner is None else per[owner])[f.name] = value
+    if unknown:
+        raise ConfigError(f"unknown model parameters: {', '.join(sorted(unknown))}")
+    try:
+        return ModelParams(**model), {name: REGISTRY[name].params(**kw) for name, kw in per.items()}
+    except TypeError as exc:
+        raise ConfigError(str(exc)) from None
+
+
+def flatten(model: ModelParams, strategy_params: Mapping[str, Any]) -> dict[str, Any]:
+    """The flat form of :func:`split_flat` (tuples as lists, for JSON)."""
+    d: dict[str, Any] = {}
+    for f in dataclasses.fields(model):
+        d[f.name] = getattr(model, f.name)
+    for name, params in strategy_params.items():
+        for f in dataclasses.fields(params):
+            d[f"{name}_{f.name}"] = getattr(params, f.name)
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """One run: a strategy, a demand, a seed, and how the run is laid out on processes."""
+
+    strategy: str = "rss"
+    rate_veh_per_lane_h: float = 200.0  # lambda, Poisson arrivals per inbound lane
+    duration_s: float = 1200.0  # demand window (paper: 20 minutes)
+    seed: int = 1
+    agents: int = 2  # vehicle-agent processes
+    #: After the demand window, keep running until every vehicle has exited, but at most this
+    #: long (s). A run cut short reports ``avg_delay_all_s`` as a lower bound.
+    max_drain_s: float = 1800.0
+    model: ModelParams = field(default_factory=ModelParams)
+    #: every registered strategy's own parameters, by name (the run's strategy reads its own)
+    strategy_params: Mapping[str, Any] = field(default_factory=default_strategy_params)
+
+    @property
+    def params(self) -> Any:
+        """The run's strategy's own parameters."""
+        return self.strategy_params[self.strategy]
+
+    def validate(self) -> RunConfig:
+        if self.strategy not in REGISTRY:
+            raise ConfigError(f"unknown strategy {self.strategy!r}; choose one of {', '.join(REGISTRY)}")
+        if not (math.isfinite(self.rate_veh_per_lane_h) and 0 <= self.rate_veh_per_lane_h <= 3600):
+            raise ConfigError(f"rate must be between 0 and 3600 veh/(lane·h), got {self.rate_veh_per_lane_h}")
+        if not (math.isfinite(self.duration_s) and 0 < self.duration_s <= 24 * 3600):
+            raise ConfigError(f"duration must be > 0 s and at most a day, got {self.duration_s}")
+        if not (isinstance(self.seed, int) and 0 <= self.seed < 2**63):
+            raise ConfigError(f"seed must be a non-negative integer, got {self.seed!r}")
+        if not (isinstance(self.agents, int) and 1 <= self.agents <= 64):
+            raise ConfigError(f"agents must be an integer from 1 to 64, got {self.agents!r}")
+        if not (math.isfinite(self.max_drain_s) and self.max_drain_s >= 0):
+            raise ConfigError(f"max_drain_s must be >= 0, got {self.max_drain_s}")
+        self.model.validate()
+        if set(self.strategy_params) != set(REGISTRY):
+            raise ConfigError(f"parameters for strategies {sorted(self.strategy_params)}, expected {list(REGISTRY)}")
+        for name, params in self.strategy_params.items():
+            if not isinstance(params, REGISTRY[name].params):
+                raise ConfigError(f"parameters of {name} must be a {REGISTRY[name].params.__name__}")
+            params.validate(self.model)
+        return self
+
+    @property
+    def n_demand_ticks(self) -> int:
+        return int(round(self.duration_s / self.model.dt_s))
+
+    @property
+    def n_max_ticks(self) -> int:
+        return int(round((self.duration_s + self.max_drain_s) / self.model.dt_s))
+
+    def with_params(self, flat: Mapping[str, Any]) -> RunConfig:
+        """This configuration with some flat parameters replaced."""
+        model, per = split_flat({**flatten(self.model, self.strategy_params), **flat})
+        return dataclasses.replace(self, model=model, strategy_params=per)
+
+    def to_dict(self) -> dict[str, Any]:
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in ("model", "strategy_params")}
+        d["model"] = flatten(self.model, self.strategy_params)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> RunConfig:
+        d = dict(d)
+        model, per = split_flat(dict(d.pop("model", {}) or {}))
+        known = {f.name for f in dataclasses.fields(cls)} - {"model", "strategy_params"}
+        unknown = set(d) - known
+        if unknown:
+            raise ConfigError(f"unknown run settings: {', '.join(sorted(unknown))}")
+        return cls(model=model, strategy_params=per, **d).validate()

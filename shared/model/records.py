@@ -1,0 +1,28 @@
+"""What is true of a vehicle at the end of a tick, and what happened to it: the records the agents
+publish on the sensing channel (``shared.protocol.messages.Frame``) and the recorder keeps."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+
+class VehicleRecord(NamedTuple):
+    """True state of one vehicle at the end of a tick (sensing channel)."""
+
+    vehicle_id: int
+    lane_in: int
+    movement: str
+    s_m: float  # front-bumper arc length on its path
+    speed_mps: float
+    accel_mps2: float  # realised over the tick: (v' - v)/dt
+    stopped_since_s: float | None  # since when it has been standing still (anywhere), None if moving
+
+
+class VehicleEvent(NamedTuple):
+    """Something that happened to a vehicle during a tick."""
+
+    vehicle_id: int
+    kind: str  # "enter_junction" | "exit"
+    t_s: float  # when, interpolated inside the tick
+    detail: str  # free text, e.g. "lane_order_tie" for an RSS entry won on the final tie-break
+    value: float  # for "exit": the delay the agent computed for itself (s); else 0
