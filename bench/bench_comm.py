@@ -25,11 +25,12 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench_rss import machine  # noqa: E402
+
 from rowsim.inprocess import run_inprocess  # noqa: E402
 from rowsim.launcher import free_port, run_distributed, start_metrics_service, start_router, stop_processes  # noqa: E402
 from rowsim.sweep import parse_rates, parse_strategies  # noqa: E402
-from shared.results.outputs import build_summary  # noqa: E402
 from shared.config import RunConfig  # noqa: E402
+from shared.results.outputs import build_summary  # noqa: E402
 from shared.strategies import REGISTRY  # noqa: E402
 
 
@@ -57,9 +58,16 @@ def watched(api: str, run_id: str, timeout_s: float = 60.0) -> dict:
 
 def counted(messages: dict) -> tuple[dict, dict]:
     """V2X by kind and sensing, as the service's /messages lists them."""
-    v2x = {c["kind"]: {"messages": c["messages"], "bytes": c["bytes"], "receivers": c["receivers"]}
-           for c in messages["counts"] if c["channel"] == "v2x"}
-    sensing = {c["kind"]: {"messages": c["messages"], "bytes": c["bytes"]} for c in messages["counts"] if c["channel"] == "sensing"}
+    v2x = {
+        c["kind"]: {"messages": c["messages"], "bytes": c["bytes"], "receivers": c["receivers"]}
+        for c in messages["counts"]
+        if c["channel"] == "v2x"
+    }
+    sensing = {
+        c["kind"]: {"messages": c["messages"], "bytes": c["bytes"]}
+        for c in messages["counts"]
+        if c["channel"] == "sensing"
+    }
     return v2x, sensing
 
 
@@ -84,8 +92,14 @@ def main() -> None:
             procs.append(start_metrics_service(port, str(Path(tmp) / "bench.sqlite"), endpoint))
             for strategy in strategies:
                 for rate in rates:
-                    cfg = RunConfig(strategy=strategy, rate_veh_per_lane_h=rate, duration_s=args.duration, seed=args.seed,
-                                    agents=args.agents, max_drain_s=args.max_drain).validate()
+                    cfg = RunConfig(
+                        strategy=strategy,
+                        rate_veh_per_lane_h=rate,
+                        duration_s=args.duration,
+                        seed=args.seed,
+                        agents=args.agents,
+                        max_drain_s=args.max_drain,
+                    ).validate()
                     run_id = f"comm-{strategy}-{rate:g}-{args.seed}"
                     t0 = time.perf_counter()
                     run_distributed(cfg, router_endpoint=endpoint, run_id=run_id)
@@ -95,21 +109,34 @@ def main() -> None:
                     local = build_summary(run_inprocess(cfg), transport="inprocess")
                     wall_inprocess = time.perf_counter() - t0
                     v2x, sensing = counted(seen["messages"])
-                    equal = v2x == local["v2x"] and sensing == local["sensing"] and seen["summary"]["v2x"] == local["v2x"]
+                    equal = (
+                        v2x == local["v2x"] and sensing == local["sensing"] and seen["summary"]["v2x"] == local["v2x"]
+                    )
                     if not equal:
                         mismatches.append((strategy, rate, v2x, local["v2x"], sensing, local["sensing"]))
-                    rows.append({
-                        "strategy": strategy, "rate_veh_per_lane_h": rate, "generated": local["generated"],
-                        "v2x_messages_wire": sum(c["messages"] for c in v2x.values()), "v2x_messages_inprocess": local["v2x_messages"],
-                        "v2x_bytes_wire": sum(c["bytes"] for c in v2x.values()), "v2x_bytes_inprocess": local["v2x_bytes"],
-                        "v2x_messages_per_vehicle": local["v2x_messages_per_vehicle"],
-                        "v2x_bytes_per_vehicle": local["v2x_bytes_per_vehicle"],
-                        "sensing_states": local["sensing"]["state"]["messages"], "equal": equal,
-                        "checks_ok": seen["summary"]["checks"]["ok"],
-                        "wall_zenoh_s": round(wall_zenoh, 2), "wall_inprocess_s": round(wall_inprocess, 2),
-                    })
-                    print(f"{strategy} λ={rate:g}: {'equal' if equal else 'DIFFERENT'} "
-                          f"({rows[-1]['v2x_messages_wire']} V2X messages on the wire)", file=sys.stderr)
+                    rows.append(
+                        {
+                            "strategy": strategy,
+                            "rate_veh_per_lane_h": rate,
+                            "generated": local["generated"],
+                            "v2x_messages_wire": sum(c["messages"] for c in v2x.values()),
+                            "v2x_messages_inprocess": local["v2x_messages"],
+                            "v2x_bytes_wire": sum(c["bytes"] for c in v2x.values()),
+                            "v2x_bytes_inprocess": local["v2x_bytes"],
+                            "v2x_messages_per_vehicle": local["v2x_messages_per_vehicle"],
+                            "v2x_bytes_per_vehicle": local["v2x_bytes_per_vehicle"],
+                            "sensing_states": local["sensing"]["state"]["messages"],
+                            "equal": equal,
+                            "checks_ok": seen["summary"]["checks"]["ok"],
+                            "wall_zenoh_s": round(wall_zenoh, 2),
+                            "wall_inprocess_s": round(wall_inprocess, 2),
+                        }
+                    )
+                    print(
+                        f"{strategy} λ={rate:g}: {'equal' if equal else 'DIFFERENT'} "
+                        f"({rows[-1]['v2x_messages_wire']} V2X messages on the wire)",
+                        file=sys.stderr,
+                    )
         finally:
             stop_processes(procs[::-1])
     out = {
@@ -119,16 +146,22 @@ def main() -> None:
         "runs": rows,
     }
     print(f"\nmachine: {out['machine']}")
-    print(f"{args.duration:g} s of demand, drain at most {args.max_drain:g} s, seed {args.seed}, "
-          f"{args.agents} agent processes over Zenoh\n")
-    print("| strategy | λ veh/(lane·h) | vehicles | V2X messages, wire / in-process | V2X bytes, wire / in-process "
-          "| V2X msgs / veh | V2X bytes / veh | sensing states | equal | wall s, Zenoh / in-process |")
+    print(
+        f"{args.duration:g} s of demand, drain at most {args.max_drain:g} s, seed {args.seed}, "
+        f"{args.agents} agent processes over Zenoh\n"
+    )
+    print(
+        "| strategy | λ veh/(lane·h) | vehicles | V2X messages, wire / in-process | V2X bytes, wire / in-process "
+        "| V2X msgs / veh | V2X bytes / veh | sensing states | equal | wall s, Zenoh / in-process |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['strategy']} | {r['rate_veh_per_lane_h']:g} | {r['generated']} | {r['v2x_messages_wire']} / "
-              f"{r['v2x_messages_inprocess']} | {r['v2x_bytes_wire']} / {r['v2x_bytes_inprocess']} | "
-              f"{r['v2x_messages_per_vehicle']:.2f} | {r['v2x_bytes_per_vehicle']:.1f} | {r['sensing_states']} | "
-              f"{'yes' if r['equal'] else 'NO'} | {r['wall_zenoh_s']:.1f} / {r['wall_inprocess_s']:.1f} |")
+        print(
+            f"| {r['strategy']} | {r['rate_veh_per_lane_h']:g} | {r['generated']} | {r['v2x_messages_wire']} / "
+            f"{r['v2x_messages_inprocess']} | {r['v2x_bytes_wire']} / {r['v2x_bytes_inprocess']} | "
+            f"{r['v2x_messages_per_vehicle']:.2f} | {r['v2x_bytes_per_vehicle']:.1f} | {r['sensing_states']} | "
+            f"{'yes' if r['equal'] else 'NO'} | {r['wall_zenoh_s']:.1f} / {r['wall_inprocess_s']:.1f} |"
+        )
     if args.json:
         args.json.write_text(json.dumps(out, indent=2) + "\n")
     if mismatches:

@@ -24,10 +24,10 @@ import time
 
 import numpy as np
 
-from shared.strategies.mcts.search import search
 from shared.model.params import ModelParams
-from shared.strategies.mcts.schedule import exact_order, greedy_order
 from shared.strategies.mcts.params import MctsParams
+from shared.strategies.mcts.schedule import exact_order, greedy_order
+from shared.strategies.mcts.search import search
 from shared.strategies.mcts.snapshots import random_problem
 
 
@@ -37,7 +37,9 @@ def main() -> None:
     ap.add_argument("--budgets", default="50,200,1000,5000")
     ap.add_argument("--snapshots", type=int, default=20)
     ap.add_argument("--out", default=None, help="write the raw figures as JSON here")
-    ap.add_argument("--in-run", default=None, metavar="RATES", help="time the planner inside runs at these rates instead")
+    ap.add_argument(
+        "--in-run", default=None, metavar="RATES", help="time the planner inside runs at these rates instead"
+    )
     ap.add_argument("--duration", type=float, default=300.0, help="demand window of --in-run runs (s)")
     args = ap.parse_args()
     if args.in_run:
@@ -58,7 +60,9 @@ def main() -> None:
                 acc[f"time_{b}"].append(time.process_time() - t0)
             t0 = time.process_time()
             # the best search result as the incumbent bound only speeds the exact solver up
-            _, opt = exact_order(problem, max_labels=5_000_000, incumbent=min(found.values(), key=lambda r: r.delay_s).order)
+            _, opt = exact_order(
+                problem, max_labels=5_000_000, incumbent=min(found.values(), key=lambda r: r.delay_s).order
+            )
             acc["exact_s"].append(time.process_time() - t0)
             acc["greedy_gap"].append(_gap(greedy_order(problem)[1], opt))
             for b in budgets:
@@ -71,8 +75,10 @@ def main() -> None:
         cells = [str(r["vehicles"]), f"{1e3 * r['exact_s']:.1f}", f"{100 * r['greedy_gap']:.1f} %"]
         cells += [f"{100 * r[f'gap_{b}']:.1f} % / {1e3 * r[f'time_{b}']:.1f}" for b in budgets]
         print("| " + " | ".join(cells) + " |")
-    print(f"\n{args.snapshots} snapshots per size; machine: {platform.processor() or platform.machine()}, "
-          f"Python {platform.python_version()}")
+    print(
+        f"\n{args.snapshots} snapshots per size; machine: {platform.processor() or platform.machine()}, "
+        f"Python {platform.python_version()}"
+    )
     if args.out:
         with open(args.out, "w") as f:
             json.dump({"snapshots": args.snapshots, "rows": rows}, f, indent=1)
@@ -100,13 +106,19 @@ def in_run(rates: list[float], duration_s: float) -> None:
         saved = REGISTRY["mcts"]
         REGISTRY["mcts"] = dataclasses.replace(saved, build=Timed)
         try:
-            run_inprocess(RunConfig(strategy="mcts", rate_veh_per_lane_h=rate, duration_s=duration_s, seed=1, agents=1, max_drain_s=0))
+            run_inprocess(
+                RunConfig(
+                    strategy="mcts", rate_veh_per_lane_h=rate, duration_s=duration_s, seed=1, agents=1, max_drain_s=0
+                )
+            )
         finally:
             REGISTRY["mcts"] = saved
         sizes = [n for n, _ in calls]
         cpu = [c for _, c in calls]
-        print(f"| {rate:.0f} | {len(calls)} | {statistics.fmean(sizes):.1f} / {max(sizes)} | "
-              f"{1e3 * statistics.fmean(cpu):.1f} / {1e3 * max(cpu):.1f} |")
+        print(
+            f"| {rate:.0f} | {len(calls)} | {statistics.fmean(sizes):.1f} / {max(sizes)} | "
+            f"{1e3 * statistics.fmean(cpu):.1f} / {1e3 * max(cpu):.1f} |"
+        )
 
 
 def _gap(delay: float, opt: float) -> float:

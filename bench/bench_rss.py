@@ -24,8 +24,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from rowsim.inprocess import run_inprocess  # noqa: E402
 from rowsim.launcher import run_distributed  # noqa: E402
-from shared.results.outputs import write_vehicles  # noqa: E402
 from shared.config import RunConfig  # noqa: E402
+from shared.results.outputs import write_vehicles  # noqa: E402
 
 
 def machine() -> str:
@@ -39,7 +39,9 @@ def machine() -> str:
         pass
     import os
 
-    return f"{model}, {os.cpu_count()} cores, Python {platform.python_version()}, {platform.system()} {platform.release()}"
+    return (
+        f"{model}, {os.cpu_count()} cores, Python {platform.python_version()}, {platform.system()} {platform.release()}"
+    )
 
 
 def timed(cfg: RunConfig, transport: str) -> tuple[float, str, int]:
@@ -97,7 +99,9 @@ def main() -> None:
     print("| transport | agent processes | wall time (s) | ms per tick | vehicles.csv |")
     print("|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['transport']} | {r['agents']} | {r['wall_s']:.1f} | {1000 * r['wall_s'] / r['ticks']:.2f} | {r['vehicles_sha256']} |")
+        print(
+            f"| {r['transport']} | {r['agents']} | {r['wall_s']:.1f} | {1000 * r['wall_s'] / r['ticks']:.2f} | {r['vehicles_sha256']} |"
+        )
     print("\n| agent processes | barrier cost, empty run (ms per tick) |")
     print("|---|---|")
     for n, v in barrier.items():

@@ -22,7 +22,8 @@ from rowsim import runs_csv, tables  # noqa: E402
 def main(folders: list[str]) -> None:
     rows = [
         runs_csv.flatten(json.loads((Path(f) / "summary.json").read_text()), f)
-        for f in folders if (Path(f) / "summary.json").exists()
+        for f in folders
+        if (Path(f) / "summary.json").exists()
     ]
     print(tables.markdown(rows), end="")
 

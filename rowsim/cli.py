@@ -11,13 +11,13 @@ import argparse
 import dataclasses
 import os
 import sys
-import uuid
 import time
+import uuid
 from pathlib import Path
 
-from shared.results.outputs import build_summary, write_outputs
-from shared.model.params import ConfigError
 from shared.config import RunConfig, param_names, parse_param, split_flat
+from shared.model.params import ConfigError
+from shared.results.outputs import build_summary, write_outputs
 from shared.strategies import REGISTRY
 
 EXIT_UNSAFE = 3
@@ -65,7 +65,8 @@ def print_summary(s: dict, out_dir: Path, stream=sys.stdout) -> None:
         ("avg delay, exited in window", f"{f(s['avg_delay_exited_s'])} s"),
         (
             "avg delay, all arrived",
-            f"{f(s['avg_delay_all_s'])} s" + ("  (lower bound: not drained)" if s["avg_delay_all_is_lower_bound"] else ""),
+            f"{f(s['avg_delay_all_s'])} s"
+            + ("  (lower bound: not drained)" if s["avg_delay_all_is_lower_bound"] else ""),
         ),
         ("V2X per vehicle", f"{s['v2x_messages_per_vehicle']:.2f} messages, {s['v2x_bytes_per_vehicle']:.1f} bytes"),
         *((key.replace("_", " "), str(s[key])) for key in REGISTRY.counts()),
@@ -130,7 +131,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
     try:
         strategies, rates, seeds = parse_strategies(args.strategies), parse_rates(args.rates), seeds_up_to(args.seeds)
-        base = RunConfig(strategy=strategies[0], rate_veh_per_lane_h=rates[0], seed=seeds[0], **shared_run_options(args))
+        base = RunConfig(
+            strategy=strategies[0], rate_veh_per_lane_h=rates[0], seed=seeds[0], **shared_run_options(args)
+        )
         sweep = Sweep(strategies, rates, seeds, base, keep_trace=args.trace).validate()
         result = run_sweep(sweep, Path(args.out), jobs=args.jobs)
     except (ConfigError, TypeError, SweepConflict) as exc:
@@ -141,15 +144,20 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         return 1
     out = Path(args.out)
     if result.interrupted:
-        print(f"rowsim sweep: interrupted; the same command resumes it ({out / 'runs.csv'} holds the runs so far)",
-              file=sys.stderr)
+        print(
+            f"rowsim sweep: interrupted; the same command resumes it ({out / 'runs.csv'} holds the runs so far)",
+            file=sys.stderr,
+        )
         return 130
     print(f"rowsim sweep: {result.cells} runs in {out}; {out / 'runs.csv'} (rowsim report {out} plots them)")
     for cell, error in result.failed:
         print(f"rowsim sweep: FAILED run {cell.label()}: {error}", file=sys.stderr)
     if result.unsafe:
-        print(f"rowsim sweep: UNSAFE RUNS — the safety invariant was broken in {len(result.unsafe)}: "
-              f"{', '.join(c.label() for c in result.unsafe)}; flagged in runs.csv, excluded by the report", file=sys.stderr)
+        print(
+            f"rowsim sweep: UNSAFE RUNS — the safety invariant was broken in {len(result.unsafe)}: "
+            f"{', '.join(c.label() for c in result.unsafe)}; flagged in runs.csv, excluded by the report",
+            file=sys.stderr,
+        )
     if result.failed:
         return 1
     return EXIT_UNSAFE if result.unsafe else 0
@@ -166,8 +174,10 @@ def cmd_report(args: argparse.Namespace) -> int:
     for p in written.files:
         print(p)
     if written.unsafe:
-        print(f"rowsim report: {written.unsafe} UNSAFE run(s) excluded from every figure and table (listed in report.md)",
-              file=sys.stderr)
+        print(
+            f"rowsim report: {written.unsafe} UNSAFE run(s) excluded from every figure and table (listed in report.md)",
+            file=sys.stderr,
+        )
     return 0
 
 
@@ -189,10 +199,22 @@ def cmd_up(args: argparse.Namespace) -> int:
         env = settings_from_env()  # the ROWSIM_* defaults, each overridden by its option
         config = dataclasses.replace(
             env.run,
-            **{k: v for k, v in (("strategy", args.strategy), ("rate_veh_per_lane_h", args.rate), ("duration_s", args.duration),
-                                 ("seed", args.seed), ("agents", args.agents), ("max_drain_s", args.max_drain)) if v is not None},
+            **{
+                k: v
+                for k, v in (
+                    ("strategy", args.strategy),
+                    ("rate_veh_per_lane_h", args.rate),
+                    ("duration_s", args.duration),
+                    ("seed", args.seed),
+                    ("agents", args.agents),
+                    ("max_drain_s", args.max_drain),
+                )
+                if v is not None
+            },
         ).validate()
-        run_id = check_run_id("--run-id", args.run_id or os.environ.get("ROWSIM_RUN_ID") or f"demo-{uuid.uuid4().hex[:8]}")
+        run_id = check_run_id(
+            "--run-id", args.run_id or os.environ.get("ROWSIM_RUN_ID") or f"demo-{uuid.uuid4().hex[:8]}"
+        )
         port = env.port if args.port is None else args.port
         for name, p in (("--port", port), ("--router-port", args.router_port)):
             if not 0 < p < 65536:
@@ -209,7 +231,9 @@ def _add_run_options(p: argparse.ArgumentParser, agents: int) -> None:
     """The options of one run that a sweep shares across its cells."""
     p.add_argument("--duration", type=float, default=1200.0, help="demand window, s (default 1200)")
     p.add_argument("--agents", type=int, default=agents, help=f"vehicle-agent processes (default {agents})")
-    p.add_argument("--max-drain", type=float, default=1800.0, help="longest run-on after the window to let vehicles exit, s")
+    p.add_argument(
+        "--max-drain", type=float, default=1800.0, help="longest run-on after the window to let vehicles exit, s"
+    )
     p.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a model parameter (repeatable)")
 
 
@@ -222,50 +246,75 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--seed", type=int, default=1, help="run seed (default 1)")
     _add_run_options(run, agents=2)
     run.add_argument(
-        "--transport", choices=("zenoh", "inprocess"), default="zenoh",
+        "--transport",
+        choices=("zenoh", "inprocess"),
+        default="zenoh",
         help="zenoh: separate processes over Zenoh on loopback (default); inprocess: same code, one process",
     )
     run.add_argument("--out", default="runs/latest", help="result folder (default runs/latest)")
-    run.add_argument("--trace", dest="trace", action="store_true", default=None, help="write trace.csv (default: runs under 600 s)")
+    run.add_argument(
+        "--trace", dest="trace", action="store_true", default=None, help="write trace.csv (default: runs under 600 s)"
+    )
     run.add_argument("--no-trace", dest="trace", action="store_false")
     run.add_argument("--quiet", action="store_true", help="no progress line")
-    run.add_argument("--db", default=os.environ.get("ROWSIM_DB", "runs/rowsim.sqlite"),
-                     help="also store the run in this SQLite file, for the metrics API (env ROWSIM_DB)")
+    run.add_argument(
+        "--db",
+        default=os.environ.get("ROWSIM_DB", "runs/rowsim.sqlite"),
+        help="also store the run in this SQLite file, for the metrics API (env ROWSIM_DB)",
+    )
     run.add_argument("--no-db", dest="db", action="store_const", const=None, help="do not store the run")
     run.set_defaults(func=cmd_run)
     sweep = sub.add_parser("sweep", help="every strategy × rate × seed of a grid, in-process in parallel; resumable")
-    sweep.add_argument("--strategies", default=",".join(REGISTRY.names),
-                       help=f"comma-separated, from: {', '.join(REGISTRY.names)} (default all)")
-    sweep.add_argument("--rates", default="100:800:100",
-                       help="λ in veh/(lane·h): FIRST:LAST:STEP (LAST included) or a comma-separated list (default 100:800:100)")
+    sweep.add_argument(
+        "--strategies",
+        default=",".join(REGISTRY.names),
+        help=f"comma-separated, from: {', '.join(REGISTRY.names)} (default all)",
+    )
+    sweep.add_argument(
+        "--rates",
+        default="100:800:100",
+        help="λ in veh/(lane·h): FIRST:LAST:STEP (LAST included) or a comma-separated list (default 100:800:100)",
+    )
     sweep.add_argument("--seeds", type=int, default=5, help="seeds 1 … N (default 5)")
     _add_run_options(sweep, agents=1)
     sweep.add_argument("--jobs", type=int, default=None, help="worker processes (default: one per core)")
     sweep.add_argument("--out", default="runs/sweep", help="sweep folder (default runs/sweep)")
-    sweep.add_argument("--trace", dest="trace", action="store_true", default=False, help="write every run's trace.csv (default off)")
+    sweep.add_argument(
+        "--trace", dest="trace", action="store_true", default=False, help="write every run's trace.csv (default off)"
+    )
     sweep.set_defaults(func=cmd_sweep)
     report = sub.add_parser("report", help="figures (PNG) and report.md of a sweep folder")
     report.add_argument("dir", help="a folder written by rowsim sweep")
-    report.add_argument("--out", default=None, help="where to write the figures and report.md (default: the sweep folder)")
+    report.add_argument(
+        "--out", default=None, help="where to write the figures and report.md (default: the sweep folder)"
+    )
     report.set_defaults(func=cmd_report)
     api = sub.add_parser("metrics-api", help="the metrics service: REST over the stored runs, watching the bus")
     api.add_argument("--port", type=int, default=8000)
     api.add_argument("--host", default="127.0.0.1")
-    api.add_argument("--db", default=os.environ.get("ROWSIM_DB", "runs/rowsim.sqlite"), help="SQLite file (env ROWSIM_DB)")
-    api.add_argument("--connect", default=os.environ.get("ROWSIM_ROUTER") or os.environ.get("ROWSIM_ZENOH") or None,
-                     help="Zenoh router endpoint to watch, e.g. tcp/127.0.0.1:7447 (env ROWSIM_ROUTER, or ROWSIM_ZENOH); "
-                          "none: serve the store only")
+    api.add_argument(
+        "--db", default=os.environ.get("ROWSIM_DB", "runs/rowsim.sqlite"), help="SQLite file (env ROWSIM_DB)"
+    )
+    api.add_argument(
+        "--connect",
+        default=os.environ.get("ROWSIM_ROUTER") or os.environ.get("ROWSIM_ZENOH") or None,
+        help="Zenoh router endpoint to watch, e.g. tcp/127.0.0.1:7447 (env ROWSIM_ROUTER, or ROWSIM_ZENOH); "
+        "none: serve the store only",
+    )
     api.add_argument("--log-level", default="WARNING")
     api.set_defaults(func=cmd_metrics_api)
     stack = sub.add_parser(
-        "up", help="the compose stack as local processes: router, metrics API, a demo run; Ctrl-C stops it",
+        "up",
+        help="the compose stack as local processes: router, metrics API, a demo run; Ctrl-C stops it",
         description="Start a Zenoh router, the metrics service and a demo run (clock and vehicle agents) as local "
-                    "processes; print the metrics API's URL; serve until Ctrl-C. Options default to the ROWSIM_* "
-                    "variables of compose.yaml (README).",
+        "processes; print the metrics API's URL; serve until Ctrl-C. Options default to the ROWSIM_* "
+        "variables of compose.yaml (README).",
     )
     stack.add_argument("--strategy", default=None, help="default $ROWSIM_STRATEGY or rss")
     stack.add_argument("--rate", type=float, default=None, help="veh/(lane·h) (default $ROWSIM_RATE or 400)")
-    stack.add_argument("--duration", type=float, default=None, help="demand window, s (default $ROWSIM_DURATION or 120)")
+    stack.add_argument(
+        "--duration", type=float, default=None, help="demand window, s (default $ROWSIM_DURATION or 120)"
+    )
     stack.add_argument("--seed", type=int, default=None, help="default $ROWSIM_SEED or 1")
     stack.add_argument("--agents", type=int, default=None, help="vehicle-agent processes (default $ROWSIM_AGENTS or 2)")
     stack.add_argument("--max-drain", type=float, default=None, help="s (default $ROWSIM_MAX_DRAIN or 300)")

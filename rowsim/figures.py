@@ -67,14 +67,37 @@ def delay(cs: list[CellFigures], path: Path) -> Path:
     fig, (ax,) = _new()
     for s, cells in _by_strategy(cs).items():
         col = _colour(s)
-        _curve(ax, cells, lambda c: c.delay_exited_s, "avg_delay_exited_s", color=col, marker="o",
-               label=f"{s}: exited in window")
-        _curve(ax, cells, lambda c: c.delay_all_s, None, color=col, marker="s", mfc="none", ls="--",
-               label=f"{s}: all arrived, after drain")
+        _curve(
+            ax,
+            cells,
+            lambda c: c.delay_exited_s,
+            "avg_delay_exited_s",
+            color=col,
+            marker="o",
+            label=f"{s}: exited in window",
+        )
+        _curve(
+            ax,
+            cells,
+            lambda c: c.delay_all_s,
+            None,
+            color=col,
+            marker="s",
+            mfc="none",
+            ls="--",
+            label=f"{s}: all arrived, after drain",
+        )
         lower = [c for c in cells if c.delay_all_is_lower_bound and c.delay_all_s.mean is not None]
         if lower:
-            ax.plot([c.rate_veh_per_lane_h for c in lower], [c.delay_all_s.mean for c in lower], "^", color=col,
-                    ms=9, mfc="none", label=f"{s}: lower bound (drain cut short)")
+            ax.plot(
+                [c.rate_veh_per_lane_h for c in lower],
+                [c.delay_all_s.mean for c in lower],
+                "^",
+                color=col,
+                ms=9,
+                mfc="none",
+                label=f"{s}: lower bound (drain cut short)",
+            )
     shown = {c.strategy for c in cs}
     for s, rate, d in paper.DELAY_POINTS_S:
         if s in shown:
@@ -95,20 +118,35 @@ def throughput(cs: list[CellFigures], path: Path) -> Path:
             ideal.setdefault(c.rate_veh_per_lane_h, c.ideal_throughput)
     xs = sorted(ideal)
     ax.plot(xs, [ideal[x].mean for x in xs], "k-", lw=1.5, label="ideal")
-    ax.plot(xs, [paper.ONSET_THROUGHPUT_RATIO * ideal[x].mean for x in xs], "k:", lw=1,
-            label=f"{paper.ONSET_THROUGHPUT_RATIO:.0%} of ideal")
+    ax.plot(
+        xs,
+        [paper.ONSET_THROUGHPUT_RATIO * ideal[x].mean for x in xs],
+        "k:",
+        lw=1,
+        label=f"{paper.ONSET_THROUGHPUT_RATIO:.0%} of ideal",
+    )
     found = onsets(cs)
     for s, cells in _by_strategy(cs).items():
         col = _colour(s)
         _curve(ax, cells, lambda c: c.throughput, "throughput", color=col, marker="o", label=s)
         at = [c for c in cells if c.rate_veh_per_lane_h == found.get(s)]
         if at:
-            ax.plot([at[0].rate_veh_per_lane_h], [at[0].throughput.mean], "o", ms=14, mfc="none", mec=col, mew=2,
-                    label=f"{s}: onset λ = {at[0].rate_veh_per_lane_h:g}")
+            ax.plot(
+                [at[0].rate_veh_per_lane_h],
+                [at[0].throughput.mean],
+                "o",
+                ms=14,
+                mfc="none",
+                mec=col,
+                mew=2,
+                label=f"{s}: onset λ = {at[0].rate_veh_per_lane_h:g}",
+            )
         ref = paper.ONSET_VEH_PER_LANE_H.get(s)
         if ref is not None:
             ax.axvline(ref, color=col, ls=":", lw=1.2, label=f"paper: {s} onset ≈ {ref:g}")
-    ax.set(xlabel=RATE_LABEL, ylabel="vehicles exited within the demand window", title="Throughput against ideal (Fig. 7)")
+    ax.set(
+        xlabel=RATE_LABEL, ylabel="vehicles exited within the demand window", title="Throughput against ideal (Fig. 7)"
+    )
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize="small")
     return _save(fig, path)
@@ -119,7 +157,9 @@ def v2x_cost(cs: list[CellFigures], path: Path) -> Path:
     fig, (am, ab) = _new(2)
     for s, cells in _by_strategy(cs).items():
         col = _colour(s)
-        _curve(am, cells, lambda c: c.v2x_messages_per_vehicle, "v2x_messages_per_vehicle", color=col, marker="o", label=s)
+        _curve(
+            am, cells, lambda c: c.v2x_messages_per_vehicle, "v2x_messages_per_vehicle", color=col, marker="o", label=s
+        )
         _curve(ab, cells, lambda c: c.v2x_bytes_per_vehicle, "v2x_bytes_per_vehicle", color=col, marker="o", label=s)
     am.set(xlabel=RATE_LABEL, ylabel="V2X messages per vehicle", title="V2X messages per vehicle")
     ab.set(xlabel=RATE_LABEL, ylabel="V2X bytes per vehicle", title="V2X bytes per vehicle")
@@ -138,14 +178,29 @@ def delay_vs_messages(cs: list[CellFigures], path: Path) -> Path:
         xs = [c.v2x_messages_per_vehicle.mean for c in pts]
         ax.plot(xs, [c.delay_exited_s.mean for c in pts], "o-", color=col, label=f"{s}: exited in window")
         both = [(x, c) for x, c in zip(xs, pts) if c.delay_all_s.mean is not None]
-        ax.plot([x for x, _ in both], [c.delay_all_s.mean for _, c in both], "s--", mfc="none", color=col,
-                label=f"{s}: all arrived, after drain")
+        ax.plot(
+            [x for x, _ in both],
+            [c.delay_all_s.mean for _, c in both],
+            "s--",
+            mfc="none",
+            color=col,
+            label=f"{s}: all arrived, after drain",
+        )
         for x, c in zip(xs, pts):
-            ax.annotate(f"{c.rate_veh_per_lane_h:g}", (x, c.delay_exited_s.mean), textcoords="offset points",
-                        xytext=(4, 4), fontsize="x-small", color=col)
+            ax.annotate(
+                f"{c.rate_veh_per_lane_h:g}",
+                (x, c.delay_exited_s.mean),
+                textcoords="offset points",
+                xytext=(4, 4),
+                fontsize="x-small",
+                color=col,
+            )
     _log_if_wide(ax, [v for c in cs for v in (c.delay_exited_s.mean, c.delay_all_s.mean)])
-    ax.set(xlabel="V2X messages per vehicle", ylabel="average delay, s",
-           title="Delay against communication (labels: λ, veh/(lane·h))")
+    ax.set(
+        xlabel="V2X messages per vehicle",
+        ylabel="average delay, s",
+        title="Delay against communication (labels: λ, veh/(lane·h))",
+    )
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize="small")
     return _save(fig, path)

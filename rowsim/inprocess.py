@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 from services.clock.core import ClockCore
 from services.vehicle_agent.host import AgentHost
 from shared.bus import Delivery, MemoryNetwork
-from shared.model.demand import Arrival
 from shared.config import RunConfig
+from shared.model.demand import Arrival
 from shared.results.recording import Recorder
 
 from .progress import Progress
@@ -19,8 +19,12 @@ def host_ids(n: int) -> list[str]:
 
 
 def run_inprocess(
-    config: RunConfig, keep_trace: bool = False, run_id: str = "local", progress: bool = False,
-    arrivals: list[Arrival] | None = None, tap: Callable[[Delivery], None] | None = None,
+    config: RunConfig,
+    keep_trace: bool = False,
+    run_id: str = "local",
+    progress: bool = False,
+    arrivals: list[Arrival] | None = None,
+    tap: Callable[[Delivery], None] | None = None,
 ) -> Recorder:
     """Play a run with ``config.agents`` agent hosts, all in this process.
 
@@ -36,6 +40,7 @@ def run_inprocess(
     # nothing can fail alone in one process: no checkpoints (tests of takeovers build their own)
     clock = ClockCore(config, clock_bus, run_id, expect_hosts=config.agents, arrivals=arrivals, checkpoints=False)
     clock.start()
+
     def record(d: Delivery) -> None:
         if tap is not None:
             tap(d)
@@ -51,5 +56,7 @@ def run_inprocess(
     net.pump(handlers, done=lambda: (bar.update(), rec.done)[1])
     bar.close()
     if not rec.done:
-        raise RuntimeError("the in-process run stopped before its end (a node is waiting for a message that never came)")
+        raise RuntimeError(
+            "the in-process run stopped before its end (a node is waiting for a message that never came)"
+        )
     return rec

@@ -21,7 +21,7 @@ import subprocess
 import sys
 import time
 import uuid
-from typing import Callable
+from collections.abc import Callable
 
 from services.clock.core import DEFAULT_HOST_TIMEOUT_S
 from shared.bus.zenoh_bus import ZenohBus, zenoh_config
@@ -49,24 +49,42 @@ Watch = Callable[[Recorder, dict[str, subprocess.Popen]], None]
 
 
 def service_commands(
-    config: RunConfig, endpoint: str, run_id: str, log_level: str = "WARNING",
+    config: RunConfig,
+    endpoint: str,
+    run_id: str,
+    log_level: str = "WARNING",
     host_timeout_s: float = DEFAULT_HOST_TIMEOUT_S,
 ) -> list[list[str]]:
     cfg = json.dumps(config.to_dict())
     common = ["--connect", endpoint, "--run-id", run_id, "--config-json", cfg, "--log-level", log_level]
-    cmds = [[
-        sys.executable, "-m", "services.clock", *common, "--hosts", str(config.agents),
-        "--host-timeout-s", repr(host_timeout_s),
-    ]]
+    cmds = [
+        [
+            sys.executable,
+            "-m",
+            "services.clock",
+            *common,
+            "--hosts",
+            str(config.agents),
+            "--host-timeout-s",
+            repr(host_timeout_s),
+        ]
+    ]
     for hid in host_ids(config.agents):
         cmds.append([sys.executable, "-m", "services.vehicle_agent", *common, "--host-id", hid])
     return cmds
 
 
 def run_distributed(
-    config: RunConfig, keep_trace: bool = False, progress: bool = False, stall_timeout_s: float = 60.0,
-    port: int | None = None, router_endpoint: str | None = None, run_id: str | None = None,
-    host_timeout_s: float = DEFAULT_HOST_TIMEOUT_S, fence_after_s: float = 2.0, watch: Watch | None = None,
+    config: RunConfig,
+    keep_trace: bool = False,
+    progress: bool = False,
+    stall_timeout_s: float = 60.0,
+    port: int | None = None,
+    router_endpoint: str | None = None,
+    run_id: str | None = None,
+    host_timeout_s: float = DEFAULT_HOST_TIMEOUT_S,
+    fence_after_s: float = 2.0,
+    watch: Watch | None = None,
 ) -> Recorder:
     """Play a run over Zenoh between separate processes; returns the recorder of this process.
 
@@ -109,8 +127,11 @@ def spawn(cmds: list[list[str]], env: dict[str, str], own_group: bool = False) -
 def start_router(endpoint: str, env: dict[str, str] | None = None, own_group: bool = False) -> subprocess.Popen:
     """A Zenoh router process listening on ``endpoint``; returns once it says it listens."""
     router = subprocess.Popen(
-        [sys.executable, "-m", "services.router", "--listen", endpoint], env=env or service_env(),
-        stdout=subprocess.PIPE, text=True, process_group=0 if own_group else None,
+        [sys.executable, "-m", "services.router", "--listen", endpoint],
+        env=env or service_env(),
+        stdout=subprocess.PIPE,
+        text=True,
+        process_group=0 if own_group else None,
     )
     line = router.stdout.readline()  # the router says when it listens: a handshake, not a sleep
     if "listening" not in line:
@@ -120,8 +141,14 @@ def start_router(endpoint: str, env: dict[str, str] | None = None, own_group: bo
 
 
 def start_metrics_service(
-    port: int, db: str, router_endpoint: str | None = None, ready_timeout_s: float = 30.0, host: str = "127.0.0.1",
-    log_level: str | None = None, env: dict[str, str] | None = None, own_group: bool = False,
+    port: int,
+    db: str,
+    router_endpoint: str | None = None,
+    ready_timeout_s: float = 30.0,
+    host: str = "127.0.0.1",
+    log_level: str | None = None,
+    env: dict[str, str] | None = None,
+    own_group: bool = False,
 ) -> subprocess.Popen:
     """The metrics service as a process (``python -m services.metrics_api``), watching the bus of
     ``router_endpoint`` if given; returned once ``/api/v1/ready`` says so, else stopped and
@@ -147,8 +174,14 @@ def _name(p: subprocess.Popen) -> str:
 
 
 def _record(
-    bus, rec: Recorder, clock: subprocess.Popen, agents: dict[str, subprocess.Popen], progress: bool,
-    stall_timeout_s: float, watch: Watch | None, fence_after_s: float,
+    bus,
+    rec: Recorder,
+    clock: subprocess.Popen,
+    agents: dict[str, subprocess.Popen],
+    progress: bool,
+    stall_timeout_s: float,
+    watch: Watch | None,
+    fence_after_s: float,
 ) -> None:
     """Feed the recorder until the run ends; fail loudly if the clock dies or the run stalls."""
     bar = Progress(rec, enabled=progress)

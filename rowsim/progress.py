@@ -63,8 +63,10 @@ class SweepProgress:
         self.stream = stream
         self.t0 = time.monotonic()
         todo = total - skipped
-        self._line(f"sweep: {total} runs, {skipped} already done, {todo} to run"
-                   + (f" on {workers} worker process{'es' if workers != 1 else ''}" if todo else ""))
+        self._line(
+            f"sweep: {total} runs, {skipped} already done, {todo} to run"
+            + (f" on {workers} worker process{'es' if workers != 1 else ''}" if todo else "")
+        )
 
     def _line(self, text: str) -> None:
         self.stream.write(text + "\n")

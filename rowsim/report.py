@@ -74,12 +74,17 @@ def markdown(sweep_dir: Path, rows: list[dict]) -> str:
         out.append(f"- model parameters changed from the defaults: {changed}")
     unsafe = tables.unsafe_lines(cs)
     if unsafe:
-        out += ["", f"**UNSAFE RUNS: {len(unsafe)} broke the safety invariant and are excluded from every figure "
-                    "and table below.**", "", *unsafe]
+        out += [
+            "",
+            f"**UNSAFE RUNS: {len(unsafe)} broke the safety invariant and are excluded from every figure "
+            "and table below.**",
+            "",
+            *unsafe,
+        ]
     out += [
         "",
-        "Means over the safe seeds ± the sample standard deviation between seeds. \"Exited in window\" is the "
-        "paper's Fig. 6 delay (vehicles that left within the demand window); \"all arrived\" counts every vehicle "
+        'Means over the safe seeds ± the sample standard deviation between seeds. "Exited in window" is the '
+        'paper\'s Fig. 6 delay (vehicles that left within the demand window); "all arrived" counts every vehicle '
         "that arrived in the window, after the drain (a lower bound where the drain was cut short).",
         "",
         "## Figures",
@@ -100,8 +105,11 @@ def markdown(sweep_dir: Path, rows: list[dict]) -> str:
     ratios = tables.ratio_table(cs)
     out += ["", "## Communication ratios", ""]
     if ratios:
-        out += ["V2X per vehicle of one strategy over another's at the same λ (delay: the same ratio of the "
-                "Fig. 6 delay).", "", ratios]
+        out += [
+            "V2X per vehicle of one strategy over another's at the same λ (delay: the same ratio of the Fig. 6 delay).",
+            "",
+            ratios,
+        ]
     else:
         pairs = ", ".join(f"{a} / {b}" for a, b in tables.COMM_RATIOS)
         out.append(f"None: the sweep does not hold both strategies of any of {pairs}.")

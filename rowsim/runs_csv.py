@@ -48,7 +48,10 @@ COLUMNS: tuple[tuple[str, type], ...] = (
     ("wall_s", float),
 )
 KIND_COLUMNS: tuple[tuple[str, type], ...] = (
-    ("messages", int), ("bytes", int), ("messages_per_vehicle", float), ("bytes_per_vehicle", float),
+    ("messages", int),
+    ("bytes", int),
+    ("messages_per_vehicle", float),
+    ("bytes_per_vehicle", float),
 )
 
 
@@ -129,7 +132,7 @@ def read(path: Path) -> list[dict]:
         header = next(reader, None)
         if header is None or header[: len(COLUMNS)] != [name for name, _ in COLUMNS]:
             raise RunsCsvError(f"{path}: not a runs.csv of rowsim sweep (unexpected header)")
-        for c in header[len(COLUMNS):]:
+        for c in header[len(COLUMNS) :]:
             parts = c.split(".")
             if len(parts) != 3 or parts[0] != "v2x" or parts[2] not in dict(KIND_COLUMNS):
                 raise RunsCsvError(f"{path}: unexpected column {c!r}")

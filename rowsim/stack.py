@@ -17,11 +17,27 @@ from typing import TextIO
 from shared.config import RunConfig
 from shared.runtime.service import Stopped, stop_on_signals
 
-from .launcher import RunFailed, service_commands, service_env, spawn, start_metrics_service, start_router, stop_processes
+from .launcher import (
+    RunFailed,
+    service_commands,
+    service_env,
+    spawn,
+    start_metrics_service,
+    start_router,
+    stop_processes,
+)
 
 
-def up(config: RunConfig, run_id: str, router_port: int, api_port: int, db: str, host: str = "127.0.0.1",
-       log_level: str = "WARNING", out: TextIO = sys.stdout) -> int:
+def up(
+    config: RunConfig,
+    run_id: str,
+    router_port: int,
+    api_port: int,
+    db: str,
+    host: str = "127.0.0.1",
+    log_level: str = "WARNING",
+    out: TextIO = sys.stdout,
+) -> int:
     """Run the stack until a signal; returns the exit code (0 after a clean stop, 1 if a service failed)."""
     config.validate()
     stop_on_signals()
@@ -42,8 +58,10 @@ def up(config: RunConfig, run_id: str, router_port: int, api_port: int, db: str,
         say(f"rowsim up: router {endpoint}, metrics API {base}/runs (store {db})")
         demo = spawn(service_commands(config, endpoint, run_id, log_level), env, own_group=True)
         procs.extend(demo)
-        say(f"rowsim up: demo run {run_id} started ({config.strategy}, λ = {config.rate_veh_per_lane_h:g}, "
-            f"{config.duration_s:g} s, {config.agents} agent processes): {base}/runs/{run_id}")
+        say(
+            f"rowsim up: demo run {run_id} started ({config.strategy}, λ = {config.rate_veh_per_lane_h:g}, "
+            f"{config.duration_s:g} s, {config.agents} agent processes): {base}/runs/{run_id}"
+        )
         while True:
             for p in (*router, api):
                 if p.poll() is not None:

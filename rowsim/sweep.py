@@ -27,9 +27,9 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 
-from shared.results.outputs import build_summary, write_outputs
-from shared.model.params import ConfigError
 from shared.config import RunConfig
+from shared.model.params import ConfigError
+from shared.results.outputs import build_summary, write_outputs
 from shared.strategies import REGISTRY
 
 from . import runs_csv
@@ -50,8 +50,10 @@ def parse_strategies(text: str) -> tuple[str, ...]:
     names = tuple(s.strip() for s in text.split(","))
     unknown = [s for s in names if s not in REGISTRY.names]
     if not names or unknown:
-        raise ConfigError(f"--strategies: unknown strategy {', '.join(map(repr, unknown)) or repr(text)}; "
-                          f"choose from {', '.join(REGISTRY.names)}")
+        raise ConfigError(
+            f"--strategies: unknown strategy {', '.join(map(repr, unknown)) or repr(text)}; "
+            f"choose from {', '.join(REGISTRY.names)}"
+        )
     _no_repeats("--strategies", names)
     return names
 
@@ -121,10 +123,11 @@ class Sweep:
         return [Cell(s, r, k) for s in self.strategies for r in self.rates_veh_per_lane_h for k in self.seeds]
 
     def config(self, cell: Cell) -> RunConfig:
-        return dataclasses.replace(self.base, strategy=cell.strategy, rate_veh_per_lane_h=cell.rate_veh_per_lane_h,
-                                   seed=cell.seed)
+        return dataclasses.replace(
+            self.base, strategy=cell.strategy, rate_veh_per_lane_h=cell.rate_veh_per_lane_h, seed=cell.seed
+        )
 
-    def validate(self) -> "Sweep":
+    def validate(self) -> Sweep:
         for cell in self.cells():
             self.config(cell).validate()
         return self
@@ -167,6 +170,7 @@ def run_cell(job: tuple[dict, str, bool]) -> dict:
 @dataclass(frozen=True)
 class SweepResult:
     """What a sweep invocation did: cells of the grid, skipped (done before), failed, unsafe (done or new)."""
+
     cells: int
     skipped: int  # already done before this invocation
     failed: tuple[tuple[Cell, str], ...]
@@ -197,8 +201,10 @@ def check_folder(out_dir: Path, sweep: Sweep) -> list[Cell]:
             raise SweepConflict(f"{settings} is not a rowsim sweep's settings file") from None
         diff = _differences(sweep.shared_settings(), theirs)
         if diff:
-            raise SweepConflict(f"{out_dir} holds a sweep with other settings ({'; '.join(diff)}); "
-                                "use another --out, or the same settings to resume or extend it")
+            raise SweepConflict(
+                f"{out_dir} holds a sweep with other settings ({'; '.join(diff)}); "
+                "use another --out, or the same settings to resume or extend it"
+            )
     done = []
     for cell in sweep.cells():
         folder = out_dir / cell.folder
@@ -249,8 +255,10 @@ def run_sweep(sweep: Sweep, out_dir: Path, jobs: int | None = None, stream=sys.s
             (out_dir / c.folder).parent.mkdir(parents=True, exist_ok=True)
         spawn = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=spawn) as pool:
-            futures = {pool.submit(run_cell, (sweep.config(c).to_dict(), str(out_dir / c.folder), sweep.keep_trace)): c
-                       for c in todo}
+            futures = {
+                pool.submit(run_cell, (sweep.config(c).to_dict(), str(out_dir / c.folder), sweep.keep_trace)): c
+                for c in todo
+            }
 
             def collect(fut) -> None:
                 cell = futures[fut]

@@ -25,7 +25,7 @@ class Spread:
     n: int
 
     @classmethod
-    def of(cls, xs) -> "Spread":
+    def of(cls, xs) -> Spread:
         xs = [x for x in xs if x is not None]
         if not xs:
             return cls(None, None, 0)
@@ -79,22 +79,24 @@ def cells(rows: list[dict]) -> list[CellFigures]:
         def spread(column: str) -> Spread:
             return Spread.of(r[column] for r in ok)
 
-        out.append(CellFigures(
-            strategy=strategy,
-            rate_veh_per_lane_h=rate,
-            runs=tuple(runs),
-            delay_exited_s=spread("avg_delay_exited_s"),
-            delay_all_s=spread("avg_delay_all_s"),
-            delay_all_is_lower_bound=any(r["avg_delay_all_is_lower_bound"] for r in ok),
-            throughput=spread("throughput"),
-            ideal_throughput=spread("ideal_throughput"),
-            throughput_ratio=spread("throughput_ratio"),
-            v2x_messages_per_vehicle=spread("v2x_messages_per_vehicle"),
-            v2x_bytes_per_vehicle=spread("v2x_bytes_per_vehicle"),
-            v2x_messages_per_vehicle_by_kind=tuple(
-                (k, Spread.of(r.get(f"v2x.{k}.messages_per_vehicle", 0.0) for r in ok).mean) for k in ks
-            ),
-        ))
+        out.append(
+            CellFigures(
+                strategy=strategy,
+                rate_veh_per_lane_h=rate,
+                runs=tuple(runs),
+                delay_exited_s=spread("avg_delay_exited_s"),
+                delay_all_s=spread("avg_delay_all_s"),
+                delay_all_is_lower_bound=any(r["avg_delay_all_is_lower_bound"] for r in ok),
+                throughput=spread("throughput"),
+                ideal_throughput=spread("ideal_throughput"),
+                throughput_ratio=spread("throughput_ratio"),
+                v2x_messages_per_vehicle=spread("v2x_messages_per_vehicle"),
+                v2x_bytes_per_vehicle=spread("v2x_bytes_per_vehicle"),
+                v2x_messages_per_vehicle_by_kind=tuple(
+                    (k, Spread.of(r.get(f"v2x.{k}.messages_per_vehicle", 0.0) for r in ok).mean) for k in ks
+                ),
+            )
+        )
     return out
 
 
@@ -137,12 +139,16 @@ def comm_ratios(cs: list[CellFigures]) -> list[CommRatio]:
     for num, den in COMM_RATIOS:
         for rate in sorted({r for s, r in by if s == num} & {r for s, r in by if s == den}):
             a, b = by[(num, rate)], by[(den, rate)]
-            out.append(CommRatio(
-                num, den, rate,
-                _ratio(a.v2x_messages_per_vehicle.mean, b.v2x_messages_per_vehicle.mean),
-                _ratio(a.v2x_bytes_per_vehicle.mean, b.v2x_bytes_per_vehicle.mean),
-                _ratio(a.delay_exited_s.mean, b.delay_exited_s.mean),
-            ))
+            out.append(
+                CommRatio(
+                    num,
+                    den,
+                    rate,
+                    _ratio(a.v2x_messages_per_vehicle.mean, b.v2x_messages_per_vehicle.mean),
+                    _ratio(a.v2x_bytes_per_vehicle.mean, b.v2x_bytes_per_vehicle.mean),
+                    _ratio(a.delay_exited_s.mean, b.delay_exited_s.mean),
+                )
+            )
     return out
 
 
@@ -179,8 +185,10 @@ def onset_table(cs: list[CellFigures]) -> str:
     lines = ["| strategy | congestion onset, λ veh/(lane·h) | paper |", "|---|---|---|"]
     for strategy, onset in onsets(cs).items():
         ref = paper.ONSET_VEH_PER_LANE_H.get(strategy)
-        lines.append(f"| {strategy} | {'none in the grid' if onset is None else f'{onset:g}'} | "
-                     f"{'—' if ref is None else f'≈ {ref:g}'} |")
+        lines.append(
+            f"| {strategy} | {'none in the grid' if onset is None else f'{onset:g}'} | "
+            f"{'—' if ref is None else f'≈ {ref:g}'} |"
+        )
     return "\n".join(lines)
 
 
@@ -188,12 +196,19 @@ def ratio_table(cs: list[CellFigures]) -> str | None:
     rs = comm_ratios(cs)
     if not rs:
         return None
-    lines = ["| ratio | λ veh/(lane·h) | V2X messages / veh | V2X bytes / veh | delay, exited in window |", "|---|---|---|---|---|"]
+    lines = [
+        "| ratio | λ veh/(lane·h) | V2X messages / veh | V2X bytes / veh | delay, exited in window |",
+        "|---|---|---|---|---|",
+    ]
     for r in rs:
+
         def x(v):
             return f"{v:.2f}×" if v is not None else f"— ({r.denominator} sends none)"
-        lines.append(f"| {r.numerator} / {r.denominator} | {r.rate_veh_per_lane_h:g} | {x(r.messages)} | {x(r.bytes)} | "
-                     f"{_num(r.delay_exited, '.2f')} |")
+
+        lines.append(
+            f"| {r.numerator} / {r.denominator} | {r.rate_veh_per_lane_h:g} | {x(r.messages)} | {x(r.bytes)} | "
+            f"{_num(r.delay_exited, '.2f')} |"
+        )
     return "\n".join(lines)
 
 
@@ -204,15 +219,22 @@ def kind_table(cs: list[CellFigures]) -> str | None:
         return None
     lines = ["| strategy | λ | " + " | ".join(ks) + " |", "|---|---|" + "---|" * len(ks)]
     for c in sending:
-        lines.append(f"| {c.strategy} | {c.rate_veh_per_lane_h:g} | "
-                     + " | ".join(_num(v, ".2f") for _, v in c.v2x_messages_per_vehicle_by_kind) + " |")
+        lines.append(
+            f"| {c.strategy} | {c.rate_veh_per_lane_h:g} | "
+            + " | ".join(_num(v, ".2f") for _, v in c.v2x_messages_per_vehicle_by_kind)
+            + " |"
+        )
     return "\n".join(lines)
 
 
 def unsafe_lines(cs: list[CellFigures]) -> list[str]:
     """One line per unsafe run (empty when every run was safe)."""
-    return [f"- {r['strategy']} λ = {r['rate_veh_per_lane_h']:g} seed {r['seed']}: {r['safety_violations']} violations "
-            f"(`{r['run_dir']}/summary.json`)" for c in cs for r in c.unsafe_runs]
+    return [
+        f"- {r['strategy']} λ = {r['rate_veh_per_lane_h']:g} seed {r['seed']}: {r['safety_violations']} violations "
+        f"(`{r['run_dir']}/summary.json`)"
+        for c in cs
+        for r in c.unsafe_runs
+    ]
 
 
 def notes_line(cs: list[CellFigures]) -> str:

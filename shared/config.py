@@ -13,8 +13,9 @@ from __future__ import annotations
 import dataclasses
 import math
 import typing
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any
 
 from shared.model.params import ConfigError, ModelParams
 from shared.strategies import REGISTRY
@@ -69,8 +70,11 @@ def parse_param(name: str, text: str) -> Any:
 
 def _field_type(f: dataclasses.Field) -> type:
     t = f.type if not isinstance(f.type, str) else f.type.split("[")[0]
-    return {"bool": bool, "int": int, "float": float, "tuple": tuple}.get(t, t) if isinstance(t, str) else (
-        typing.get_origin(t) or t)
+    return (
+        {"bool": bool, "int": int, "float": float, "tuple": tuple}.get(t, t)
+        if isinstance(t, str)
+        else (typing.get_origin(t) or t)
+    )
 
 
 def split_flat(flat: Mapping[str, Any]) -> tuple[ModelParams, dict[str, Any]]:
@@ -164,7 +168,11 @@ class RunConfig:
         return dataclasses.replace(self, model=model, strategy_params=per)
 
     def to_dict(self) -> dict[str, Any]:
-        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in ("model", "strategy_params")}
+        d = {
+            f.name: getattr(self, f.name)
+            for f in dataclasses.fields(self)
+            if f.name not in ("model", "strategy_params")
+        }
         d["model"] = flatten(self.model, self.strategy_params)
         return d
 

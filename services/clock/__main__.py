@@ -15,14 +15,27 @@ import time
 
 from shared.bus.zenoh_bus import ZenohBus, zenoh_config
 from shared.config import RunConfig
-from shared.runtime.service import (Stopped, common_arguments, log_level, resolve_common, serve, setup_logging, stop_on_signals,
-                            wait_for_endpoint, wait_for_ready)
+from shared.runtime.service import (
+    Stopped,
+    common_arguments,
+    log_level,
+    resolve_common,
+    serve,
+    setup_logging,
+    stop_on_signals,
+    wait_for_endpoint,
+    wait_for_ready,
+)
 
 from .core import DEFAULT_HOST_TIMEOUT_S, ClockCore
 
 
 def main(
-    config: RunConfig, connect: str, run_id: str, hosts: int, linger_s: float = 10.0,
+    config: RunConfig,
+    connect: str,
+    run_id: str,
+    hosts: int,
+    linger_s: float = 10.0,
     host_timeout_s: float = DEFAULT_HOST_TIMEOUT_S,
 ) -> None:
     with ZenohBus(zenoh_config("client", connect=[connect])) as bus:
@@ -39,13 +52,23 @@ def main(
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(prog="python -m services.clock", description=__doc__)
     common_arguments(ap)
-    ap.add_argument("--wait-for", default=os.environ.get("ROWSIM_WAIT_FOR") or None, metavar="URL",
-                    help="before the run, wait until this URL answers ready, e.g. the metrics API's "
-                         "http://metrics_api:8000/api/v1/ready, so that it sees the whole run (env ROWSIM_WAIT_FOR)")
-    ap.add_argument("--hosts", type=int, default=None,
-                    help="agent processes to wait for before tick 1 (default: the configuration's agents, $ROWSIM_AGENTS)")
     ap.add_argument(
-        "--host-timeout-s", type=float, default=DEFAULT_HOST_TIMEOUT_S,
+        "--wait-for",
+        default=os.environ.get("ROWSIM_WAIT_FOR") or None,
+        metavar="URL",
+        help="before the run, wait until this URL answers ready, e.g. the metrics API's "
+        "http://metrics_api:8000/api/v1/ready, so that it sees the whole run (env ROWSIM_WAIT_FOR)",
+    )
+    ap.add_argument(
+        "--hosts",
+        type=int,
+        default=None,
+        help="agent processes to wait for before tick 1 (default: the configuration's agents, $ROWSIM_AGENTS)",
+    )
+    ap.add_argument(
+        "--host-timeout-s",
+        type=float,
+        default=DEFAULT_HOST_TIMEOUT_S,
         help="declare an agent process failed when its part of a tick takes longer than this (s)",
     )
     args = ap.parse_args()

@@ -22,17 +22,26 @@ from __future__ import annotations
 import json
 import logging
 import time
-from typing import Callable
+from collections.abc import Callable
 
 from shared.bus import Bus, Delivery
+from shared.config import RunConfig
 from shared.model.demand import Arrival, generate
 from shared.model.geometry import World
+from shared.model.point_queue import PointQueues
 from shared.protocol.messages import (
-    ArrivalInfo, Checkpoint, End, Frame, RunInfo, Spawn, Takeover, Tick, decode_or_log, encode,
+    ArrivalInfo,
+    Checkpoint,
+    End,
+    Frame,
+    RunInfo,
+    Spawn,
+    Takeover,
+    Tick,
+    decode_or_log,
+    encode,
 )
 from shared.protocol.topics import Topics
-from shared.config import RunConfig
-from shared.model.point_queue import PointQueues
 
 log = logging.getLogger("rowsim.clock")
 
@@ -53,8 +62,15 @@ class RunAborted(RuntimeError):
 
 class ClockCore:
     def __init__(
-        self, config: RunConfig, bus: Bus, run_id: str, expect_hosts: int, arrivals: list[Arrival] | None = None,
-        checkpoints: bool = True, host_timeout_s: float | None = None, now: Callable[[], float] = time.monotonic,
+        self,
+        config: RunConfig,
+        bus: Bus,
+        run_id: str,
+        expect_hosts: int,
+        arrivals: list[Arrival] | None = None,
+        checkpoints: bool = True,
+        host_timeout_s: float | None = None,
+        now: Callable[[], float] = time.monotonic,
     ):
         """``arrivals`` replaces the Poisson demand with a hand-built scene (tests, examples).
 
@@ -111,7 +127,9 @@ class ClockCore:
             if self.tick is None:
                 if len(self.alive) >= self.expect_hosts:
                     self.members = set(self.alive)
-                    self.bus.publish(self.topics.info, encode(RunInfo(json.dumps(self.config.to_dict()), self.expect_hosts)))
+                    self.bus.publish(
+                        self.topics.info, encode(RunInfo(json.dumps(self.config.to_dict()), self.expect_hosts))
+                    )
                     self._send_tick(1, [], 0)
             elif d.alive is False and not self.done and host in self.members:
                 self._fail(host, "its liveliness token vanished")
@@ -163,7 +181,9 @@ class ClockCore:
         if len(holders) == 1:
             self._fail(holders[0], f"its part of tick {self.tick.tick} is not done after {self.host_timeout_s:g} s")
             return
-        log.warning("tick %d: %s are all late; waiting %g s more", self.tick.tick, ", ".join(holders), self.host_timeout_s)
+        log.warning(
+            "tick %d: %s are all late; waiting %g s more", self.tick.tick, ", ".join(holders), self.host_timeout_s
+        )
         for h in pending:
             self._arm(h)
 
@@ -226,9 +246,13 @@ class ClockCore:
             for a, v in self.queues.admit(records)
         )
         self.tick = Tick(
-            k, t_end, hosts,
+            k,
+            t_end,
+            hosts,
             tuple(ArrivalInfo(a.vehicle_id, a.lane_in, a.movement, a.arrival_s) for a in arrivals),
-            spawns, expect_frames, v2x_sent,
+            spawns,
+            expect_frames,
+            v2x_sent,
         )
         self.holder = {h: h for h in hosts}
         self.frames, self.ckpts, self.deadline = {}, {}, {}

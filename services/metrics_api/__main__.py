@@ -51,12 +51,21 @@ def main(port: int, db: str, connect: str | None, host: str = "127.0.0.1", log_l
 
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="rowsim metrics-api", description=__doc__)
-    ap.add_argument("--port", type=port_number, default=os.environ.get("ROWSIM_PORT") or "8000", help="(env ROWSIM_PORT)")
+    ap.add_argument(
+        "--port", type=port_number, default=os.environ.get("ROWSIM_PORT") or "8000", help="(env ROWSIM_PORT)"
+    )
     ap.add_argument("--host", default="127.0.0.1", help="address to listen on (0.0.0.0 in a container)")
-    ap.add_argument("--db", default=os.environ.get("ROWSIM_DB") or "runs/rowsim.sqlite", help="SQLite file (env ROWSIM_DB)")
-    ap.add_argument("--connect", default=os.environ.get("ROWSIM_ROUTER") or os.environ.get("ROWSIM_ZENOH") or None,
-                    help="Zenoh router endpoint to watch (env ROWSIM_ROUTER, or ROWSIM_ZENOH); none: serve the store only")
-    ap.add_argument("--log-level", default=os.environ.get("ROWSIM_LOG_LEVEL") or "WARNING", help="(env ROWSIM_LOG_LEVEL)")
+    ap.add_argument(
+        "--db", default=os.environ.get("ROWSIM_DB") or "runs/rowsim.sqlite", help="SQLite file (env ROWSIM_DB)"
+    )
+    ap.add_argument(
+        "--connect",
+        default=os.environ.get("ROWSIM_ROUTER") or os.environ.get("ROWSIM_ZENOH") or None,
+        help="Zenoh router endpoint to watch (env ROWSIM_ROUTER, or ROWSIM_ZENOH); none: serve the store only",
+    )
+    ap.add_argument(
+        "--log-level", default=os.environ.get("ROWSIM_LOG_LEVEL") or "WARNING", help="(env ROWSIM_LOG_LEVEL)"
+    )
     return ap
 
 

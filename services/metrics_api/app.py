@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import asyncio
 import json
-from typing import Annotated, Any, Callable, Protocol
+from typing import Annotated, Any, Protocol
 
 from fastapi import Depends, FastAPI, HTTPException, Path, Query, Request
 from fastapi.responses import PlainTextResponse, StreamingResponse
@@ -92,7 +92,9 @@ class Metrics(BaseModel):
     by_lane: dict[str, Traffic]
     by_movement: dict[str, Traffic]
     per_minute: list[Minute]
-    checks: dict[str, Any] = Field(description="wire counts against agents' reports; recomputed against reported delays")
+    checks: dict[str, Any] = Field(
+        description="wire counts against agents' reports; recomputed against reported delays"
+    )
 
 
 class Vehicle(BaseModel):
@@ -157,7 +159,13 @@ def get_store(request: Request) -> Store:
 StoreDep = Annotated[Store, Depends(get_store)]
 
 TRAFFIC_KEYS = list(Traffic.model_fields)
-RATIO_KEYS = ("throughput", "avg_delay_exited_s", "avg_delay_all_s", "v2x_messages_per_vehicle", "v2x_bytes_per_vehicle")
+RATIO_KEYS = (
+    "throughput",
+    "avg_delay_exited_s",
+    "avg_delay_all_s",
+    "v2x_messages_per_vehicle",
+    "v2x_bytes_per_vehicle",
+)
 
 
 def _traffic(d: dict | None) -> dict | None:
@@ -203,7 +211,9 @@ def create_app(store: Store, live: LiveRuns | None = None, stream_interval_s: fl
         status: Annotated[str | None, Query(pattern=r"^(running|finished)$")] = None,
     ) -> RunList:
         total, runs = store.runs(limit, offset, strategy, status)
-        return RunList(total=total, limit=limit, offset=offset, runs=[Run(**{k: r[k] for k in Run.model_fields}) for r in runs])
+        return RunList(
+            total=total, limit=limit, offset=offset, runs=[Run(**{k: r[k] for k in Run.model_fields}) for r in runs]
+        )
 
     @app.get("/api/v1/runs/{run_id}", response_model=Run, responses={404: {"description": "unknown run"}})
     def get_run(run_id: RUN_ID, store: StoreDep) -> Run:
@@ -213,19 +223,26 @@ def create_app(store: Store, live: LiveRuns | None = None, stream_interval_s: fl
     def metrics_of(r: dict) -> Metrics:
         m = r["metrics"] or {"t_s": 0.0, "by_lane": {}, "by_movement": {}, "per_minute": [], "checks": {}}
         return Metrics(
-            run_id=r["run_id"], status=r["status"], t_s=m["t_s"], overall=_traffic(r["summary"]),
+            run_id=r["run_id"],
+            status=r["status"],
+            t_s=m["t_s"],
+            overall=_traffic(r["summary"]),
             by_lane={k: _traffic(v) for k, v in m["by_lane"].items()},
             by_movement={k: _traffic(v) for k, v in m["by_movement"].items()},
-            per_minute=m["per_minute"], checks=m["checks"],
+            per_minute=m["per_minute"],
+            checks=m["checks"],
         )
 
     @app.get("/api/v1/runs/{run_id}/metrics", response_model=Metrics, responses={404: {"description": "unknown run"}})
     def run_metrics(run_id: RUN_ID, store: StoreDep) -> Metrics:
         return metrics_of(load(store, run_id))
 
-    @app.get("/api/v1/runs/{run_id}/vehicles", response_model=VehiclePage, responses={404: {"description": "unknown run"}})
+    @app.get(
+        "/api/v1/runs/{run_id}/vehicles", response_model=VehiclePage, responses={404: {"description": "unknown run"}}
+    )
     def run_vehicles(
-        run_id: RUN_ID, store: StoreDep,
+        run_id: RUN_ID,
+        store: StoreDep,
         limit: Annotated[int, Query(ge=1, le=1000)] = 100,
         offset: Annotated[int, Query(ge=0)] = 0,
     ) -> VehiclePage:
@@ -238,8 +255,10 @@ def create_app(store: Store, live: LiveRuns | None = None, stream_interval_s: fl
         r = load(store, run_id)
         s = r["summary"] or {}
         return Messages(
-            run_id=run_id, v2x_messages_per_vehicle=s.get("v2x_messages_per_vehicle"),
-            v2x_bytes_per_vehicle=s.get("v2x_bytes_per_vehicle"), counts=store.messages(run_id),
+            run_id=run_id,
+            v2x_messages_per_vehicle=s.get("v2x_messages_per_vehicle"),
+            v2x_bytes_per_vehicle=s.get("v2x_bytes_per_vehicle"),
+            counts=store.messages(run_id),
         )
 
     @app.get("/api/v1/compare", response_model=Comparison, responses={404: {"description": "unknown run"}})
@@ -263,10 +282,14 @@ def create_app(store: Store, live: LiveRuns | None = None, stream_interval_s: fl
         ]
         return Comparison(runs=out)
 
-    @app.get("/api/v1/runs/{run_id}/stream", responses={404: {"description": "unknown run"}},
-             response_class=StreamingResponse)
-    async def stream(run_id: RUN_ID, request: Request, store: StoreDep,
-                     max_events: Annotated[int, Query(ge=1, le=100000)] = 100000):
+    @app.get(
+        "/api/v1/runs/{run_id}/stream",
+        responses={404: {"description": "unknown run"}},
+        response_class=StreamingResponse,
+    )
+    async def stream(
+        run_id: RUN_ID, request: Request, store: StoreDep, max_events: Annotated[int, Query(ge=1, le=100000)] = 100000
+    ):
         load(store, run_id)
 
         async def events():
@@ -293,8 +316,15 @@ def _exposition(store: Store, live: LiveRuns | None) -> str:
 
     reg = CollectorRegistry()
     runs = Gauge("rowsim_runs", "Runs in the store", ["status"], registry=reg)
-    thr = Gauge("rowsim_run_throughput", "Vehicles that exited in the demand window", ["run_id", "strategy"], registry=reg)
-    delay = Gauge("rowsim_run_avg_delay_seconds", "Average delay over vehicles that exited in the window", ["run_id", "strategy"], registry=reg)
+    thr = Gauge(
+        "rowsim_run_throughput", "Vehicles that exited in the demand window", ["run_id", "strategy"], registry=reg
+    )
+    delay = Gauge(
+        "rowsim_run_avg_delay_seconds",
+        "Average delay over vehicles that exited in the window",
+        ["run_id", "strategy"],
+        registry=reg,
+    )
     v2x = Gauge("rowsim_run_v2x_messages", "V2X messages of a run by kind", ["run_id", "kind"], registry=reg)
     total, all_runs = store.runs(1000, 0)
     for status in ("running", "finished"):
@@ -309,7 +339,9 @@ def _exposition(store: Store, live: LiveRuns | None) -> str:
         for kind, c in s["v2x"].items():
             v2x.labels(r["run_id"], kind).set(c["messages"])
     if live is not None:
-        seen = Gauge("rowsim_watcher_messages", "Messages the watcher has received, by channel", ["channel"], registry=reg)
+        seen = Gauge(
+            "rowsim_watcher_messages", "Messages the watcher has received, by channel", ["channel"], registry=reg
+        )
         for ch, n in live.counters().items():
             seen.labels(ch).set(n)
     return generate_latest(reg).decode()

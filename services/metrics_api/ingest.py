@@ -18,7 +18,17 @@ def message_rows(rec: Recorder) -> list[tuple[str, str, int, int, int | None]]:
 
 def vehicle_rows(rec: Recorder) -> list[tuple]:
     return [
-        (r.vehicle_id, r.lane_in, r.movement, r.arrival_s, r.insert_s, r.exit_s, r.path_length_m, r.free_flow_s, r.delay_s)
+        (
+            r.vehicle_id,
+            r.lane_in,
+            r.movement,
+            r.arrival_s,
+            r.insert_s,
+            r.exit_s,
+            r.path_length_m,
+            r.free_flow_s,
+            r.delay_s,
+        )
         for r in sorted(rec.vehicles.values(), key=lambda r: r.vehicle_id)
     ]
 
@@ -37,13 +47,26 @@ def detailed_metrics(rec: Recorder) -> dict:
     }
 
 
-def save_recorder(store: Store, run_id: str, rec: Recorder, source: str, wall_s: float | None = None,
-                  transport: str = "", summary: dict | None = None) -> None:
+def save_recorder(
+    store: Store,
+    run_id: str,
+    rec: Recorder,
+    source: str,
+    wall_s: float | None = None,
+    transport: str = "",
+    summary: dict | None = None,
+) -> None:
     """Store a run: finished (with its summary) once the recorder has seen its end, else live."""
     finished = rec.done
     if finished and summary is None:
         summary = build_summary(rec, wall_s=wall_s, transport=transport)
     store.save(
-        run_id, "finished" if finished else "running", source, rec.config.to_dict(),
-        summary if finished else None, detailed_metrics(rec), message_rows(rec), vehicle_rows(rec),
+        run_id,
+        "finished" if finished else "running",
+        source,
+        rec.config.to_dict(),
+        summary if finished else None,
+        detailed_metrics(rec),
+        message_rows(rec),
+        vehicle_rows(rec),
     )

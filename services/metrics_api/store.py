@@ -59,9 +59,17 @@ class Store:
             self._db.close()
 
     # --- writing ---------------------------------------------------------------------------
-    def save(self, run_id: str, status: str, source: str, config: dict, summary: dict | None,
-             metrics: dict | None, messages: list[tuple[str, str, int, int, int | None]],
-             vehicles: list[tuple] | None) -> None:
+    def save(
+        self,
+        run_id: str,
+        status: str,
+        source: str,
+        config: dict,
+        summary: dict | None,
+        metrics: dict | None,
+        messages: list[tuple[str, str, int, int, int | None]],
+        vehicles: list[tuple] | None,
+    ) -> None:
         """Insert or update a run; a finished run is not overwritten."""
         now = time.time()
         with self._lock, self._db:
@@ -72,14 +80,24 @@ class Store:
                 "INSERT INTO runs VALUES (?, ?, ?, ?, ?, ?, ?, ?) ON CONFLICT(run_id) DO UPDATE SET "
                 "status = excluded.status, updated_unix = excluded.updated_unix, summary_json = excluded.summary_json, "
                 "metrics_json = excluded.metrics_json",
-                (run_id, status, source, now, now, json.dumps(config), None if summary is None else json.dumps(summary),
-                 None if metrics is None else json.dumps(metrics)),
+                (
+                    run_id,
+                    status,
+                    source,
+                    now,
+                    now,
+                    json.dumps(config),
+                    None if summary is None else json.dumps(summary),
+                    None if metrics is None else json.dumps(metrics),
+                ),
             )
             self._db.execute("DELETE FROM messages WHERE run_id = ?", (run_id,))
             self._db.executemany("INSERT INTO messages VALUES (?, ?, ?, ?, ?, ?)", [(run_id, *m) for m in messages])
             if vehicles is not None:
                 self._db.execute("DELETE FROM vehicles WHERE run_id = ?", (run_id,))
-                self._db.executemany("INSERT INTO vehicles VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)", [(run_id, *v) for v in vehicles])
+                self._db.executemany(
+                    "INSERT INTO vehicles VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)", [(run_id, *v) for v in vehicles]
+                )
 
     # --- reading ---------------------------------------------------------------------------
     def _run_row(self, run_id: str) -> sqlite3.Row:
@@ -92,7 +110,9 @@ class Store:
         with self._lock:
             return _run_dict(self._run_row(run_id))
 
-    def runs(self, limit: int, offset: int, strategy: str | None = None, status: str | None = None) -> tuple[int, list[dict]]:
+    def runs(
+        self, limit: int, offset: int, strategy: str | None = None, status: str | None = None
+    ) -> tuple[int, list[dict]]:
         where, args = [], []
         if strategy:
             where.append("json_extract(config_json, '$.strategy') = ?")
@@ -112,7 +132,8 @@ class Store:
         with self._lock:
             self._run_row(run_id)
             rows = self._db.execute(
-                "SELECT channel, kind, messages, bytes, receivers FROM messages WHERE run_id = ? ORDER BY channel, kind", (run_id,)
+                "SELECT channel, kind, messages, bytes, receivers FROM messages WHERE run_id = ? ORDER BY channel, kind",
+                (run_id,),
             ).fetchall()
         return [dict(r) for r in rows]
 
@@ -122,7 +143,8 @@ class Store:
             total = self._db.execute("SELECT COUNT(*) FROM vehicles WHERE run_id = ?", (run_id,)).fetchone()[0]
             rows = self._db.execute(
                 "SELECT vehicle_id, lane_in, movement, arrival_s, insert_s, exit_s, path_length_m, free_flow_s, delay_s "
-                "FROM vehicles WHERE run_id = ? ORDER BY vehicle_id LIMIT ? OFFSET ?", (run_id, limit, offset)
+                "FROM vehicles WHERE run_id = ? ORDER BY vehicle_id LIMIT ? OFFSET ?",
+                (run_id, limit, offset),
             ).fetchall()
         return total, [dict(r) for r in rows]
 

@@ -15,9 +15,8 @@ import time
 from collections import defaultdict
 
 from shared.bus import Bus, Delivery
-from shared.protocol.messages import RunInfo, decode_or_log
-from shared.model.params import ConfigError
 from shared.config import RunConfig
+from shared.protocol.messages import RunInfo, decode_or_log
 from shared.results.recording import Recorder
 
 from .ingest import detailed_metrics, save_recorder

@@ -15,8 +15,16 @@ import sys
 
 from shared.bus.zenoh_bus import ZenohBus, zenoh_config
 from shared.config import RunConfig
-from shared.runtime.service import (Stopped, common_arguments, log_level, resolve_common, serve, setup_logging, stop_on_signals,
-                            wait_for_endpoint)
+from shared.runtime.service import (
+    Stopped,
+    common_arguments,
+    log_level,
+    resolve_common,
+    serve,
+    setup_logging,
+    stop_on_signals,
+    wait_for_endpoint,
+)
 
 from .host import AgentHost
 

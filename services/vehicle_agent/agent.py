@@ -6,14 +6,15 @@ built from sensing frames and the V2X messages in its inbox.
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple, Sequence
+from collections.abc import Sequence
+from typing import Any, NamedTuple
 
 from shared.model import kinematics as kin
 from shared.model.demand import STREAM_VEHICLE, stream
 from shared.model.geometry import World
-from shared.protocol.messages import V2X
-from shared.model.records import VehicleEvent, VehicleRecord
 from shared.model.perception import Perception
+from shared.model.records import VehicleEvent, VehicleRecord
+from shared.protocol.messages import V2X
 from shared.protocol.statecodec import StateError
 from shared.strategies import Ego, Strategy
 
@@ -62,12 +63,21 @@ class VehicleAgent:
         encodes: its kinematic state, its strategy's memory and its random stream's state (a
         list, which msgpack packs natively: a checkpoint costs little per vehicle)."""
         return [
-            AGENT_STATE_VERSION, self.vehicle_id, self.path.lane_in, self.path.movement, self.arrival_s,
-            self.s, self.v, self.a, self.stopped_since, self.memory, self.rng.bit_generator.state,
+            AGENT_STATE_VERSION,
+            self.vehicle_id,
+            self.path.lane_in,
+            self.path.movement,
+            self.arrival_s,
+            self.s,
+            self.v,
+            self.a,
+            self.stopped_since,
+            self.memory,
+            self.rng.bit_generator.state,
         ]
 
     @classmethod
-    def from_state(cls, state: list, world: World, strategy: Strategy, seed: int) -> "VehicleAgent":
+    def from_state(cls, state: list, world: World, strategy: Strategy, seed: int) -> VehicleAgent:
         """The agent :meth:`state` describes, exactly; :class:`StateError` if it is not one."""
         if not isinstance(state, list) or len(state) != 11 or state[0] != AGENT_STATE_VERSION:
             raise StateError(f"not a vehicle agent state of version {AGENT_STATE_VERSION}")
@@ -80,7 +90,10 @@ class VehicleAgent:
         agent = cls(vid, lane, movement, arrival_s, v, world, strategy, seed)
         agent.s, agent.a, agent.stopped_since = s, a, stopped
         agent.memory = memory
-        if not isinstance(rng_state, dict) or rng_state.get("bit_generator") != agent.rng.bit_generator.state["bit_generator"]:
+        if (
+            not isinstance(rng_state, dict)
+            or rng_state.get("bit_generator") != agent.rng.bit_generator.state["bit_generator"]
+        ):
             raise StateError(f"vehicle {vid}: random stream state of another generator")
         try:
             agent.rng.bit_generator.state = rng_state
@@ -106,7 +119,9 @@ class VehicleAgent:
         events = []
         if s0 <= path.s_entry < s1:
             events.append(
-                VehicleEvent(self.vehicle_id, "enter_junction", _crossing(t_start, dt, s0, s1, path.s_entry), decision.note, 0.0)
+                VehicleEvent(
+                    self.vehicle_id, "enter_junction", _crossing(t_start, dt, s0, s1, path.s_entry), decision.note, 0.0
+                )
             )
         outbox = tuple(
             V2X(m.kind, tick, self.vehicle_id, m.receivers, seq, m.body) for seq, m in enumerate(decision.messages)

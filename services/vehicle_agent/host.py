@@ -21,12 +21,12 @@ import logging
 from collections import defaultdict
 
 from shared.bus import Bus, Delivery
-from shared.model.geometry import World
-from shared.protocol.messages import Checkpoint, End, Frame, Takeover, Tick, V2X, decode_or_log, encode
-from shared.protocol.topics import Topics
 from shared.config import RunConfig
+from shared.model.geometry import World
 from shared.model.perception import Perception
+from shared.protocol.messages import V2X, Checkpoint, End, Frame, Takeover, Tick, decode_or_log, encode
 from shared.protocol.statecodec import StateError, pack_states, unpack_states
+from shared.protocol.topics import Topics
 from shared.strategies import make_strategy
 
 from .agent import VehicleAgent
@@ -179,8 +179,14 @@ class AgentHost:
         for sp in tick.spawns:
             if sp.host == identity:
                 agent = VehicleAgent(
-                    sp.vehicle_id, sp.lane_in, sp.movement, sp.arrival_s, sp.speed_mps,
-                    self.world, self.strategy, self.config.seed,
+                    sp.vehicle_id,
+                    sp.lane_in,
+                    sp.movement,
+                    sp.arrival_s,
+                    sp.speed_mps,
+                    self.world,
+                    self.strategy,
+                    self.config.seed,
                 )
                 agents[sp.vehicle_id] = agent
                 records.append(agent.record())

@@ -8,7 +8,7 @@ that plays the whole run in one process, running the same node code as the distr
 from __future__ import annotations
 
 from collections import deque
-from typing import Callable
+from collections.abc import Callable
 
 from shared.bus.port import Delivery
 
@@ -24,7 +24,7 @@ class MemoryNetwork:
         self.endpoints: list[MemoryBus] = []
         self.tokens: dict[str, MemoryBus] = {}
 
-    def bus(self) -> "MemoryBus":
+    def bus(self) -> MemoryBus:
         b = MemoryBus(self)
         self.endpoints.append(b)
         return b
@@ -34,7 +34,7 @@ class MemoryNetwork:
             if any(_matches(p, topic) for p in ep.alive_prefixes):
                 ep.inbox.append(Delivery(topic, alive=alive))
 
-    def pump(self, handlers: dict["MemoryBus", Callable[[Delivery], None]], done: Callable[[], bool]) -> None:
+    def pump(self, handlers: dict[MemoryBus, Callable[[Delivery], None]], done: Callable[[], bool]) -> None:
         """Deliver to each endpoint's handler in turn until ``done()`` or nothing is left."""
         while not done():
             moved = False

@@ -18,7 +18,9 @@ import zenoh
 from shared.bus.port import Delivery
 
 
-def zenoh_config(mode: str = "client", listen: list[str] | None = None, connect: list[str] | None = None) -> zenoh.Config:
+def zenoh_config(
+    mode: str = "client", listen: list[str] | None = None, connect: list[str] | None = None
+) -> zenoh.Config:
     """A Zenoh configuration for loopback use: no multicast scouting, explicit endpoints."""
     if mode not in ("client", "peer", "router"):
         raise ValueError(f"zenoh mode must be client, peer or router, got {mode!r}")
@@ -69,7 +71,9 @@ class ZenohBus:
     def publish(self, topic: str, payload: bytes) -> None:
         pub = self._publishers.get(topic)
         if pub is None and len(self._publishers) >= self.MAX_PUBLISHERS:
-            self.session.put(topic, payload, congestion_control=zenoh.CongestionControl.BLOCK, priority=zenoh.Priority.DATA)
+            self.session.put(
+                topic, payload, congestion_control=zenoh.CongestionControl.BLOCK, priority=zenoh.Priority.DATA
+            )
             return
         if pub is None:
             pub = self.session.declare_publisher(
@@ -96,7 +100,7 @@ class ZenohBus:
             pub.undeclare()
         self.session.close()
 
-    def __enter__(self) -> "ZenohBus":
+    def __enter__(self) -> ZenohBus:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -37,8 +37,10 @@ class Conflict:
     b_point_s: float
     point_xy: tuple[float, float]
 
-    def flipped(self) -> "Conflict":
-        return Conflict(self.b, self.a, self.kind, self.b_interval, self.a_interval, self.b_point_s, self.a_point_s, self.point_xy)
+    def flipped(self) -> Conflict:
+        return Conflict(
+            self.b, self.a, self.kind, self.b_interval, self.a_interval, self.b_point_s, self.a_point_s, self.point_xy
+        )
 
 
 def _samples(lo: float, hi: float) -> np.ndarray:
@@ -77,8 +79,14 @@ def _conflict(pa: Path, pb: Path, world: World) -> Conflict | None:
             kind = "near"
         x, y = 0.5 * (ax[ra][fi] + bx[rb][fj]), 0.5 * (ay[ra][fi] + by[rb][fj])
     return Conflict(
-        (pa.lane_in, pa.movement), (pb.lane_in, pb.movement), kind, a_int, b_int,
-        round(a_pt, 3), round(b_pt, 3), (round(float(x), 3), round(float(y), 3)),
+        (pa.lane_in, pa.movement),
+        (pb.lane_in, pb.movement),
+        kind,
+        a_int,
+        b_int,
+        round(a_pt, 3),
+        round(b_pt, 3),
+        (round(float(x), 3), round(float(y), 3)),
     )
 
 
@@ -89,15 +97,23 @@ def conflict_table(params: ModelParams) -> dict[tuple[Movement, Movement], Confl
     moves = [(lane, mv) for lane in INBOUND_LANES for mv in MOVEMENTS]
     table: dict[tuple[Movement, Movement], Conflict] = {}
     for ia, a in enumerate(moves):
-        for b in moves[ia + 1:]:
+        for b in moves[ia + 1 :]:
             if a[0] == b[0]:
                 continue
             c = _conflict(world.path(*a), world.path(*b), world)
             if c is not None:
                 # recompute from b's side so that both intervals are exact for their own sampling
                 cb = _conflict(world.path(*b), world.path(*a), world)
-                c = Conflict(a, b, c.kind, _hull(c.a_interval, cb.b_interval), _hull(c.b_interval, cb.a_interval),
-                             c.a_point_s, c.b_point_s, c.point_xy)
+                c = Conflict(
+                    a,
+                    b,
+                    c.kind,
+                    _hull(c.a_interval, cb.b_interval),
+                    _hull(c.b_interval, cb.a_interval),
+                    c.a_point_s,
+                    c.b_point_s,
+                    c.point_xy,
+                )
                 table[(a, b)] = c
                 table[(b, a)] = c.flipped()
     return table

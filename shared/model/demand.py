@@ -56,9 +56,7 @@ def lane_arrivals(seed: int, lane: int, rate_veh_per_h: float, duration_s: float
 def generate(seed: int, rate_veh_per_lane_h: float, duration_s: float) -> list[Arrival]:
     """All arrivals of a run, numbered 0, 1, … in order of (arrival time, lane)."""
     rows = [
-        (t, lane, mv)
-        for lane in INBOUND_LANES
-        for t, mv in lane_arrivals(seed, lane, rate_veh_per_lane_h, duration_s)
+        (t, lane, mv) for lane in INBOUND_LANES for t, mv in lane_arrivals(seed, lane, rate_veh_per_lane_h, duration_s)
     ]
     rows.sort(key=lambda r: (r[0], r[1]))
     return [Arrival(i, lane, mv, t) for i, (t, lane, mv) in enumerate(rows)]

@@ -45,8 +45,19 @@ class Path:
     * ``length`` — from spawn to exit point.
     """
 
-    __slots__ = ("lane_in", "movement", "params", "lane_out", "s_entry", "junction_length", "s_exit",
-                 "length", "speed_limit_mps", "free_flow_s", "_radius")
+    __slots__ = (
+        "lane_in",
+        "movement",
+        "params",
+        "lane_out",
+        "s_entry",
+        "junction_length",
+        "s_exit",
+        "length",
+        "speed_limit_mps",
+        "free_flow_s",
+        "_radius",
+    )
 
     def __init__(self, lane_in: int, movement: str, params: ModelParams):
         p = params
@@ -214,7 +225,10 @@ class World:
         self._occupancy = {key: _junction_occupancy(path) for key, path in self.paths.items()}
         self._divergence = {
             (lane, a, b): _divergence(self.paths[(lane, a)], self.paths[(lane, b)])
-            for lane in INBOUND_LANES for a in MOVEMENTS for b in MOVEMENTS if a != b
+            for lane in INBOUND_LANES
+            for a in MOVEMENTS
+            for b in MOVEMENTS
+            if a != b
         }
 
     def path(self, lane_in: int, movement: str) -> Path:

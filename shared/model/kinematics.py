@@ -85,9 +85,7 @@ def max_accel_for_bound(
     return -min(brake_max, max(v / dt, v * v / (2.0 * room)))
 
 
-def accel_to_follow(
-    s: float, v: float, s_leader_front: float, v_leader: float, p: ModelParams
-) -> float:
+def accel_to_follow(s: float, v: float, s_leader_front: float, v_leader: float, p: ModelParams) -> float:
     """Largest acceleration keeping the eq. 1 gap at the next tick even if the leader brakes hard.
 
     ``s_leader_front`` is the leader's front bumper expressed in the follower's arc length.
@@ -160,8 +158,9 @@ def earliest_arrival_s(distance_m: float, v: float, v_lim: float, a_max: float) 
     return (v_lim - v) / a_max + (distance_m - d_acc) / v_lim
 
 
-def accel_to_arrive_not_before(s: float, v: float, s_line: float, t_s: float, t_entry_s: float,
-                               v_lim: float, p: ModelParams) -> float:
+def accel_to_arrive_not_before(
+    s: float, v: float, s_line: float, t_s: float, t_entry_s: float, v_lim: float, p: ModelParams
+) -> float:
     """Acceleration (m/s²) that brings the front to ``s_line`` no earlier than ``t_entry_s``.
 
     The constant acceleration that arrives exactly then, if the vehicle keeps moving; else a

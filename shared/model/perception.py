@@ -11,8 +11,8 @@ tick, since all of them see the same world.
 from __future__ import annotations
 
 import bisect
+from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Iterable
 
 from shared.model.geometry import INBOUND_LANES, World
 from shared.model.records import VehicleRecord
@@ -58,7 +58,11 @@ class Perception:
                 if head is None or s > path.s_entry - head.distance_m:
                     dist = max(0.0, path.s_entry - s)
                     heads[r.lane_in] = LaneHead(
-                        r.vehicle_id, r.lane_in, dist, r.speed_mps, r.stopped_since_s,
+                        r.vehicle_id,
+                        r.lane_in,
+                        dist,
+                        r.speed_mps,
+                        r.stopped_since_s,
                         committed=r.speed_mps**2 / (2 * p.brake_max_mps2) > dist + 1e-9,
                         in_control_zone=s >= cz_start,
                     )
@@ -72,7 +76,7 @@ class Perception:
     def _ahead(self, lane_in: int, s: float) -> list[tuple[float, float, int, str]]:
         """The vehicles of inbound lane ``lane_in`` with fronts beyond ``s``, nearest first."""
         lst = self._by_lane[lane_in]
-        return lst[bisect.bisect_right(lst, (s, float("inf"), 1 << 62, "")):]
+        return lst[bisect.bisect_right(lst, (s, float("inf"), 1 << 62, "")) :]
 
     def blocked(self, lane_in: int, s: float, within_m: float, standing_mps: float) -> bool:
         """Whether a standing vehicle of the same inbound lane is within ``within_m`` ahead of a

@@ -135,7 +135,7 @@ _MOVEMENTS = ("S", "L", "R")
 _LANES = (1, 3, 5, 7)
 
 
-def encode(msg: "Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover") -> bytes:
+def encode(msg: Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover) -> bytes:
     """Bytes of a message, as sent on the bus."""
     code = _CODES.get(type(msg))
     if code is None:
@@ -173,8 +173,14 @@ def _record(r) -> VehicleRecord:
     if type(r) is tuple and len(r) == 7:
         vid, lane, mv, s, v, a, st = r
         if (
-            type(vid) is int and type(lane) is int and lane in _LANES and mv in _MOVEMENTS
-            and type(s) is float and type(v) is float and type(a) is float and (s + v + a) - (s + v + a) == 0.0
+            type(vid) is int
+            and type(lane) is int
+            and lane in _LANES
+            and mv in _MOVEMENTS
+            and type(s) is float
+            and type(v) is float
+            and type(a) is float
+            and (s + v + a) - (s + v + a) == 0.0
             and (st is None or (type(st) is float and st - st == 0.0))
         ):
             return VehicleRecord._make(r)
@@ -183,7 +189,12 @@ def _record(r) -> VehicleRecord:
     if type(lane) is not int or lane not in _LANES or mv not in _MOVEMENTS:
         raise MessageError(f"vehicle record has a bad lane or movement: {r!r}")
     return VehicleRecord(
-        _int(vid, "vehicle_id"), lane, mv, _num(s, "s_m"), _num(v, "speed_mps"), _num(a, "accel_mps2"),
+        _int(vid, "vehicle_id"),
+        lane,
+        mv,
+        _num(s, "s_m"),
+        _num(v, "speed_mps"),
+        _num(a, "accel_mps2"),
         None if stopped is None else _num(stopped, "stopped_since_s"),
     )
 
@@ -206,7 +217,9 @@ def _spawn(s) -> Spawn:
     _seq(s, "spawn", 6)
     if s[2] not in _LANES or s[3] not in _MOVEMENTS:
         raise MessageError(f"spawn has a bad lane or movement: {s!r}")
-    return Spawn(_int(s[0], "vehicle_id"), _str(s[1], "host"), s[2], s[3], _num(s[4], "arrival_s"), _num(s[5], "speed_mps"))
+    return Spawn(
+        _int(s[0], "vehicle_id"), _str(s[1], "host"), s[2], s[3], _num(s[4], "arrival_s"), _num(s[5], "speed_mps")
+    )
 
 
 def _bytes(x, what: str) -> bytes:
@@ -215,7 +228,7 @@ def _bytes(x, what: str) -> bytes:
     return x
 
 
-def decode(payload: bytes) -> "Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover":
+def decode(payload: bytes) -> Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover:
     """Message from bytes; raises :class:`MessageError` on anything that is not one."""
     try:
         obj = msgpack.unpackb(payload, raw=False, use_list=False, strict_map_key=True)
@@ -234,21 +247,32 @@ def decode(payload: bytes) -> "Tick | Frame | V2X | End | RunInfo | Checkpoint |
     if cls is Tick:
         tick, t, hosts, arrivals, spawns, ef, ev = fields
         return Tick(
-            _int(tick, "tick"), _num(t, "t_s"), tuple(_str(h, "host") for h in _seq(hosts, "hosts")),
-            tuple(_arrival(a) for a in _seq(arrivals, "arrivals")), tuple(_spawn(s) for s in _seq(spawns, "spawns")),
-            _int(ef, "expect_frames"), _int(ev, "expect_v2x"),
+            _int(tick, "tick"),
+            _num(t, "t_s"),
+            tuple(_str(h, "host") for h in _seq(hosts, "hosts")),
+            tuple(_arrival(a) for a in _seq(arrivals, "arrivals")),
+            tuple(_spawn(s) for s in _seq(spawns, "spawns")),
+            _int(ef, "expect_frames"),
+            _int(ev, "expect_v2x"),
         )
     if cls is Frame:
         tick, host, records, events, sent = fields
         return Frame(
-            _int(tick, "tick"), _str(host, "host"), tuple(_record(r) for r in _seq(records, "records")),
-            tuple(_event(e) for e in _seq(events, "events")), _int(sent, "v2x_sent"),
+            _int(tick, "tick"),
+            _str(host, "host"),
+            tuple(_record(r) for r in _seq(records, "records")),
+            tuple(_event(e) for e in _seq(events, "events")),
+            _int(sent, "v2x_sent"),
         )
     if cls is V2X:
         kind, tick, sender, receivers, seq, body = fields
         return V2X(
-            _str(kind, "kind"), _int(tick, "tick"), _int(sender, "sender"),
-            tuple(_int(r, "receiver") for r in _seq(receivers, "receivers")), _int(seq, "seq"), _seq(body, "body"),
+            _str(kind, "kind"),
+            _int(tick, "tick"),
+            _int(sender, "sender"),
+            tuple(_int(r, "receiver") for r in _seq(receivers, "receivers")),
+            _int(seq, "seq"),
+            _seq(body, "body"),
         )
     if cls is Checkpoint:
         tick, host, sender, agents = fields
@@ -256,7 +280,10 @@ def decode(payload: bytes) -> "Tick | Frame | V2X | End | RunInfo | Checkpoint |
     if cls is Takeover:
         tick, host, failed, adopter, agents = fields
         return Takeover(
-            _int(tick, "tick"), _str(host, "host"), _str(failed, "failed"), _str(adopter, "adopter"),
+            _int(tick, "tick"),
+            _str(host, "host"),
+            _str(failed, "failed"),
+            _str(adopter, "adopter"),
             tuple(_bytes(a, "agents") for a in _seq(agents, "agents")),
         )
     if cls is RunInfo:
@@ -268,7 +295,9 @@ def decode(payload: bytes) -> "Tick | Frame | V2X | End | RunInfo | Checkpoint |
     return End(_int(last, "last_tick"), drained, tuple(_int(q, "queued vehicle") for q in _seq(queued, "queued")))
 
 
-def decode_or_log(payload: bytes, topic: str, log) -> "Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover | None":
+def decode_or_log(
+    payload: bytes, topic: str, log
+) -> Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover | None:
     """:func:`decode`, or None after logging why the payload on ``topic`` is not a message."""
     try:
         return decode(payload)

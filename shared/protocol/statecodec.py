@@ -22,7 +22,8 @@ from __future__ import annotations
 import dataclasses
 import enum
 import operator
-from typing import Any, Callable, Iterable, NamedTuple
+from collections.abc import Callable, Iterable
+from typing import Any, NamedTuple
 
 import msgpack
 
@@ -49,8 +50,11 @@ _BY_NAME: dict[str, _Entry] = {}
 
 
 def register(
-    cls: type, name: str, version: int = 1,
-    to_wire: Callable[[Any], tuple] | None = None, from_wire: Callable[[tuple], Any] | None = None,
+    cls: type,
+    name: str,
+    version: int = 1,
+    to_wire: Callable[[Any], tuple] | None = None,
+    from_wire: Callable[[tuple], Any] | None = None,
 ) -> type:
     """Allow ``cls`` in checkpoints under ``name`` (stable across builds) at ``version``.
 

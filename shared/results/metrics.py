@@ -40,9 +40,7 @@ def summarize_vehicles(rows: list[VehicleRow], duration_s: float, end_s: float, 
     arrived = [r for r in rows if r.arrival_s < duration_s]
     exited_in_window = [r for r in arrived if r.exit_s is not None and r.exit_s <= duration_s]
     ideal = [r for r in arrived if r.arrival_s + r.free_flow_s <= duration_s]
-    all_delays = [
-        r.delay_s if r.exit_s is not None else (end_s - r.arrival_s) - r.free_flow_s for r in arrived
-    ]
+    all_delays = [r.delay_s if r.exit_s is not None else (end_s - r.arrival_s) - r.free_flow_s for r in arrived]
     return {
         "generated": len(arrived),
         "ideal_throughput": len(ideal),
@@ -71,7 +69,9 @@ def breakdown(rows: list[VehicleRow], duration_s: float, end_s: float, drained: 
 def timeline(rows: list[VehicleRow], end_s: float, step_s: float = 60.0) -> list[dict]:
     """Per simulated minute: arrivals, exits, and the mean delay of the vehicles that exited in it."""
     n = int(end_s // step_s) + 1
-    out = [{"minute": i, "start_s": i * step_s, "arrived": 0, "exited": 0, "avg_delay_exited_s": None} for i in range(n)]
+    out = [
+        {"minute": i, "start_s": i * step_s, "arrived": 0, "exited": 0, "avg_delay_exited_s": None} for i in range(n)
+    ]
     delays: list[list[float]] = [[] for _ in range(n)]
     for r in rows:
         i = int(r.arrival_s // step_s)

@@ -10,11 +10,19 @@ from pathlib import Path as FsPath
 import numpy as np
 
 from shared.results.metrics import per_vehicle, summarize_vehicles
-from shared.strategies import REGISTRY
 from shared.results.recording import Recorder
+from shared.strategies import REGISTRY
 
 VEHICLE_COLUMNS = [
-    "vehicle_id", "lane_in", "movement", "arrival_s", "insert_s", "exit_s", "path_length_m", "free_flow_s", "delay_s",
+    "vehicle_id",
+    "lane_in",
+    "movement",
+    "arrival_s",
+    "insert_s",
+    "exit_s",
+    "path_length_m",
+    "free_flow_s",
+    "delay_s",
 ]
 TRACE_COLUMNS = ["t_s", "vehicle_id", "x_m", "y_m", "heading_rad", "speed_mps", "accel_mps2"]
 
@@ -66,10 +74,19 @@ def write_vehicles(path: FsPath, rec: Recorder) -> None:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(VEHICLE_COLUMNS)
         for r in sorted(rec.vehicles.values(), key=lambda r: r.vehicle_id):
-            w.writerow([
-                r.vehicle_id, r.lane_in, r.movement, _fmt(r.arrival_s), _fmt(r.insert_s), _fmt(r.exit_s),
-                _fmt(r.path_length_m, 4), _fmt(r.free_flow_s), _fmt(r.delay_s),
-            ])
+            w.writerow(
+                [
+                    r.vehicle_id,
+                    r.lane_in,
+                    r.movement,
+                    _fmt(r.arrival_s),
+                    _fmt(r.insert_s),
+                    _fmt(r.exit_s),
+                    _fmt(r.path_length_m, 4),
+                    _fmt(r.free_flow_s),
+                    _fmt(r.delay_s),
+                ]
+            )
 
 
 def write_trace(path: FsPath, rec: Recorder) -> None:
@@ -87,10 +104,17 @@ def write_trace(path: FsPath, rec: Recorder) -> None:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(TRACE_COLUMNS)
         for i, r in enumerate(rows):
-            w.writerow([
-                f"{r.t_s:.1f}", r.vehicle_id, f"{x[i]:.4f}", f"{y[i]:.4f}", f"{h[i]:.6f}",
-                f"{r.speed_mps:.4f}", f"{r.accel_mps2:.4f}",
-            ])
+            w.writerow(
+                [
+                    f"{r.t_s:.1f}",
+                    r.vehicle_id,
+                    f"{x[i]:.4f}",
+                    f"{y[i]:.4f}",
+                    f"{h[i]:.6f}",
+                    f"{r.speed_mps:.4f}",
+                    f"{r.accel_mps2:.4f}",
+                ]
+            )
 
 
 def write_outputs(out_dir: FsPath, rec: Recorder, summary: dict) -> None:

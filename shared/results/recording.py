@@ -16,16 +16,16 @@ from __future__ import annotations
 
 import logging
 from collections import defaultdict
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import msgpack
 
 from shared.bus import Delivery
+from shared.config import RunConfig
 from shared.model.geometry import World
-from shared.protocol.messages import End, Frame, RunInfo, Takeover, Tick, V2X, decode_or_log
+from shared.protocol.messages import V2X, End, Frame, RunInfo, Takeover, Tick, decode_or_log
 from shared.protocol.topics import Topics
 from shared.results.metrics import VehicleRow
-from shared.config import RunConfig
 from shared.results.safety import SafetyChecker
 
 log = logging.getLogger("rowsim.recorder")

@@ -72,7 +72,9 @@ class SafetyChecker:
                     self._flag(t_s, "accel", (r.vehicle_id,), f"acceleration {acc:.4f} m/s² outside bounds")
                 ds = r.s_m - s0
                 if ds < -TOL or ds > (v0 + r.speed_mps) / 2 * p.dt_s + TOL:
-                    self._flag(t_s, "motion", (r.vehicle_id,), f"moved {ds:.4f} m at speeds {v0:.4f} → {r.speed_mps:.4f}")
+                    self._flag(
+                        t_s, "motion", (r.vehicle_id,), f"moved {ds:.4f} m at speeds {v0:.4f} → {r.speed_mps:.4f}"
+                    )
             now[r.vehicle_id] = (r.s_m, r.speed_mps)
         self._prev = now
         if len(records) > 1:
@@ -94,7 +96,9 @@ class SafetyChecker:
         for a, b in zip(i[hit], j[hit]):
             ra, rb = records[a], records[b]
             self._flag(
-                t_s, "collision", (ra.vehicle_id, rb.vehicle_id),
+                t_s,
+                "collision",
+                (ra.vehicle_id, rb.vehicle_id),
                 f"footprints overlap: {ra.vehicle_id} ({ra.lane_in}{ra.movement} s={ra.s_m:.2f}) and "
                 f"{rb.vehicle_id} ({rb.lane_in}{rb.movement} s={rb.s_m:.2f})",
             )

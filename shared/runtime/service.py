@@ -14,8 +14,8 @@ import urllib.request
 from typing import Protocol
 
 from shared.bus import Bus, Delivery
-from shared.model.params import ConfigError
 from shared.config import RunConfig
+from shared.model.params import ConfigError
 from shared.runtime.settings import VARIABLES, check_endpoint, check_run_id, run_config_from_env
 
 
@@ -51,11 +51,19 @@ def serve(bus: Bus, node: Node, idle_timeout_s: float = 120.0) -> None:
 
 def common_arguments(parser: argparse.ArgumentParser) -> None:
     """The arguments every run service takes; each falls back to its ``ROWSIM_*`` variable."""
-    parser.add_argument("--connect", default=None,
-                        help=f"Zenoh endpoint of the router (default $ROWSIM_ROUTER or {VARIABLES['ROWSIM_ROUTER'][0]})")
-    parser.add_argument("--run-id", default=None, help="key-expression chunk naming the run (default $ROWSIM_RUN_ID or demo)")
-    parser.add_argument("--config-json", default=None,
-                        help="the run configuration as JSON (RunConfig.to_dict); default: from the ROWSIM_* variables")
+    parser.add_argument(
+        "--connect",
+        default=None,
+        help=f"Zenoh endpoint of the router (default $ROWSIM_ROUTER or {VARIABLES['ROWSIM_ROUTER'][0]})",
+    )
+    parser.add_argument(
+        "--run-id", default=None, help="key-expression chunk naming the run (default $ROWSIM_RUN_ID or demo)"
+    )
+    parser.add_argument(
+        "--config-json",
+        default=None,
+        help="the run configuration as JSON (RunConfig.to_dict); default: from the ROWSIM_* variables",
+    )
     parser.add_argument("--log-level", default=None, help="default $ROWSIM_LOG_LEVEL or WARNING")
 
 
@@ -64,8 +72,12 @@ def resolve_common(parser: argparse.ArgumentParser, args: argparse.Namespace) ->
     a bad value exits with code 2 and a message naming it."""
     try:
         config = config_from_json(args.config_json) if args.config_json is not None else run_config_from_env()
-        connect = args.connect or check_endpoint("ROWSIM_ROUTER", os.environ.get("ROWSIM_ROUTER") or VARIABLES["ROWSIM_ROUTER"][0])
-        run_id = args.run_id or check_run_id("ROWSIM_RUN_ID", os.environ.get("ROWSIM_RUN_ID") or VARIABLES["ROWSIM_RUN_ID"][0])
+        connect = args.connect or check_endpoint(
+            "ROWSIM_ROUTER", os.environ.get("ROWSIM_ROUTER") or VARIABLES["ROWSIM_ROUTER"][0]
+        )
+        run_id = args.run_id or check_run_id(
+            "ROWSIM_RUN_ID", os.environ.get("ROWSIM_RUN_ID") or VARIABLES["ROWSIM_RUN_ID"][0]
+        )
     except ConfigError as exc:
         parser.exit(2, f"{parser.prog}: error: {exc}\n")
     return config, connect, run_id
@@ -135,7 +147,9 @@ def wait_for_endpoint(endpoint: str, timeout_s: float = 120.0) -> None:
             return
         except OSError:
             if time.monotonic() > deadline:
-                raise TimeoutError(f"the router {endpoint} did not accept connections within {timeout_s:.0f} s") from None
+                raise TimeoutError(
+                    f"the router {endpoint} did not accept connections within {timeout_s:.0f} s"
+                ) from None
             time.sleep(0.1)
 
 
@@ -148,6 +162,16 @@ def setup_logging(level: str) -> None:
 
 
 __all__ = [
-    "serve", "common_arguments", "resolve_common", "parse_config", "config_from_json", "setup_logging", "log_level",
-    "stop_on_signals", "Stopped", "wait_for_ready", "wait_for_endpoint", "ConfigError",
+    "serve",
+    "common_arguments",
+    "resolve_common",
+    "parse_config",
+    "config_from_json",
+    "setup_logging",
+    "log_level",
+    "stop_on_signals",
+    "Stopped",
+    "wait_for_ready",
+    "wait_for_endpoint",
+    "ConfigError",
 ]

@@ -11,12 +11,11 @@ from __future__ import annotations
 import math
 import os
 import re
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Callable, Mapping
-
-from shared.model.params import ConfigError
 
 from shared.config import RunConfig
+from shared.model.params import ConfigError
 
 RUN_ID_PATTERN = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")  # a key-expression chunk, and the REST path's pattern
 ENDPOINT_PATTERN = re.compile(r"^(tcp|udp|tls|quic)/[^\s/:]+:\d{1,5}$")

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple, Protocol, Sequence
+from collections.abc import Sequence
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
 from shared.model.geometry import Path
-from shared.protocol.messages import V2X
 from shared.model.perception import Perception
+from shared.protocol.messages import V2X
 
 
 class Ego(NamedTuple):

@@ -10,8 +10,9 @@ junction-entry notes its runs count in ``summary.json``. Adding a strategy is on
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterator, Mapping, MutableMapping
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterator, Mapping, MutableMapping
+from typing import Any
 
 from shared.model.geometry import World
 from shared.model.params import ModelParams

@@ -11,13 +11,14 @@ from __future__ import annotations
 
 from shared.model import kinematics as kin
 from shared.model.conflicts import Conflict
-from shared.model.records import VehicleRecord
 from shared.model.params import ModelParams
+from shared.model.records import VehicleRecord
 from shared.strategies.base import Ego
 
 
-def keep_behind(ego: Ego, first: VehicleRecord, c: Conflict, same_intention: bool, margin_m: float,
-                p: ModelParams) -> float | None:
+def keep_behind(
+    ego: Ego, first: VehicleRecord, c: Conflict, same_intention: bool, margin_m: float, p: ModelParams
+) -> float | None:
     """Largest acceleration (m/s²) keeping ``ego`` behind ``first`` through conflict ``c``
     (``c.a`` is ego's movement), or None once ``first`` has left its conflict zone."""
     my_lo, its_hi = c.a_interval[0], c.b_interval[1]
@@ -27,8 +28,14 @@ def keep_behind(ego: Ego, first: VehicleRecord, c: Conflict, same_intention: boo
     rear_in_mine = s_f - its_hi + my_lo  # the first's (zone) rear, mapped onto my path
     if same_intention:  # eq. 1 car following behind the image
         follow = kin.max_accel_for_bound(
-            ego.s_m, ego.speed_mps, rear_in_mine - p.standstill_gap_m, 1 / (2 * p.brake_max_mps2),
-            p.reaction_time_s, v_f * v_f / (2 * p.brake_max_mps2), p.dt_s, p.brake_max_mps2,
+            ego.s_m,
+            ego.speed_mps,
+            rear_in_mine - p.standstill_gap_m,
+            1 / (2 * p.brake_max_mps2),
+            p.reaction_time_s,
+            v_f * v_f / (2 * p.brake_max_mps2),
+            p.dt_s,
+            p.brake_max_mps2,
         )
     else:  # eq. 2: keep behind the first's rear by F_rear
         follow = kin.accel_to_stop_comfortably(

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import json
 import urllib.request
-from typing import Callable
+from collections.abc import Callable
 
 LAYOUT_KEYS = {"wall_s", "transport", "agents", "transport_messages"}  # documented as layout-dependent
 

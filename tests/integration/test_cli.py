@@ -10,9 +10,21 @@ import pytest
 pytestmark = pytest.mark.integration
 
 SUMMARY_KEYS = {
-    "strategy", "rate_veh_per_lane_h", "seed", "duration_s", "generated", "ideal_throughput", "throughput",
-    "avg_delay_exited_s", "avg_delay_all_s", "safe", "v2x", "sensing", "v2x_messages_per_vehicle",
-    "v2x_bytes_per_vehicle", "wall_s",
+    "strategy",
+    "rate_veh_per_lane_h",
+    "seed",
+    "duration_s",
+    "generated",
+    "ideal_throughput",
+    "throughput",
+    "avg_delay_exited_s",
+    "avg_delay_all_s",
+    "safe",
+    "v2x",
+    "sensing",
+    "v2x_messages_per_vehicle",
+    "v2x_bytes_per_vehicle",
+    "wall_s",
 }
 
 
@@ -40,8 +52,22 @@ def test_bad_arguments_exit_2_with_a_clear_message(tmp_path, args, message):
 
 def test_run_over_zenoh_writes_the_documented_files(tmp_path):
     out = tmp_path / "run"
-    res = rowsim("run", "--strategy", "rss", "--rate", "300", "--duration", "60", "--seed", "5",
-                 "--agents", "2", "--out", str(out), "--quiet")
+    res = rowsim(
+        "run",
+        "--strategy",
+        "rss",
+        "--rate",
+        "300",
+        "--duration",
+        "60",
+        "--seed",
+        "5",
+        "--agents",
+        "2",
+        "--out",
+        str(out),
+        "--quiet",
+    )
     assert res.returncode == 0, res.stderr
     assert "throughput / ideal" in res.stdout
     summary = json.loads((out / "summary.json").read_text())
@@ -51,8 +77,17 @@ def test_run_over_zenoh_writes_the_documented_files(tmp_path):
     assert summary["sensing"]["state"]["messages"] > 0
     with open(out / "vehicles.csv") as f:
         rows = list(csv.DictReader(f))
-    assert list(rows[0]) == ["vehicle_id", "lane_in", "movement", "arrival_s", "insert_s", "exit_s",
-                             "path_length_m", "free_flow_s", "delay_s"]
+    assert list(rows[0]) == [
+        "vehicle_id",
+        "lane_in",
+        "movement",
+        "arrival_s",
+        "insert_s",
+        "exit_s",
+        "path_length_m",
+        "free_flow_s",
+        "delay_s",
+    ]
     assert len(rows) == summary["generated"]
     assert {r["lane_in"] for r in rows} <= {"1", "3", "5", "7"} and {r["movement"] for r in rows} <= {"S", "L", "R"}
     for r in rows:

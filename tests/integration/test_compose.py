@@ -13,9 +13,9 @@ import time
 from pathlib import Path
 
 import pytest
+from same_run import get_json, inprocess_views, rest_views
 
 from rowsim.launcher import free_port
-from same_run import get_json, inprocess_views, rest_views
 from shared.config import RunConfig
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
@@ -45,8 +45,11 @@ REQUIRED = os.environ.get("ROWSIM_REQUIRE_PODMAN") == "1"  # .ci/run: a CI machi
 
 
 def test_compose_file_passes_the_compose_spec_schema():
-    res = subprocess.run([tool("check-jsonschema"), "--builtin-schema", "vendor.compose-spec", str(ROOT / "compose.yaml")],
-                         capture_output=True, text=True)
+    res = subprocess.run(
+        [tool("check-jsonschema"), "--builtin-schema", "vendor.compose-spec", str(ROOT / "compose.yaml")],
+        capture_output=True,
+        text=True,
+    )
     assert res.returncode == 0, res.stdout + res.stderr
 
 
@@ -57,13 +60,24 @@ def test_compose_stack_runs_a_demo_whose_rest_metrics_equal_an_inprocess_run():
     port = free_port()
     cfg = RunConfig(strategy="rwa", rate_veh_per_lane_h=500, duration_s=60, seed=7, agents=3, max_drain_s=60)
     env = {k: v for k, v in os.environ.items() if not k.startswith("ROWSIM_")}
-    env.update(ROWSIM_IMAGE=IMAGE, ROWSIM_PORT=str(port), ROWSIM_RUN_ID="compose-e2e", ROWSIM_STRATEGY=cfg.strategy,
-               ROWSIM_RATE="500", ROWSIM_DURATION="60", ROWSIM_SEED="7", ROWSIM_AGENTS="3", ROWSIM_MAX_DRAIN="60")
+    env.update(
+        ROWSIM_IMAGE=IMAGE,
+        ROWSIM_PORT=str(port),
+        ROWSIM_RUN_ID="compose-e2e",
+        ROWSIM_STRATEGY=cfg.strategy,
+        ROWSIM_RATE="500",
+        ROWSIM_DURATION="60",
+        ROWSIM_SEED="7",
+        ROWSIM_AGENTS="3",
+        ROWSIM_MAX_DRAIN="60",
+    )
     compose = [tool("podman-compose"), "-p", project, "-f", str(ROOT / "compose.yaml")]
 
     def run(*args, timeout=300):
         res = subprocess.run(args, env=env, cwd=ROOT, capture_output=True, text=True, timeout=timeout)
-        assert res.returncode == 0, f"{' '.join(args[:4])}… failed ({res.returncode}):\n{res.stdout[-3000:]}\n{res.stderr[-3000:]}"
+        assert res.returncode == 0, (
+            f"{' '.join(args[:4])}… failed ({res.returncode}):\n{res.stdout[-3000:]}\n{res.stderr[-3000:]}"
+        )
         return res.stdout
 
     def containers() -> list[dict]:

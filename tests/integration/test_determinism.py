@@ -3,12 +3,12 @@
 import json
 
 import pytest
+from same_run import comparable
 
 from rowsim.inprocess import run_inprocess
 from rowsim.launcher import run_distributed
-from shared.results.outputs import build_summary, write_outputs
-from same_run import comparable
 from shared.config import RunConfig
+from shared.results.outputs import build_summary, write_outputs
 
 pytestmark = pytest.mark.integration
 

@@ -10,8 +10,8 @@ import pytest
 
 from rowsim.inprocess import run_inprocess
 from rowsim.launcher import run_distributed
-from shared.results.outputs import build_summary, write_outputs
 from shared.config import RunConfig
+from shared.results.outputs import build_summary, write_outputs
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
@@ -78,7 +78,11 @@ def test_sigstop_of_one_agent_process(tmp_path, resume):
     # resumed: the test wakes it (the launcher would have killed it 2 s after its takeover);
     # never resumed: the launcher kills it (fencing), or the router would wait on it
     rec = run_distributed(
-        cfg, keep_trace=True, watch=watch, host_timeout_s=2.0, fence_after_s=60 if resume else 2.0,
+        cfg,
+        keep_trace=True,
+        watch=watch,
+        host_timeout_s=2.0,
+        fence_after_s=60 if resume else 2.0,
         stall_timeout_s=120,
     )
     assert "stopped" in events and rec.end.last_tick > events["stopped"] + 10

@@ -5,11 +5,11 @@ import json
 import time
 
 import pytest
+from same_run import get_json as get
 
 from rowsim.launcher import free_port, run_distributed, start_metrics_service
-from same_run import get_json as get
-from shared.results.outputs import build_summary, write_outputs
 from shared.config import RunConfig
+from shared.results.outputs import build_summary, write_outputs
 
 pytestmark = pytest.mark.integration
 
@@ -42,12 +42,20 @@ def test_watched_run_equals_its_summary_and_survives_restart(router, tmp_path):
         assert {k: v for k, v in seen.items() if k != "wall_s"} == {k: v for k, v in own.items() if k != "wall_s"}
         metrics = get(f"{base}/runs/watched1/metrics")
         assert metrics["checks"]["ok"] and metrics["checks"]["v2x_observed"] == own["v2x_messages"] > 0
-        before = [get(f"{base}/runs"), get(f"{base}/runs/watched1/metrics"), get(f"{base}/runs/watched1/vehicles?limit=1000")]
+        before = [
+            get(f"{base}/runs"),
+            get(f"{base}/runs/watched1/metrics"),
+            get(f"{base}/runs/watched1/vehicles?limit=1000"),
+        ]
     finally:
         stop(service)
     service = start_service(port, db)  # restarted, not watching: serves what it stored
     try:
-        after = [get(f"{base}/runs"), get(f"{base}/runs/watched1/metrics"), get(f"{base}/runs/watched1/vehicles?limit=1000")]
+        after = [
+            get(f"{base}/runs"),
+            get(f"{base}/runs/watched1/metrics"),
+            get(f"{base}/runs/watched1/vehicles?limit=1000"),
+        ]
         assert after == before
     finally:
         stop(service)

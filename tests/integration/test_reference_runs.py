@@ -24,8 +24,14 @@ GOLDEN = json.loads((Path(__file__).parents[1] / "golden" / "reference_runs.json
 
 @pytest.mark.parametrize("ref", GOLDEN["runs"], ids=lambda r: f"{r['strategy']}-{r['rate_veh_per_lane_h']}")
 def test_reference_run_is_unchanged(tmp_path, ref):
-    cfg = RunConfig(strategy=ref["strategy"], rate_veh_per_lane_h=ref["rate_veh_per_lane_h"], seed=ref["seed"],
-                    duration_s=ref["duration_s"], max_drain_s=ref["max_drain_s"], agents=1)
+    cfg = RunConfig(
+        strategy=ref["strategy"],
+        rate_veh_per_lane_h=ref["rate_veh_per_lane_h"],
+        seed=ref["seed"],
+        duration_s=ref["duration_s"],
+        max_drain_s=ref["max_drain_s"],
+        agents=1,
+    )
     rec = run_inprocess(cfg, keep_trace=True)
     summary = build_summary(rec, wall_s=0.0, transport="inprocess")
     write_outputs(tmp_path, rec, summary)

@@ -23,8 +23,22 @@ def test_router_and_agents_exit_at_once_on_a_signal_to_their_group(sig):
     router = start_router(endpoint, own_group=True)  # leads a new process group
     cfg = json.dumps(RunConfig(agents=3).to_dict())
     agents = [
-        subprocess.Popen([sys.executable, "-m", "services.vehicle_agent", "--connect", endpoint, "--run-id", "stop",
-                          "--config-json", cfg, "--host-id", f"a{i}"], process_group=router.pid)
+        subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "services.vehicle_agent",
+                "--connect",
+                endpoint,
+                "--run-id",
+                "stop",
+                "--config-json",
+                cfg,
+                "--host-id",
+                f"a{i}",
+            ],
+            process_group=router.pid,
+        )
         for i in range(3)
     ]
     procs = [router, *agents]

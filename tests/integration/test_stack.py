@@ -10,9 +10,9 @@ import time
 from pathlib import Path
 
 import pytest
+from same_run import get_json, inprocess_views, rest_views
 
 from rowsim.launcher import free_port
-from same_run import get_json, inprocess_views, rest_views
 from shared.config import RunConfig
 
 pytestmark = pytest.mark.integration
@@ -53,10 +53,36 @@ def test_rowsim_up_serves_its_demo_run_and_stops_cleanly_on_sigint(tmp_path):
     cfg = RunConfig(strategy="rwa", rate_veh_per_lane_h=500, duration_s=60, seed=4, agents=3, max_drain_s=60)
     env = {k: v for k, v in os.environ.items() if not k.startswith("ROWSIM_")}
     proc = subprocess.Popen(
-        [sys.executable, "-m", "rowsim.cli", "up", "--strategy", cfg.strategy, "--rate", "500", "--duration", "60",
-         "--seed", "4", "--agents", "3", "--max-drain", "60", "--run-id", "up1", "--port", str(api_port),
-         "--router-port", str(router_port), "--db", str(tmp_path / "up.sqlite")],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
+        [
+            sys.executable,
+            "-m",
+            "rowsim.cli",
+            "up",
+            "--strategy",
+            cfg.strategy,
+            "--rate",
+            "500",
+            "--duration",
+            "60",
+            "--seed",
+            "4",
+            "--agents",
+            "3",
+            "--max-drain",
+            "60",
+            "--run-id",
+            "up1",
+            "--port",
+            str(api_port),
+            "--router-port",
+            str(router_port),
+            "--db",
+            str(tmp_path / "up.sqlite"),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env=env,
     )
     pids: set[int] = set()
     try:

@@ -45,7 +45,10 @@ def test_sweep_writes_every_run_and_a_csv_equal_to_their_summaries(swept):
     assert res.stderr.count(" left") + res.stderr.count(", done") == 4  # a progress line per run, with ETA
     rows = runs_csv.read(out / "runs.csv")
     assert [(r["strategy"], r["rate_veh_per_lane_h"], r["seed"]) for r in rows] == [
-        ("rss", 200.0, 1), ("rss", 600.0, 1), ("rwa", 200.0, 1), ("rwa", 600.0, 1)
+        ("rss", 200.0, 1),
+        ("rss", 600.0, 1),
+        ("rwa", 200.0, 1),
+        ("rwa", 600.0, 1),
     ]
     settings = json.loads((out / "sweep.json").read_text())
     assert settings["strategies"] == ["rss", "rwa"] and settings["config"]["duration_s"] == 60.0
@@ -55,10 +58,25 @@ def test_sweep_writes_every_run_and_a_csv_equal_to_their_summaries(swept):
         assert (folder / "vehicles.csv").exists() and not (folder / "trace.csv").exists()
         s = json.loads((folder / "summary.json").read_text())
         assert s["transport"] == "inprocess" and s["config"]["duration_s"] == 60.0
-        for key in ("strategy", "rate_veh_per_lane_h", "seed", "generated", "ideal_throughput", "throughput",
-                    "throughput_ratio", "avg_delay_exited_s", "avg_delay_all_s", "avg_delay_all_is_lower_bound",
-                    "v2x_messages", "v2x_bytes", "v2x_messages_per_vehicle", "v2x_bytes_per_vehicle", "wall_s",
-                    "rwa_deadlock_breaks", "rss_lane_order_ties"):
+        for key in (
+            "strategy",
+            "rate_veh_per_lane_h",
+            "seed",
+            "generated",
+            "ideal_throughput",
+            "throughput",
+            "throughput_ratio",
+            "avg_delay_exited_s",
+            "avg_delay_all_s",
+            "avg_delay_all_is_lower_bound",
+            "v2x_messages",
+            "v2x_bytes",
+            "v2x_messages_per_vehicle",
+            "v2x_bytes_per_vehicle",
+            "wall_s",
+            "rwa_deadlock_breaks",
+            "rss_lane_order_ties",
+        ):
             assert r[key] == s[key], key
         assert r["safe"] is s["safe"]["safe"] is True and r["safety_violations"] == 0
         assert r["sensing_state_messages"] == s["sensing"]["state"]["messages"]
@@ -89,7 +107,9 @@ def test_report_draws_the_figures_and_its_tables_agree_with_the_csv(swept, tmp_p
         assert cells[5] == f"{r['throughput']} / {r['ideal_throughput']} ({r['throughput_ratio']:.0%})"
         assert cells[6] == f"{r['v2x_messages_per_vehicle']:.1f}" and cells[7] == f"{r['v2x_bytes_per_vehicle']:.0f}"
     for strategy in ("rss", "rwa"):
-        congested = [r["rate_veh_per_lane_h"] for r in rows if r["strategy"] == strategy and r["throughput_ratio"] < 0.95]
+        congested = [
+            r["rate_veh_per_lane_h"] for r in rows if r["strategy"] == strategy and r["throughput_ratio"] < 0.95
+        ]
         onset = f"{min(congested):g}" if congested else "none in the grid"
         assert f"| {strategy} | {onset} | ≈ " in report
     assert "| rwa / rss | 600 | — (rss sends none) |" in report and "mcts / rwa" not in report
@@ -136,8 +156,9 @@ def test_an_unsafe_run_is_flagged_in_the_csv_and_left_out_of_the_report(swept, t
 def test_an_interrupted_sweep_resumes_where_it_stopped(tmp_path):
     out = tmp_path / "sweep"
     cmd = [sys.executable, "-m", "rowsim.cli", "sweep", *GRID, "--jobs", "1", "--out", str(out)]
-    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    proc = subprocess.Popen(
+        cmd, stderr=subprocess.PIPE, text=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL)
+    )
     try:
         for line in proc.stderr:  # interrupt once the first run is in, as Ctrl-C would
             if line.strip().startswith("[1/4]"):

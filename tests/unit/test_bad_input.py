@@ -1,12 +1,12 @@
 """Malformed messages on the bus are reported and dropped: the run is unchanged."""
 
+from rowsim.inprocess import run_inprocess
 from services.clock.core import ClockCore
 from services.vehicle_agent.host import AgentHost
 from shared.bus import MemoryNetwork
-from shared.protocol.topics import Topics
 from shared.config import RunConfig
+from shared.protocol.topics import Topics
 from shared.results.recording import Recorder
-from rowsim.inprocess import run_inprocess
 
 GARBAGE = [b"", b"\x00\x01\x02", b"\x93\x01\x02\x03", b"\x92\x63\x01"]
 
@@ -33,8 +33,12 @@ def test_garbage_on_every_channel_changes_nothing():
     attacker = net.bus()
     topics = Topics("x")
     channels = (
-        topics.tick, topics.frame("agent-0"), topics.v2x_of("intent_query", 1), topics.end,
-        topics.checkpoint("agent-0"), topics.takeover,
+        topics.tick,
+        topics.frame("agent-0"),
+        topics.v2x_of("intent_query", 1),
+        topics.end,
+        topics.checkpoint("agent-0"),
+        topics.takeover,
     )
     for topic in channels:
         for g in GARBAGE:
@@ -45,6 +49,9 @@ def test_garbage_on_every_channel_changes_nothing():
     assert all(h.malformed == 5 * len(GARBAGE) for h in hosts)  # not to checkpoints
     assert rec.malformed == 5 * len(GARBAGE)  # not to checkpoints either
     assert clock.failed == []
-    rows = lambda r: [(v.vehicle_id, v.arrival_s, v.insert_s, v.exit_s) for v in sorted(r.vehicles.values(), key=lambda v: v.vehicle_id)]
+    rows = lambda r: [
+        (v.vehicle_id, v.arrival_s, v.insert_s, v.exit_s)
+        for v in sorted(r.vehicles.values(), key=lambda v: v.vehicle_id)
+    ]
     assert rows(rec) == rows(clean)
     assert {k: c.messages for k, c in rec.v2x.items()} == {k: c.messages for k, c in clean.v2x.items()}

@@ -2,19 +2,19 @@
 
 from dataclasses import replace
 
-from shared.model.geometry import World
-from shared.protocol.messages import V2X, decode
-from shared.model.records import VehicleRecord
-from shared.model.params import ModelParams
+import numpy as np
+from test_rwa_scene import SCENE  # the RWA golden scene's four vehicles
+
+from rowsim.inprocess import run_inprocess
 from shared.config import RunConfig
+from shared.model.geometry import World
+from shared.model.params import ModelParams
 from shared.model.perception import Perception
+from shared.model.records import VehicleRecord
+from shared.protocol.messages import V2X, decode
 from shared.strategies import Ego
 from shared.strategies.mcts import MctsParams
 from shared.strategies.mcts.strategy import PLAN, STATE_SHARE, MctsMemory, MctsStrategy, Plan, Slot
-from rowsim.inprocess import run_inprocess
-from test_rwa_scene import SCENE  # the RWA golden scene's four vehicles
-
-import numpy as np
 
 P = ModelParams()
 M = MctsParams()
@@ -61,7 +61,9 @@ def test_exact_and_tree_search_plan_this_scene_alike():
     """Four vehicles: the tree search's plans have the optimum's delay, so the runs agree."""
     rec_mcts, _ = play()
     rec_exact, _ = play(RunConfig().with_params({"mcts_exact_up_to": 40}))
-    delays = lambda rec: [round(r.exit_s - r.arrival_s, 6) for r in sorted(rec.vehicles.values(), key=lambda r: r.vehicle_id)]
+    delays = lambda rec: [
+        round(r.exit_s - r.arrival_s, 6) for r in sorted(rec.vehicles.values(), key=lambda r: r.vehicle_id)
+    ]
     assert delays(rec_mcts) == delays(rec_exact)
 
 
@@ -72,7 +74,9 @@ def ego_at(vid, lane, mv, s, v, tick):
 def test_planner_election_skips_vehicles_about_to_leave():
     strat = MctsStrategy(WORLD, M)
     leaving = WORLD.path(1, "S").length - 1.0
-    view = Perception([VehicleRecord(4, 1, "S", leaving, 10.0, 0.0, None), VehicleRecord(7, 3, "L", 50.0, 5.0, 0.0, None)], WORLD)
+    view = Perception(
+        [VehicleRecord(4, 1, "S", leaving, 10.0, 0.0, None), VehicleRecord(7, 3, "L", 50.0, 5.0, 0.0, None)], WORLD
+    )
     assert strat.planner(view) == 7
     assert strat.planner(Perception([], WORLD)) is None
 

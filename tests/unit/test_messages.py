@@ -3,17 +3,39 @@ import math
 import msgpack
 import pytest
 
-from shared.protocol.messages import (
-    ArrivalInfo, End, Frame, MessageError, RunInfo, SCHEMA_VERSION, Spawn, Tick, V2X, decode, encode,
-)
 from shared.model.records import VehicleEvent, VehicleRecord
+from shared.protocol.messages import (
+    SCHEMA_VERSION,
+    V2X,
+    ArrivalInfo,
+    End,
+    Frame,
+    MessageError,
+    RunInfo,
+    Spawn,
+    Tick,
+    decode,
+    encode,
+)
 from shared.protocol.topics import Topics
 
 SAMPLES = [
-    Tick(3, 0.30000000000000004, ("agent-0", "agent-1"), (ArrivalInfo(4, 5, "L", 0.21),),
-         (Spawn(4, "agent-0", 5, "L", 0.21, 5.0),), 2, 0),
-    Frame(3, "agent-1", (VehicleRecord(1, 3, "S", 12.5, 9.8, -2.0, None), VehicleRecord(2, 7, "R", 197.0, 0.0, 0.0, 12.3)),
-          (VehicleEvent(1, "exit", 0.25, "", 3.5),), 1),
+    Tick(
+        3,
+        0.30000000000000004,
+        ("agent-0", "agent-1"),
+        (ArrivalInfo(4, 5, "L", 0.21),),
+        (Spawn(4, "agent-0", 5, "L", 0.21, 5.0),),
+        2,
+        0,
+    ),
+    Frame(
+        3,
+        "agent-1",
+        (VehicleRecord(1, 3, "S", 12.5, 9.8, -2.0, None), VehicleRecord(2, 7, "R", 197.0, 0.0, 0.0, 12.3)),
+        (VehicleEvent(1, "exit", 0.25, "", 3.5),),
+        1,
+    ),
     V2X("intent", 9, 4, (1, 2, 3), 0, ("L", 12.0)),
     End(12000, False, (5, 6)),
     RunInfo('{"strategy": "rss"}', 2),

@@ -9,8 +9,8 @@ from rowsim.inprocess import run_inprocess
 from services.metrics_api.app import create_app
 from services.metrics_api.ingest import save_recorder
 from services.metrics_api.store import Store
-from shared.results.outputs import build_summary
 from shared.config import RunConfig
+from shared.results.outputs import build_summary
 
 
 @pytest.fixture(scope="module")
@@ -111,7 +111,9 @@ def test_compare(client, runs):
     body = client.get("/api/v1/compare", params=[("run", "rss1"), ("run", "rwa1")]).json()
     rss, rwa = body["runs"]
     assert rss["ratio_to_first"]["throughput"] == 1.0
-    assert rwa["ratio_to_first"]["throughput"] == pytest.approx(runs["rwa1"][1]["throughput"] / runs["rss1"][1]["throughput"])
+    assert rwa["ratio_to_first"]["throughput"] == pytest.approx(
+        runs["rwa1"][1]["throughput"] / runs["rss1"][1]["throughput"]
+    )
     assert rwa["ratio_to_first"]["v2x_messages_per_vehicle"] is None  # RSS sends none: no ratio
     assert client.get("/api/v1/compare", params={"run": "rss1"}).status_code == 422
     assert client.get("/api/v1/compare", params=[("run", "rss1"), ("run", "zzz")]).status_code == 404
@@ -137,8 +139,15 @@ def test_restart_finds_the_runs_unchanged(db):
     def snapshot():
         store = Store(db)
         with TestClient(create_app(store)) as c:
-            out = [c.get(p).json() for p in ("/api/v1/runs", "/api/v1/runs/rwa1/metrics", "/api/v1/runs/rss1/vehicles?limit=1000",
-                                              "/api/v1/runs/rwa1/messages")]
+            out = [
+                c.get(p).json()
+                for p in (
+                    "/api/v1/runs",
+                    "/api/v1/runs/rwa1/metrics",
+                    "/api/v1/runs/rss1/vehicles?limit=1000",
+                    "/api/v1/runs/rwa1/messages",
+                )
+            ]
         store.close()
         return out
 

@@ -15,17 +15,40 @@ def summary(strategy, rate, seed, *, delay=10.0, ratio=1.0, msgs=None, safe=True
     v2x = {k: {"messages": n, "bytes": 30 * n, "receivers": n} for k, n in msgs.items()}
     total = sum(msgs.values())
     return {
-        "strategy": strategy, "rate_veh_per_lane_h": float(rate), "seed": seed, "duration_s": 1200.0,
-        "generated": generated, "ideal_throughput": ideal, "throughput": throughput,
-        "throughput_ratio": throughput / ideal, "avg_delay_exited_s": delay, "avg_delay_all_s": None if delay is None else delay * 1.5,
-        "avg_delay_all_is_lower_bound": False, "exited_total": generated, "drained": True, "end_s": 1300.1,
-        "safe": {"safe": safe, "ticks_checked": 13001, "violations": {} if safe else {"overlap": 3, "gap": 1},
-                 "first_violations": []},
-        "rss_lane_order_ties": 0, "rwa_deadlock_breaks": 2 if strategy == "rwa" else 0,
-        "v2x": v2x, "v2x_messages": total, "v2x_bytes": 30 * total,
-        "v2x_messages_per_vehicle": total / generated, "v2x_bytes_per_vehicle": 30 * total / generated,
-        "sensing": {"state": {"messages": 5000, "bytes": 160000}}, "transport_messages": {},
-        "malformed_messages": 0, "checks": {"ok": True}, "agents": 1, "transport": "inprocess", "wall_s": 3.25,
+        "strategy": strategy,
+        "rate_veh_per_lane_h": float(rate),
+        "seed": seed,
+        "duration_s": 1200.0,
+        "generated": generated,
+        "ideal_throughput": ideal,
+        "throughput": throughput,
+        "throughput_ratio": throughput / ideal,
+        "avg_delay_exited_s": delay,
+        "avg_delay_all_s": None if delay is None else delay * 1.5,
+        "avg_delay_all_is_lower_bound": False,
+        "exited_total": generated,
+        "drained": True,
+        "end_s": 1300.1,
+        "safe": {
+            "safe": safe,
+            "ticks_checked": 13001,
+            "violations": {} if safe else {"overlap": 3, "gap": 1},
+            "first_violations": [],
+        },
+        "rss_lane_order_ties": 0,
+        "rwa_deadlock_breaks": 2 if strategy == "rwa" else 0,
+        "v2x": v2x,
+        "v2x_messages": total,
+        "v2x_bytes": 30 * total,
+        "v2x_messages_per_vehicle": total / generated,
+        "v2x_bytes_per_vehicle": 30 * total / generated,
+        "sensing": {"state": {"messages": 5000, "bytes": 160000}},
+        "transport_messages": {},
+        "malformed_messages": 0,
+        "checks": {"ok": True},
+        "agents": 1,
+        "transport": "inprocess",
+        "wall_s": 3.25,
         "config": {"max_drain_s": 1800.0},
     }
 
@@ -55,23 +78,31 @@ def test_a_runs_csv_of_another_shape_is_refused(tmp_path):
 
 
 def test_unsafe_runs_are_never_averaged_in():
-    cs = tables.cells(rows_of(
-        summary("rwa", 400, 1, delay=10.0), summary("rwa", 400, 2, delay=20.0),
-        summary("rwa", 400, 3, delay=1000.0, ratio=0.1, safe=False),
-    ))
+    cs = tables.cells(
+        rows_of(
+            summary("rwa", 400, 1, delay=10.0),
+            summary("rwa", 400, 2, delay=20.0),
+            summary("rwa", 400, 3, delay=1000.0, ratio=0.1, safe=False),
+        )
+    )
     (c,) = cs
     assert len(c.runs) == 3 and [r["seed"] for r in c.unsafe_runs] == [3]
-    assert c.delay_exited_s.mean == 15.0 and c.delay_exited_s.sd == pytest.approx(50 ** 0.5)
+    assert c.delay_exited_s.mean == 15.0 and c.delay_exited_s.sd == pytest.approx(50**0.5)
     assert c.throughput_ratio.mean == 1.0
     assert "| rwa | 400 | 2 | 15.0 ± 7.1 | 22.5 ± 10.6 | 100 / 100 (100%) |" in tables.main_table(cs)
     assert tables.unsafe_lines(cs) == ["- rwa λ = 400 seed 3: 4 violations (`rwa/rate400/seed3/summary.json`)"]
 
 
 def test_onset_is_the_smallest_rate_below_95_percent_of_ideal():
-    cs = tables.cells(rows_of(
-        summary("rss", 200, 1, ratio=0.95), summary("rss", 300, 1, ratio=0.94), summary("rss", 400, 1, ratio=0.96),
-        summary("rwa", 200, 1, ratio=1.0), summary("rwa", 300, 1, ratio=0.99),
-    ))
+    cs = tables.cells(
+        rows_of(
+            summary("rss", 200, 1, ratio=0.95),
+            summary("rss", 300, 1, ratio=0.94),
+            summary("rss", 400, 1, ratio=0.96),
+            summary("rwa", 200, 1, ratio=1.0),
+            summary("rwa", 300, 1, ratio=0.99),
+        )
+    )
     assert tables.onsets(cs) == {"rss": 300.0, "rwa": None}
 
 
@@ -84,16 +115,31 @@ def test_communication_ratios_only_for_pairs_the_sweep_holds():
     assert rs[("mcts", "rwa")].delay_exited == 0.5
     assert rs[("rwa", "rss")].messages is None and rs[("rwa", "rss")].delay_exited == 0.2
     assert tables.comm_ratios(tables.cells(rows_of(rwa))) == []
-    assert [(r.numerator, r.denominator) for r in tables.comm_ratios(tables.cells(rows_of(rwa, mcts)))] == [("mcts", "rwa")]
+    assert [(r.numerator, r.denominator) for r in tables.comm_ratios(tables.cells(rows_of(rwa, mcts)))] == [
+        ("mcts", "rwa")
+    ]
 
 
 def test_report_of_any_subset_of_strategies(tmp_path):
-    rows = rows_of(*(summary("rwa", rate, seed, delay=rate / 40 + seed, ratio=1.0 if rate < 500 else 0.8,
-                             msgs={"intent_query": rate // 10}) for rate in (200, 600) for seed in (1, 2)))
+    rows = rows_of(
+        *(
+            summary(
+                "rwa",
+                rate,
+                seed,
+                delay=rate / 40 + seed,
+                ratio=1.0 if rate < 500 else 0.8,
+                msgs={"intent_query": rate // 10},
+            )
+            for rate in (200, 600)
+            for seed in (1, 2)
+        )
+    )
     runs_csv.write(tmp_path / "runs.csv", rows)
     written = write_report(tmp_path)
     assert sorted(p.name for p in written.files) == sorted(
-        ["fig6_delay.png", "fig7_throughput.png", "v2x_cost.png", "delay_vs_messages.png", "report.md"])
+        ["fig6_delay.png", "fig7_throughput.png", "v2x_cost.png", "delay_vs_messages.png", "report.md"]
+    )
     assert written.unsafe == 0
     report = (tmp_path / "report.md").read_text()
     assert "| rwa | 600 | 2 | 16.5 ± 0.7 |" in report

@@ -2,8 +2,8 @@
 
 import pytest
 
-from shared.model.records import VehicleRecord as R
 from shared.model.perception import Perception
+from shared.model.records import VehicleRecord as R
 from shared.strategies import Ego
 from shared.strategies.rss.params import RssParams
 from shared.strategies.rss.strategy import RssStrategy, priority_vehicle

@@ -6,13 +6,13 @@ import pytest
 
 from shared.model.conflicts import conflict_table
 from shared.model.geometry import footprint_corners, rectangles_overlap
-from shared.protocol.messages import V2X
-from shared.model.records import VehicleRecord as R
 from shared.model.perception import Perception
+from shared.model.records import VehicleRecord as R
+from shared.protocol.messages import V2X
 from shared.strategies import Ego
-from shared.strategies.rwa.params import RwaParams
-from shared.strategies.rwa.strategy import ROW_REPLY, ROW_REQUEST, NO_CONFLICT, RwaMemory, RwaStrategy
 from shared.strategies.rwa.areas import Area, classify, f_front, f_front_plus_n, f_rear, f_same_intention
+from shared.strategies.rwa.params import RwaParams
+from shared.strategies.rwa.strategy import NO_CONFLICT, ROW_REPLY, ROW_REQUEST, RwaMemory, RwaStrategy
 
 
 def test_area_lengths_by_hand(params):

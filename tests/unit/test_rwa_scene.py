@@ -6,10 +6,10 @@ vehicles drive at 10 m/s and reach the control zone (97 m before the line) after
 turning ones at 5 m/s after about 20 s.
 """
 
+from rowsim.inprocess import run_inprocess
+from shared.config import RunConfig
 from shared.model.demand import Arrival
 from shared.protocol.messages import decode
-from shared.config import RunConfig
-from rowsim.inprocess import run_inprocess
 
 SCENE = [Arrival(0, 5, "S", 0.05), Arrival(1, 3, "L", 0.05), Arrival(2, 1, "R", 0.05), Arrival(3, 7, "S", 1.05)]
 

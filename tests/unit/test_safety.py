@@ -1,14 +1,13 @@
 """The safety checker catches what it must, from states alone (SPEC §8)."""
 
-import pytest
 
+from rowsim.inprocess import run_inprocess
 from shared import strategies
-from shared.model.records import VehicleRecord as R
 from shared.config import RunConfig
+from shared.model.records import VehicleRecord as R
 from shared.results.safety import SafetyChecker
 from shared.strategies import Decision
 from shared.strategies.registry import NoParams, StrategySpec
-from rowsim.inprocess import run_inprocess
 
 
 def test_clean_states_pass(world):
@@ -67,12 +66,16 @@ class Reckless:
 
 
 def test_planted_collision_in_a_full_run_is_caught(monkeypatch):
-    monkeypatch.setitem(strategies.REGISTRY, "reckless", StrategySpec("reckless", Reckless, NoParams, "ignores everyone"))
+    monkeypatch.setitem(
+        strategies.REGISTRY, "reckless", StrategySpec("reckless", Reckless, NoParams, "ignores everyone")
+    )
     cfg = RunConfig(strategy="reckless", rate_veh_per_lane_h=600, duration_s=120, seed=3, agents=1, max_drain_s=60)
     rec = run_inprocess(cfg)
     verdict = rec.safety.verdict()
     assert not verdict["safe"]
     assert verdict["violations"].get("collision", 0) > 0
     # the same demand under RSS is clean
-    rss = run_inprocess(RunConfig(strategy="rss", rate_veh_per_lane_h=600, duration_s=120, seed=3, agents=1, max_drain_s=60))
+    rss = run_inprocess(
+        RunConfig(strategy="rss", rate_veh_per_lane_h=600, duration_s=120, seed=3, agents=1, max_drain_s=60)
+    )
     assert rss.safety.safe

@@ -5,10 +5,10 @@ import itertools
 import numpy as np
 import pytest
 
-from shared.strategies.mcts.search import search
 from shared.model.params import ModelParams
-from shared.strategies.mcts.schedule import Problem, Vehicle, exact_order, follow_order, greedy_order
 from shared.strategies.mcts.params import MctsParams
+from shared.strategies.mcts.schedule import Problem, Vehicle, exact_order, follow_order, greedy_order
+from shared.strategies.mcts.search import search
 from shared.strategies.mcts.snapshots import random_problem
 from shared.strategies.mcts.subzones import Crossing, subzone_table
 
@@ -39,6 +39,7 @@ def toy_problem(wait_tol_s: float = 100.0) -> Problem:
     """Two cells, Delta = 2 s, bodies that leave a cell as they reach it (no clearance). A (lane
     1) uses cell 0 at +0 and cell 1 at +0.5; C follows A in lane 1 on cell 0 only; B (lane 3)
     uses cell 1 at +0. Moving or standing, the same."""
+
     def v(vid, lane, mv, release, uses):
         return Vehicle(vid, lane, mv, release, uses, uses)
 

@@ -20,7 +20,9 @@ def roundtrip(x):
 def test_plain_values_keep_their_types():
     x = {
         1: (1.5, None, True, "s", b"b", [1, 2], frozenset({3, 1}), {4}),
-        "k": 2**100, -(2**70): -1, (1, "a"): {"nested": [(), {}]},
+        "k": 2**100,
+        -(2**70): -1,
+        (1, "a"): {"nested": [(), {}]},
     }
     y = roundtrip(x)
     assert y == x and list(y) == list(x)
@@ -28,7 +30,9 @@ def test_plain_values_keep_their_types():
 
 
 def test_rwa_memory_roundtrips():
-    mem = RwaMemory({3: "L", 9: "S"}, frozenset({3, 9}), {3: Relation(3, "negotiation", pending=True), 9: Relation(-1, "none")})
+    mem = RwaMemory(
+        {3: "L", 9: "S"}, frozenset({3, 9}), {3: Relation(3, "negotiation", pending=True), 9: Relation(-1, "none")}
+    )
     assert roundtrip(mem) == mem
     assert roundtrip(None) is None
 

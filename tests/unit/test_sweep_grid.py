@@ -6,8 +6,8 @@ import pytest
 
 from rowsim.cli import main
 from rowsim.sweep import Cell, Sweep, SweepConflict, check_folder, parse_rates, parse_strategies, seeds_up_to
-from shared.model.params import ConfigError
 from shared.config import RunConfig
+from shared.model.params import ConfigError
 from shared.strategies import REGISTRY
 
 
@@ -17,10 +17,16 @@ def test_rates_as_a_range_include_the_last_and_as_a_list_keep_their_order():
     assert parse_rates("600,200") == (600.0, 200.0)
 
 
-@pytest.mark.parametrize("text, message", [
-    ("800:100:100", "LAST >= FIRST"), ("100:800:0", "step > 0"), ("100:800", "FIRST:LAST:STEP"),
-    ("a,b", "comma-separated"), ("200,200", "listed more than once"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("800:100:100", "LAST >= FIRST"),
+        ("100:800:0", "step > 0"),
+        ("100:800", "FIRST:LAST:STEP"),
+        ("a,b", "comma-separated"),
+        ("200,200", "listed more than once"),
+    ],
+)
 def test_bad_rates_say_what_is_wrong(text, message):
     with pytest.raises(ConfigError, match=message):
         parse_rates(text)
@@ -36,15 +42,18 @@ def test_strategies_are_those_of_shared_params():
         seeds_up_to(0)
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--strategies", "rss,teleport"], "unknown strategy"),
-    (["--rates", "800:100:100"], "LAST >= FIRST"),
-    (["--rates", "5000"], "rate must be between"),
-    (["--seeds", "0"], "--seeds must be"),
-    (["--jobs", "0"], "--jobs must be"),
-    (["--duration", "0"], "duration must be"),
-    (["--param", "warp=1"], "--param takes NAME=VALUE"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--strategies", "rss,teleport"], "unknown strategy"),
+        (["--rates", "800:100:100"], "LAST >= FIRST"),
+        (["--rates", "5000"], "rate must be between"),
+        (["--seeds", "0"], "--seeds must be"),
+        (["--jobs", "0"], "--jobs must be"),
+        (["--duration", "0"], "duration must be"),
+        (["--param", "warp=1"], "--param takes NAME=VALUE"),
+    ],
+)
 def test_bad_sweep_arguments_exit_2_and_write_nothing(tmp_path, capsys, args, message):
     assert main(["sweep", "--out", str(tmp_path / "x"), *args]) == 2
     assert message in capsys.readouterr().err
@@ -74,7 +83,9 @@ def test_a_cell_with_the_same_configuration_is_done_and_one_with_another_is_refu
     (tmp_path / "rss/rate200/seed1.partial").mkdir(parents=True)  # left by an interrupted sweep: redone
     assert check_folder(tmp_path, sweep) == [cell]
     other = small_sweep(max_drain_s=30)
-    with pytest.raises(SweepConflict, match=r"rwa/rate200/seed2 holds a run with another configuration \(max_drain_s is 30"):
+    with pytest.raises(
+        SweepConflict, match=r"rwa/rate200/seed2 holds a run with another configuration \(max_drain_s is 30"
+    ):
         check_folder(tmp_path, other)
 
 
@@ -84,8 +95,13 @@ def test_a_folder_without_its_summary_or_with_other_settings_is_refused(tmp_path
     with pytest.raises(SweepConflict, match="holds no summary.json"):
         check_folder(tmp_path, sweep)
     (tmp_path / "rss/rate200/seed1").rmdir()
-    other = Sweep(sweep.strategies, sweep.rates_veh_per_lane_h, sweep.seeds,
-                  RunConfig(duration_s=60, agents=1, max_drain_s=60), keep_trace=True)
+    other = Sweep(
+        sweep.strategies,
+        sweep.rates_veh_per_lane_h,
+        sweep.seeds,
+        RunConfig(duration_s=60, agents=1, max_drain_s=60),
+        keep_trace=True,
+    )
     (tmp_path / "sweep.json").write_text(json.dumps(other.to_dict()))
     with pytest.raises(SweepConflict, match="trace is False now, True there"):
         check_folder(tmp_path, sweep)

@@ -10,8 +10,8 @@ from rowsim.inprocess import host_ids, run_inprocess
 from services.clock.core import ClockCore, RunAborted
 from services.vehicle_agent.host import AgentHost
 from shared.bus import MemoryNetwork
-from shared.results.outputs import build_summary, write_outputs
 from shared.config import RunConfig
+from shared.results.outputs import build_summary, write_outputs
 from shared.results.recording import Recorder
 from shared.strategies import REGISTRY
 
@@ -42,7 +42,9 @@ class Harness:
         self.rec = Recorder(cfg, "local", keep_trace=True)
         self.rec.subscribe(rec_bus)
         clock_bus = self.net.bus()
-        self.clock = ClockCore(cfg, clock_bus, "local", expect_hosts=cfg.agents, host_timeout_s=host_timeout_s, now=self.time)
+        self.clock = ClockCore(
+            cfg, clock_bus, "local", expect_hosts=cfg.agents, host_timeout_s=host_timeout_s, now=self.time
+        )
         self.clock.start()
         self.handlers = {clock_bus: self.clock.handle, rec_bus: self.rec.handle}
         self.hosts: dict[str, AgentHost] = {}

@@ -5,7 +5,9 @@ from shared.strategies.mcts.strategy import MctsStrategy
 from shared.strategies.registry import StrategySpec
 
 SPEC = StrategySpec(
-    name="mcts", build=MctsStrategy, params=MctsParams,
+    name="mcts",
+    build=MctsStrategy,
+    params=MctsParams,
     summary="a passing order planned by MCTS for every vehicle in range, by an elected vehicle (paper ref. [12]); V2X",
 )
 

@@ -8,8 +8,16 @@ from dataclasses import dataclass
 from shared.model.params import ConfigError, ModelParams
 
 _INTEGERS = ("subzone_grid", "iterations", "max_per_lane", "exact_up_to")
-_POSITIVE = ("subzone_grid", "subzone_interval_s", "wait_tolerance_s", "replan_period_s", "iterations", "uct_c",
-             "max_per_lane", "zone_margin_m")
+_POSITIVE = (
+    "subzone_grid",
+    "subzone_interval_s",
+    "wait_tolerance_s",
+    "replan_period_s",
+    "iterations",
+    "uct_c",
+    "max_per_lane",
+    "zone_margin_m",
+)
 
 
 @dataclass(frozen=True)

@@ -25,9 +25,8 @@ Times are in seconds on the run's clock.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple, Sequence
-
-import numpy as np
+from collections.abc import Sequence
+from typing import NamedTuple
 
 NEG_INF = -math.inf
 
@@ -116,7 +115,7 @@ class Problem:
         k = state.counts[q]
         v = self.queues[q][k]
         t, last = self._place(state.last, v)
-        counts = state.counts[:q] + (k + 1,) + state.counts[q + 1:]
+        counts = state.counts[:q] + (k + 1,) + state.counts[q + 1 :]
         return t, Placement(counts, last, state.delay_s + t - v.release_s)
 
     def reach_time(self, state: Placement, q: int) -> float:
@@ -188,7 +187,9 @@ def greedy_choice(problem: Problem, state: Placement, cands: Sequence[int]) -> t
     return best_q, problem.step(state, best_q)[1]
 
 
-def exact_order(problem: Problem, max_labels: int = 200_000, incumbent: Sequence[int] | None = None) -> tuple[list[int], float]:
+def exact_order(
+    problem: Problem, max_labels: int = 200_000, incumbent: Sequence[int] | None = None
+) -> tuple[list[int], float]:
     """An order of least total delay, by dynamic programming over how many vehicles of each
     lane have passed (after Pei et al., IEEE T-ITS 2022).
 
@@ -245,7 +246,7 @@ def _still_to_wait(problem: Problem, state: Placement) -> float:
     gap = problem.interval_s
     for q, queue in enumerate(problem.queues):
         prev = None
-        for v in queue[state.counts[q]:]:
+        for v in queue[state.counts[q] :]:
             cell, a_in, _ = v.flying[0]
             b_in = max(a_in, v.standing[0][1])
             t = max(v.release_s, state.last[cell] - b_in)

@@ -11,7 +11,8 @@ first rollout is the deterministic greedy order, so the search is never worse th
 from __future__ import annotations
 
 import math
-from typing import NamedTuple, Sequence
+from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -36,8 +37,14 @@ class _Node:
         self.reward = 0.0
 
 
-def search(problem: Problem, iterations: int, rng: np.random.Generator, uct_c: float = 1.0,
-           greedy_prob: float = 0.8, incumbent: Sequence[int] | None = None) -> SearchResult:
+def search(
+    problem: Problem,
+    iterations: int,
+    rng: np.random.Generator,
+    uct_c: float = 1.0,
+    greedy_prob: float = 0.8,
+    incumbent: Sequence[int] | None = None,
+) -> SearchResult:
     """Search ``iterations`` times from the problem's root and return the best order found.
 
     ``incumbent`` (an order of queue indices, e.g. the previous plan carried over) is kept unless
@@ -83,7 +90,9 @@ def search(problem: Problem, iterations: int, rng: np.random.Generator, uct_c: f
     return SearchResult(best_order, best_delay, greedy_delay, iterations)
 
 
-def _rollout(problem: Problem, state: Placement, rng: np.random.Generator, greedy_prob: float) -> tuple[list[int], Placement]:
+def _rollout(
+    problem: Problem, state: Placement, rng: np.random.Generator, greedy_prob: float
+) -> tuple[list[int], Placement]:
     order = []
     while cands := problem.candidates(state):
         if len(cands) > 1 and rng.random() >= greedy_prob:

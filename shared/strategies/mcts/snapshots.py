@@ -11,8 +11,13 @@ from shared.strategies.mcts.schedule import Problem, Vehicle
 from shared.strategies.mcts.subzones import Crossing
 
 
-def random_problem(params: ModelParams, n_vehicles: int, rng: np.random.Generator, arrival_window_s: float | None = None,
-                   mcts: MctsParams | None = None) -> Problem:
+def random_problem(
+    params: ModelParams,
+    n_vehicles: int,
+    rng: np.random.Generator,
+    arrival_window_s: float | None = None,
+    mcts: MctsParams | None = None,
+) -> Problem:
     """A random snapshot for benchmarks and tests: ``n_vehicles`` spread over the four lanes,
     movements L : R : S = 3 : 3 : 4, release times uniform over a window that grows with the
     number of vehicles (by default 1.5 s per vehicle: a congested junction), lane order by

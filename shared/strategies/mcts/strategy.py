@@ -31,21 +31,22 @@ one ever waits for someone behind it: no deadlock. Subzones and Δ only shape th
 from __future__ import annotations
 
 import math
-from typing import Any, NamedTuple, Sequence
+from collections.abc import Sequence
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from shared.model import kinematics as kin
 from shared.model.conflicts import conflict_table
 from shared.model.geometry import INBOUND_LANES, MOVEMENTS, World
-from shared.protocol.messages import V2X
-from shared.strategies.mcts.search import search
 from shared.model.perception import Perception
-from shared.strategies.mcts.schedule import Problem, Vehicle, exact_order, follow_order
+from shared.protocol.messages import V2X
 from shared.protocol.statecodec import register
-from shared.strategies.mcts.subzones import Crossing
 from shared.strategies.base import Decision, Ego, Outgoing
 from shared.strategies.mcts.params import MctsParams
+from shared.strategies.mcts.schedule import Problem, Vehicle, exact_order, follow_order
+from shared.strategies.mcts.search import search
+from shared.strategies.mcts.subzones import Crossing
 from shared.strategies.rss.strategy import stop_line_accel
 from shared.strategies.yielding import keep_behind
 
@@ -117,7 +118,9 @@ class MctsStrategy:
         self.period_ticks = int(round(params.replan_period_s / world.params.dt_s))
         # past this front position a movement's body can no longer touch anyone's conflict zone
         self.clear_s = {
-            key: max([world.junction_occupancy(*key)[1]] + [c.a_interval[1] for (a, _), c in self.table.items() if a == key])
+            key: max(
+                [world.junction_occupancy(*key)[1]] + [c.a_interval[1] for (a, _), c in self.table.items() if a == key]
+            )
             for key in ((lane, mv) for lane in INBOUND_LANES for mv in MOVEMENTS)
         }
 
@@ -125,7 +128,8 @@ class MctsStrategy:
     def planner(self, view: Perception) -> int | None:
         """The elected planner: lowest id among the vehicles not about to leave the model."""
         ids = [
-            vid for vid, r in view.records.items()
+            vid
+            for vid, r in view.records.items()
             if r.s_m < self.world.path(r.lane_in, r.movement).length - PLANNER_EXIT_GUARD_M
         ]
         return min(ids) if ids else None
@@ -163,15 +167,19 @@ class MctsStrategy:
             lst = sorted(by_lane[lane], key=lambda x: (-x[0].s_m, x[0].vehicle_id))  # nearest the line first
             last_committed = max((i for i, x in enumerate(lst) if x[2]), default=-1)
             prefix.extend(lst[: last_committed + 1])
-            queues.append([v for _, v, _ in lst[last_committed + 1:][: self.params.max_per_lane]])
+            queues.append([v for _, v, _ in lst[last_committed + 1 :][: self.params.max_per_lane]])
         prefix.sort(key=lambda x: (rank.get(x[0].vehicle_id, math.inf), x[1].release_s, x[0].vehicle_id))
         return Problem(
-            queues, self.params.subzone_grid**2, self.params.subzone_interval_s, self.params.wait_tolerance_s,
+            queues,
+            self.params.subzone_grid**2,
+            self.params.subzone_interval_s,
+            self.params.wait_tolerance_s,
             prefix=[v for _, v, _ in prefix],
         )
 
-    def plan(self, round_tick: int, shares: Sequence[Share], t_s: float, previous: Plan | None,
-             rng: np.random.Generator) -> Plan:
+    def plan(
+        self, round_tick: int, shares: Sequence[Share], t_s: float, previous: Plan | None, rng: np.random.Generator
+    ) -> Plan:
         """Order and time every vehicle of a round."""
         p = self.params
         problem = self.problem(shares, t_s, previous)
@@ -194,7 +202,9 @@ class MctsStrategy:
         return Plan(round_tick, tuple(slots))
 
     # --- the decision ------------------------------------------------------------------------
-    def decide(self, ego: Ego, view: Perception, inbox: Sequence[V2X], memory: Any, rng: np.random.Generator) -> Decision:
+    def decide(
+        self, ego: Ego, view: Perception, inbox: Sequence[V2X], memory: Any, rng: np.random.Generator
+    ) -> Decision:
         p = self.model
         path = ego.path
         me = ego.vehicle_id
@@ -212,7 +222,11 @@ class MctsStrategy:
                         plan = got
                 elif m.kind == STATE_SHARE:
                     rnd, lane, mv, s, v = m.body
-                    if lane not in INBOUND_LANES or mv not in MOVEMENTS or not (math.isfinite(float(s)) and 0 <= float(v) < 100):
+                    if (
+                        lane not in INBOUND_LANES
+                        or mv not in MOVEMENTS
+                        or not (math.isfinite(float(s)) and 0 <= float(v) < 100)
+                    ):
                         raise ValueError("bad state")
                     if rnd == ego.tick - 1:
                         shares.append(Share(m.sender, int(lane), str(mv), float(s), float(v)))
@@ -242,7 +256,9 @@ class MctsStrategy:
             if planner is None or planner == me:
                 pending, own = ego.tick, share
             elif share is not None:
-                out.append(Outgoing(STATE_SHARE, (planner,), (ego.tick, path.lane_in, path.movement, ego.s_m, ego.speed_mps)))
+                out.append(
+                    Outgoing(STATE_SHARE, (planner,), (ego.tick, path.lane_in, path.movement, ego.s_m, ego.speed_mps))
+                )
 
         # 4. drive
         accel = p.accel_max_mps2
@@ -292,8 +308,12 @@ class MctsStrategy:
                 accel = min(accel, a)
                 still.append((vid, lane, mv))
         if self.params.track_entry_times and before_line:
-            accel = min(accel, kin.accel_to_arrive_not_before(
-                ego.s_m, ego.speed_mps, path.s_entry, ego.t_s, part.entry_s, path.speed_limit_mps, p))
+            accel = min(
+                accel,
+                kin.accel_to_arrive_not_before(
+                    ego.s_m, ego.speed_mps, path.s_entry, ego.t_s, part.entry_s, path.speed_limit_mps, p
+                ),
+            )
         return accel, MyPart(part.entry_s, tuple(still))
 
 

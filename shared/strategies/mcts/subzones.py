@@ -59,8 +59,16 @@ def subzone_table(params: ModelParams, grid: int) -> dict[tuple[int, str], tuple
                     if len(hit):
                         s_in = float(s[hit[0]])
                         s_out = float(s[hit[-1]] + SAMPLE_M)
-                        uses.append(CellUse(row * n + col, s_in, s_out, s_in - path.s_entry, s_out - path.s_entry,
-                                            (s_in - path.s_entry) / path.speed_limit_mps))
+                        uses.append(
+                            CellUse(
+                                row * n + col,
+                                s_in,
+                                s_out,
+                                s_in - path.s_entry,
+                                s_out - path.s_entry,
+                                (s_in - path.s_entry) / path.speed_limit_mps,
+                            )
+                        )
             table[(lane, mv)] = tuple(sorted(uses, key=lambda u: (u.s_in, u.cell)))
     return table
 
@@ -79,12 +87,21 @@ class Crossing:
         v_lim = p.speed_limit_mps(movement)
         v = min(max(v_entry_mps, 0.0), v_lim)
         return tuple(
-            (u.cell, earliest_arrival_s(u.d_in_m, v, v_lim, p.accel_max_mps2),
-             earliest_arrival_s(u.d_out_m, v, v_lim, p.accel_max_mps2))
+            (
+                u.cell,
+                earliest_arrival_s(u.d_in_m, v, v_lim, p.accel_max_mps2),
+                earliest_arrival_s(u.d_out_m, v, v_lim, p.accel_max_mps2),
+            )
             for u in self.table[(lane_in, movement)]
         )
 
     def vehicle(self, vehicle_id: int, lane_in: int, movement: str, release_s: float, v_free_mps: float) -> Vehicle:
         """A vehicle to plan, crossing at ``v_free_mps`` when it is not held, else from rest."""
-        return Vehicle(vehicle_id, lane_in, movement, release_s,
-                       self.uses(lane_in, movement, v_free_mps), self.uses(lane_in, movement, 0.0))
+        return Vehicle(
+            vehicle_id,
+            lane_in,
+            movement,
+            release_s,
+            self.uses(lane_in, movement, v_free_mps),
+            self.uses(lane_in, movement, 0.0),
+        )

@@ -5,7 +5,9 @@ from shared.strategies.rss.params import RssParams
 from shared.strategies.rss.strategy import RssStrategy
 
 SPEC = StrategySpec(
-    name="rss", build=RssStrategy, params=RssParams,
+    name="rss",
+    build=RssStrategy,
+    params=RssParams,
     summary="one vehicle at a time, first come first served (paper II.B.1); no V2X",
     counts={"rss_lane_order_ties": "lane_order_tie"},
 )

@@ -12,12 +12,13 @@ where that suffices and harder only when it must.
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 from shared.model import kinematics as kin
 from shared.model.geometry import World
-from shared.protocol.messages import V2X
 from shared.model.perception import LaneHead, Perception
+from shared.protocol.messages import V2X
 from shared.strategies.base import Decision, Ego
 from shared.strategies.rss.params import RssParams
 
@@ -45,7 +46,10 @@ def priority_vehicle(view: Perception, lane_order: tuple[int, ...], window_m: fl
     )
     if not heads:
         return None, False
-    tie = len(heads) > 1 and priority_key(heads[0], lane_order, window_m)[:3] == priority_key(heads[1], lane_order, window_m)[:3]
+    tie = (
+        len(heads) > 1
+        and priority_key(heads[0], lane_order, window_m)[:3] == priority_key(heads[1], lane_order, window_m)[:3]
+    )
     return heads[0].vehicle_id, tie
 
 

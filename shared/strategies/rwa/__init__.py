@@ -5,7 +5,9 @@ from shared.strategies.rwa.params import RwaParams
 from shared.strategies.rwa.strategy import RwaStrategy
 
 SPEC = StrategySpec(
-    name="rwa", build=RwaStrategy, params=RwaParams,
+    name="rwa",
+    build=RwaStrategy,
+    params=RwaParams,
     summary="right-of-way assignment negotiated pair by pair (paper II.B.2, III); one-to-one V2V",
     counts={"rwa_deadlock_breaks": "deadlock_break"},
 )

@@ -63,9 +63,14 @@ def mapped_front(s_b: float, zone_b: tuple[float, float], zone_a: tuple[float, f
 
 
 def classify(
-    s_a: float, v_a: float, zone_a: tuple[float, float],
-    s_b: float, v_b: float, zone_b: tuple[float, float],
-    same_intention: bool, p: ModelParams,
+    s_a: float,
+    v_a: float,
+    zone_a: tuple[float, float],
+    s_b: float,
+    v_b: float,
+    zone_b: tuple[float, float],
+    same_intention: bool,
+    p: ModelParams,
 ) -> tuple[Area, float]:
     """Where B' lies around A, and the gap (m) on which that was decided.
 

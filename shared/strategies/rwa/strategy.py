@@ -40,21 +40,22 @@ winner's junction entry.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
 from shared.model import kinematics as kin
 from shared.model.conflicts import Conflict, conflict_table
 from shared.model.geometry import World
-from shared.protocol.messages import V2X
 from shared.model.perception import Perception
+from shared.protocol.messages import V2X
 from shared.protocol.statecodec import register
 from shared.strategies.base import Decision, Ego, Outgoing
-from shared.strategies.rwa.params import RwaParams
 from shared.strategies.rss.strategy import stop_line_accel
 from shared.strategies.rwa.areas import Area, classify, priority_key
+from shared.strategies.rwa.params import RwaParams
 from shared.strategies.yielding import keep_behind
 
 # message kinds, as counted
@@ -118,7 +119,9 @@ class RwaStrategy:
         """Cannot stop before the conflict zone even braking at b_max."""
         return s + v * v / (2 * self.model.brake_max_mps2) > zone_lo + 1e-9
 
-    def decide_pair(self, me: int, my: tuple[int, str, float, float], other: int, its: tuple[int, str, float, float]) -> tuple[int, str]:
+    def decide_pair(
+        self, me: int, my: tuple[int, str, float, float], other: int, its: tuple[int, str, float, float]
+    ) -> tuple[int, str]:
         """The decider's verdict for a pair: (first vehicle or NO_CONFLICT, how)."""
         c = self.conflict(my[0], my[1], its[0], its[1])
         if c is None:
@@ -160,7 +163,9 @@ class RwaStrategy:
         r = view.records.get(vid)
         if r is None:
             return True  # gone: nothing to wait for
-        return r.s_m > self.world.path(r.lane_in, r.movement).s_entry + 1e-9 and r.speed_mps > self.model.stopped_speed_mps
+        return (
+            r.s_m > self.world.path(r.lane_in, r.movement).s_entry + 1e-9 and r.speed_mps > self.model.stopped_speed_mps
+        )
 
     def deadlock_winner(self, view: Perception, t_s: float) -> tuple[int | None, frozenset[int]]:
         """The lane head that has stood longest, and the heads standing for ``rwa_deadlock_wait_s``.
@@ -170,14 +175,22 @@ class RwaStrategy:
         """
         p = self.model
         standing = [
-            h for h in view.lane_heads.values()
-            if h.in_control_zone and h.stopped_since_s is not None and t_s - h.stopped_since_s >= self.params.deadlock_wait_s
+            h
+            for h in view.lane_heads.values()
+            if h.in_control_zone
+            and h.stopped_since_s is not None
+            and t_s - h.stopped_since_s >= self.params.deadlock_wait_s
         ]
         # a head standing right behind a standing vehicle of its own lane could not move if it won
         free = [
-            h for h in standing
-            if not view.blocked(h.lane_in, p.spawn_distance_m - p.junction_half_m - h.distance_m,
-                                p.standstill_gap_m + 1.0, p.stopped_speed_mps)
+            h
+            for h in standing
+            if not view.blocked(
+                h.lane_in,
+                p.spawn_distance_m - p.junction_half_m - h.distance_m,
+                p.standstill_gap_m + 1.0,
+                p.stopped_speed_mps,
+            )
         ]
         if len(standing) < 2 or not free:
             return None, frozenset()
@@ -185,7 +198,9 @@ class RwaStrategy:
         w = min(free, key=lambda h: (h.stopped_since_s, order.index(h.lane_in)))
         return w.vehicle_id, frozenset(h.vehicle_id for h in standing)
 
-    def decide(self, ego: Ego, view: Perception, inbox: Sequence[V2X], memory: Any, rng: np.random.Generator) -> Decision:
+    def decide(
+        self, ego: Ego, view: Perception, inbox: Sequence[V2X], memory: Any, rng: np.random.Generator
+    ) -> Decision:
         p = self.model
         me = ego.vehicle_id
         path = ego.path
@@ -264,7 +279,9 @@ class RwaStrategy:
         winner, standing = None, frozenset()
         if is_head and head.in_control_zone:
             partners = [v for v in view.junction_occupants if view.records[v].lane_in != path.lane_in]
-            partners += [h.vehicle_id for h in view.lane_heads.values() if h.in_control_zone and h.lane_in != path.lane_in]
+            partners += [
+                h.vehicle_id for h in view.lane_heads.values() if h.in_control_zone and h.lane_in != path.lane_in
+            ]
             for x in partners:
                 if x in intents or x in asked:
                     continue
@@ -298,8 +315,7 @@ class RwaStrategy:
             # into the junction only vehicles already in it and moving. Vehicles in the junction
             # then only wait for ones that entered before them: no cycle can form inside it.
             yields = any(
-                rel.binds and rel.first != me and not self._moving_inside(view, rel.first)
-                for rel in relations.values()
+                rel.binds and rel.first != me and not self._moving_inside(view, rel.first) for rel in relations.values()
             )
             hold = not (is_head and resolved) or yields
             if not hold:  # at most rwa_max_streams streams in the junction
