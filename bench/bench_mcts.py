@@ -95,7 +95,7 @@ def in_run(rates: list[float], duration_s: float) -> None:
         calls: list[tuple[int, float]] = []
 
         class Timed(MctsStrategy):
-            def plan(self, round_tick, shares, t_s, previous, rng):
+            def plan(self, round_tick, shares, t_s, previous, rng, calls=calls):
                 t0 = time.process_time()
                 out = super().plan(round_tick, shares, t_s, previous, rng)
                 calls.append((len(out.slots), time.process_time() - t0))

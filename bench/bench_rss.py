@@ -100,7 +100,8 @@ def main() -> None:
     print("|---|---|---|---|---|")
     for r in rows:
         print(
-            f"| {r['transport']} | {r['agents']} | {r['wall_s']:.1f} | {1000 * r['wall_s'] / r['ticks']:.2f} | {r['vehicles_sha256']} |"
+            f"| {r['transport']} | {r['agents']} | {r['wall_s']:.1f} | {1000 * r['wall_s'] / r['ticks']:.2f} "
+            f"| {r['vehicles_sha256']} |"
         )
     print("\n| agent processes | barrier cost, empty run (ms per tick) |")
     print("|---|---|")

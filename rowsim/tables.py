@@ -76,7 +76,7 @@ def cells(rows: list[dict]) -> list[CellFigures]:
         runs = sorted(runs, key=lambda r: r["seed"])
         ok = [r for r in runs if r["safe"]]
 
-        def spread(column: str) -> Spread:
+        def spread(column: str, ok: list[dict] = ok) -> Spread:
             return Spread.of(r[column] for r in ok)
 
         out.append(
@@ -165,8 +165,8 @@ def _num(x: float | None, spec: str) -> str:
 
 def main_table(cs: list[CellFigures]) -> str:
     lines = [
-        "| strategy | λ veh/(lane·h) | seeds | delay, exited in window (s) | delay, all arrived (s) | throughput / ideal "
-        "| V2X msgs / veh | V2X bytes / veh | safe |",
+        "| strategy | λ veh/(lane·h) | seeds | delay, exited in window (s) | delay, all arrived (s) "
+        "| throughput / ideal | V2X msgs / veh | V2X bytes / veh | safe |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for c in cs:
@@ -175,7 +175,8 @@ def main_table(cs: list[CellFigures]) -> str:
         lines.append(
             f"| {c.strategy} | {c.rate_veh_per_lane_h:g} | {len(c.safe_runs)} | {mean_sd(c.delay_exited_s)} | "
             f"{mean_sd(c.delay_all_s)}{lb} | {_num(c.throughput.mean, '.0f')} / {_num(c.ideal_throughput.mean, '.0f')} "
-            f"({ratio}) | {_num(c.v2x_messages_per_vehicle.mean, '.1f')} | {_num(c.v2x_bytes_per_vehicle.mean, '.0f')} | "
+            f"({ratio}) | {_num(c.v2x_messages_per_vehicle.mean, '.1f')} "
+            f"| {_num(c.v2x_bytes_per_vehicle.mean, '.0f')} | "
             f"{len(c.safe_runs)}/{len(c.runs)} |"
         )
     return "\n".join(lines)
@@ -202,7 +203,7 @@ def ratio_table(cs: list[CellFigures]) -> str | None:
     ]
     for r in rs:
 
-        def x(v):
+        def x(v, r=r):
             return f"{v:.2f}×" if v is not None else f"— ({r.denominator} sends none)"
 
         lines.append(

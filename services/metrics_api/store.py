@@ -132,7 +132,8 @@ class Store:
         with self._lock:
             self._run_row(run_id)
             rows = self._db.execute(
-                "SELECT channel, kind, messages, bytes, receivers FROM messages WHERE run_id = ? ORDER BY channel, kind",
+                "SELECT channel, kind, messages, bytes, receivers FROM messages "
+                "WHERE run_id = ? ORDER BY channel, kind",
                 (run_id,),
             ).fetchall()
         return [dict(r) for r in rows]
@@ -142,7 +143,8 @@ class Store:
             self._run_row(run_id)
             total = self._db.execute("SELECT COUNT(*) FROM vehicles WHERE run_id = ?", (run_id,)).fetchone()[0]
             rows = self._db.execute(
-                "SELECT vehicle_id, lane_in, movement, arrival_s, insert_s, exit_s, path_length_m, free_flow_s, delay_s "
+                "SELECT vehicle_id, lane_in, movement, arrival_s, insert_s, exit_s, path_length_m, free_flow_s, "
+                "delay_s "
                 "FROM vehicles WHERE run_id = ? ORDER BY vehicle_id LIMIT ? OFFSET ?",
                 (run_id, limit, offset),
             ).fetchall()

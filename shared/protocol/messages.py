@@ -295,9 +295,7 @@ def decode(payload: bytes) -> Tick | Frame | V2X | End | RunInfo | Checkpoint | 
     return End(_int(last, "last_tick"), drained, tuple(_int(q, "queued vehicle") for q in _seq(queued, "queued")))
 
 
-def decode_or_log(
-    payload: bytes, topic: str, log
-) -> Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover | None:
+def decode_or_log(payload: bytes, topic: str, log) -> Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover | None:
     """:func:`decode`, or None after logging why the payload on ``topic`` is not a message."""
     try:
         return decode(payload)

@@ -3,8 +3,9 @@
 It is a passive subscriber (it is not part of the tick barrier): it buffers what arrives, in any
 order, and processes tick k once it holds ``Tick k`` and the frame of every process that tick
 lists. It counts every message by channel and kind with its encoded bytes (V2X also with the
-receivers it reached; sensing per vehicle state, in the bytes that state takes on the wire), feeds every tick to the independent safety checker, builds the vehicle table
-and, optionally, the trace of body poses.
+receivers it reached; sensing per vehicle state, in the bytes that state takes on the wire),
+feeds every tick to the independent safety checker, builds the vehicle table and, optionally,
+the trace of body poses.
 
 After a takeover (an agent process failed and another redid its part of a tick) some V2X messages
 and frames arrive twice, identical: a V2X message is counted once per (tick, sender, sequence),

@@ -21,7 +21,7 @@ M = MctsParams()
 WORLD = World(P)
 
 
-def play(config=RunConfig()):
+def play(config: RunConfig | None = None):
     log = []
 
     def tap(d):
@@ -29,7 +29,7 @@ def play(config=RunConfig()):
             m = decode(d.payload)
             log.append(m)
 
-    cfg = replace(config, strategy="mcts", rate_veh_per_lane_h=0, duration_s=60, agents=1)
+    cfg = replace(config or RunConfig(), strategy="mcts", rate_veh_per_lane_h=0, duration_s=60, agents=1)
     rec = run_inprocess(cfg, arrivals=SCENE, tap=tap)
     return rec, log
 

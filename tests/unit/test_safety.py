@@ -1,6 +1,5 @@
 """The safety checker catches what it must, from states alone (SPEC §8)."""
 
-
 from rowsim.inprocess import run_inprocess
 from shared import strategies
 from shared.config import RunConfig

@@ -198,8 +198,9 @@ def exact_order(
     earlier in any cell than another can never lead to a better order (every later entry time is
     monotone in those). Labels whose delay plus a lower bound on what is left (each lane's
     vehicles one Δ apart behind its cell's free time) exceeds the greedy order's delay are
-    dropped too (or the ``incumbent`` order's, if better: a good one speeds this up). Exact; its cost grows with the number of labels kept, bounded by ``max_labels``
-    in total (``RuntimeError`` beyond, rather than a silent approximation).
+    dropped too (or the ``incumbent`` order's, if better: a good one speeds this up). Exact; its
+    cost grows with the number of labels kept, bounded by ``max_labels`` in total
+    (``RuntimeError`` beyond, rather than a silent approximation).
     """
     root = problem.root
     greedy, greedy_delay = greedy_order(problem)

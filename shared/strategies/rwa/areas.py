@@ -11,10 +11,11 @@ Vehicle A has priority over B on a conflict. B is mapped onto A's path as B'. Ar
 The mapping [rowsim correction, see docs/model.md]: the SPEC places B' as far from A's conflict
 point as B is from its own. With real bodies that is not safe — at a right-angle crossing the
 bodies can overlap over a stretch L + W long, and B' kept one standstill gap behind A's rear lets
-B's front into A's lane while A's rear is still in B's (tests/unit/test_rwa.py). rowsim maps at the *conflict zone* derived from the footprints instead: B' is as far
-from the entry of A's zone as B is from the entry of its own, and each vehicle counts, in the
-mapping, with the length of its zone rather than its body. B' behind A's (zone) rear then means
-exactly that B reaches its zone only after A has left its own, whatever the angle.
+B's front into A's lane while A's rear is still in B's (tests/unit/test_rwa.py). rowsim maps at
+the *conflict zone* derived from the footprints instead: B' is as far from the entry of A's zone
+as B is from the entry of its own, and each vehicle counts, in the mapping, with the length of
+its zone rather than its body. B' behind A's (zone) rear then means exactly that B reaches its
+zone only after A has left its own, whatever the angle.
 """
 
 from __future__ import annotations
