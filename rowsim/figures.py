@@ -15,7 +15,7 @@ from matplotlib.figure import Figure
 from shared.strategies import REGISTRY
 
 from . import paper
-from .tables import CellFigures, Spread, onsets
+from .tables import CellFigures, onsets
 
 FILES = ("fig6_delay.png", "fig7_throughput.png", "v2x_cost.png", "delay_vs_messages.png")
 RATE_LABEL = "arrival rate λ, veh/(lane·h)"
@@ -56,9 +56,9 @@ def _curve(ax, cells: list[CellFigures], spread, column: str | None, **style) ->
         ax.plot([x for x, _ in seeds], [y for _, y in seeds], ".", color=style.get("color"), alpha=0.3, ms=4)
 
 
-def _log_if_wide(ax, values: list[float]) -> None:
-    values = [v for v in values if v is not None]
-    if values and min(values) > 0 and max(values) / min(values) > 30:
+def _log_if_wide(ax, values: list[float | None]) -> None:
+    known = [v for v in values if v is not None]
+    if known and min(known) > 0 and max(known) / min(known) > 30:
         ax.set_yscale("log")
 
 
@@ -112,15 +112,15 @@ def delay(cs: list[CellFigures], path: Path) -> Path:
 def throughput(cs: list[CellFigures], path: Path) -> Path:
     """Fig. 7: throughput in the window against the ideal; the 95 % line and the onsets."""
     fig, (ax,) = _new()
-    ideal: dict[float, Spread] = {}
+    ideal: dict[float, float] = {}
     for c in cs:
         if c.ideal_throughput.mean is not None:
-            ideal.setdefault(c.rate_veh_per_lane_h, c.ideal_throughput)
+            ideal.setdefault(c.rate_veh_per_lane_h, c.ideal_throughput.mean)
     xs = sorted(ideal)
-    ax.plot(xs, [ideal[x].mean for x in xs], "k-", lw=1.5, label="ideal")
+    ax.plot(xs, [ideal[x] for x in xs], "k-", lw=1.5, label="ideal")
     ax.plot(
         xs,
-        [paper.ONSET_THROUGHPUT_RATIO * ideal[x].mean for x in xs],
+        [paper.ONSET_THROUGHPUT_RATIO * ideal[x] for x in xs],
         "k:",
         lw=1,
         label=f"{paper.ONSET_THROUGHPUT_RATIO:.0%} of ideal",

@@ -133,6 +133,7 @@ def start_router(endpoint: str, env: dict[str, str] | None = None, own_group: bo
         text=True,
         process_group=0 if own_group else None,
     )
+    assert router.stdout is not None  # stdout=PIPE
     line = router.stdout.readline()  # the router says when it listens: a handshake, not a sleep
     if "listening" not in line:
         stop_processes([router])
@@ -169,8 +170,10 @@ def start_metrics_service(
     return proc
 
 
-def _name(p: subprocess.Popen) -> str:
-    return str(p.args[2]) if len(p.args) > 2 else str(p.args)
+def process_name(p: subprocess.Popen) -> str:
+    """The module a service process runs (``services.clock``), from its ``python -m`` command line."""
+    args = p.args
+    return str(args[2]) if isinstance(args, (list, tuple)) and len(args) > 2 else str(args)
 
 
 def _record(
@@ -214,7 +217,7 @@ def _record(
             continue
         fence()
         if clock.poll() not in (None, 0):
-            raise RunFailed(f"service {_name(clock)} exited with code {clock.returncode}")
+            raise RunFailed(f"service {process_name(clock)} exited with code {clock.returncode}")
         for hid, p in agents.items():  # the clock has the others take over its vehicles
             if p.poll() not in (None, 0) and hid not in reported:
                 reported.add(hid)
@@ -230,16 +233,16 @@ def _record(
             rec.handle(d)
     failed = set(rec.failed_hosts)
     for hid in failed:  # declared failed: dead, or frozen and never to be waited for
-        p = agents.get(hid)
-        if p is not None and p.poll() is None:
-            p.kill()
+        proc = agents.get(hid)
+        if proc is not None and proc.poll() is None:
+            proc.kill()
     for p in [clock, *(p for hid, p in agents.items() if hid not in failed)]:
         try:
             p.wait(timeout=15)
         except subprocess.TimeoutExpired:
-            raise RunFailed(f"service {_name(p)} did not exit after the end of the run") from None
+            raise RunFailed(f"service {process_name(p)} did not exit after the end of the run") from None
         if p.returncode != 0:
-            raise RunFailed(f"service {_name(p)} exited with code {p.returncode}")
+            raise RunFailed(f"service {process_name(p)} exited with code {p.returncode}")
 
 
 def stop_processes(procs: list[subprocess.Popen], timeout_s: float = 5.0) -> None:

@@ -19,6 +19,7 @@ from shared.runtime.service import Stopped, stop_on_signals
 
 from .launcher import (
     RunFailed,
+    process_name,
     service_commands,
     service_env,
     spawn,
@@ -65,9 +66,9 @@ def up(
         while True:
             for p in (*router, api):
                 if p.poll() is not None:
-                    raise RunFailed(f"{p.args[2]} exited with code {p.returncode}")
+                    raise RunFailed(f"{process_name(p)} exited with code {p.returncode}")
             if demo and all(p.poll() is not None for p in demo):
-                failed = [f"{p.args[2]} ({p.returncode})" for p in demo if p.returncode != 0]
+                failed = [f"{process_name(p)} ({p.returncode})" for p in demo if p.returncode != 0]
                 if failed:
                     say(f"rowsim up: the demo run failed: {', '.join(failed)}; the metrics API keeps serving")
                 else:
