@@ -69,8 +69,13 @@ def print_summary(s: dict, out_dir: Path, stream=sys.stdout) -> None:
             + ("  (lower bound: not drained)" if s["avg_delay_all_is_lower_bound"] else ""),
         ),
         ("V2X per vehicle", f"{s['v2x_messages_per_vehicle']:.2f} messages, {s['v2x_bytes_per_vehicle']:.1f} bytes"),
-        *((key.replace("_", " "), str(s[key])) for key in REGISTRY.counts()),
+        *((key.replace("_", " "), str(s[key])) for key in REGISTRY[s["strategy"]].counts),
         ("safety", "OK" if safe["safe"] else f"FAILED {safe['violations']}"),
+        *(
+            [("reference: across lanes", f"{safe['cross_lane']} (expected: movements on bridges)")]
+            if "cross_lane" in safe
+            else []
+        ),
         ("wall time", f"{f(s['wall_s'], '.1f')} s"),
         ("results", str(out_dir)),
     ]

@@ -50,6 +50,8 @@ def build_summary(rec: Recorder, wall_s: float | None = None, transport: str = "
         **traffic,
         "end_s": round(end_s, 6),
         "safe": rec.safety.verdict(),
+        # a reference run (the overpass floor) is never unsafe for what its bridges let through
+        "reference": REGISTRY[cfg.strategy].reference,
         # each strategy's counted junction-entry notes (every summary has every strategy's keys)
         **{key: rec.notes.get(note, 0) for key, note in REGISTRY.counts().items()},
         "v2x": {k: c.to_dict() for k, c in sorted(rec.v2x.items())},

@@ -28,6 +28,7 @@ from shared.protocol.messages import V2X, End, Frame, RunInfo, Takeover, Tick, d
 from shared.protocol.topics import Topics
 from shared.results.metrics import VehicleRow
 from shared.results.safety import SafetyChecker
+from shared.strategies import REGISTRY
 
 log = logging.getLogger("rowsim.recorder")
 
@@ -69,7 +70,7 @@ class Recorder:
         self.config = config
         self.topics = Topics(run_id)
         self.world = World(config.model)
-        self.safety = SafetyChecker(self.world)
+        self.safety = SafetyChecker(self.world, cross_lane_expected=REGISTRY[config.strategy].reference)
         self.keep_trace = keep_trace
         self.trace: list[TraceRow] = []
         self.vehicles: dict[int, VehicleRow] = {}

@@ -9,6 +9,10 @@ at every tick:
   movement that no acceleration in those bounds could produce (reversing, or more distance than
   the trapezoid of the two speeds);
 * car-following gaps on every inbound and outbound lane of at least g0.
+
+For a reference run (the overpass floor: movements cross on bridges) overlaps and gaps between
+vehicles of different inbound lanes are expected: with ``cross_lane_expected`` they are counted
+apart (``cross_lane`` in the verdict) and do not make the run unsafe; everything else still does.
 """
 
 from __future__ import annotations
@@ -39,6 +43,8 @@ class Violation:
 class SafetyChecker:
     world: World
     max_listed: int = 50  # violations kept in full; all are counted
+    cross_lane_expected: bool = False  # a reference run: pairs of different inbound lanes are counted apart
+    cross_lane: dict[str, int] = field(default_factory=lambda: defaultdict(int))
     violations: list[Violation] = field(default_factory=list)
     counts: dict[str, int] = field(default_factory=lambda: defaultdict(int))
     ticks_checked: int = 0
@@ -48,7 +54,10 @@ class SafetyChecker:
     def safe(self) -> bool:
         return not self.counts
 
-    def _flag(self, t: float, kind: str, vehicles: tuple[int, ...], detail: str) -> None:
+    def _flag(self, t: float, kind: str, vehicles: tuple[int, ...], detail: str, lanes: tuple[int, ...] = ()) -> None:
+        if self.cross_lane_expected and len(set(lanes)) > 1:
+            self.cross_lane[kind] += 1
+            return
         self.counts[kind] += 1
         if len(self.violations) < self.max_listed:
             self.violations.append(Violation(t, kind, vehicles, detail))
@@ -101,30 +110,34 @@ class SafetyChecker:
                 (ra.vehicle_id, rb.vehicle_id),
                 f"footprints overlap: {ra.vehicle_id} ({ra.lane_in}{ra.movement} s={ra.s_m:.2f}) and "
                 f"{rb.vehicle_id} ({rb.lane_in}{rb.movement} s={rb.s_m:.2f})",
+                (ra.lane_in, rb.lane_in),
             )
 
     def _check_gaps(self, t_s: float, records: list[VehicleRecord]) -> None:
         """Gaps between consecutive vehicles wholly on one lane, inbound or outbound."""
         p = self.world.params
         L = p.vehicle_length_m
-        lanes: dict[tuple[str, int], list[tuple[float, int]]] = defaultdict(list)
+        lanes: dict[tuple[str, int], list[tuple[float, int, int]]] = defaultdict(list)
         for r in records:
             path = self.world.path(r.lane_in, r.movement)
             if r.s_m <= path.s_entry:  # whole body on the inbound lane
-                lanes[("in", r.lane_in)].append((r.s_m, r.vehicle_id))
+                lanes[("in", r.lane_in)].append((r.s_m, r.vehicle_id, r.lane_in))
             elif r.s_m - L >= path.s_exit:  # whole body on the outbound lane
-                lanes[("out", path.lane_out)].append((path.outbound_coordinate(r.s_m), r.vehicle_id))
+                lanes[("out", path.lane_out)].append((path.outbound_coordinate(r.s_m), r.vehicle_id, r.lane_in))
         for (_, lane), lst in lanes.items():
             lst.sort()
-            for (u_f, vf), (u_l, vl) in zip(lst, lst[1:]):
+            for (u_f, vf, lf), (u_l, vl, ll) in zip(lst, lst[1:]):
                 gap = u_l - L - u_f
                 if gap < p.standstill_gap_m - TOL:
-                    self._flag(t_s, "gap", (vf, vl), f"gap {gap:.4f} m < g0 on lane {lane}")
+                    self._flag(t_s, "gap", (vf, vl), f"gap {gap:.4f} m < g0 on lane {lane}", (lf, ll))
 
     def verdict(self) -> dict:
-        return {
+        out = {
             "safe": self.safe,
             "ticks_checked": self.ticks_checked,
             "violations": dict(sorted(self.counts.items())),
             "first_violations": [v.to_dict() for v in self.violations],
         }
+        if self.cross_lane_expected:  # a reference run: what the bridges let through, by kind
+            out["cross_lane"] = dict(sorted(self.cross_lane.items()))
+        return out

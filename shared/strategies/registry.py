@@ -37,6 +37,10 @@ class StrategySpec:
     summary: str  # one line: who enters the junction when, and what it communicates
     #: summary.json key → junction-entry note (``Decision.note``) whose occurrences it counts
     counts: Mapping[str, str] = field(default_factory=dict)
+    #: a reference, not a strategy (the overpass floor): bodies of different inbound lanes may
+    #: overlap by design, so the safety checker reports those apart and the run is never unsafe
+    #: for them; everything else it checks still fails the run
+    reference: bool = False
 
 
 class Registry(MutableMapping[str, StrategySpec]):
