@@ -68,13 +68,14 @@ def parse_param(name: str, text: str) -> Any:
         raise ConfigError(f"--param {name}: not a valid value: {text!r}") from None
 
 
+_KINDS: dict[str, type] = {"bool": bool, "int": int, "float": float, "tuple": tuple}
+
+
 def _field_type(f: dataclasses.Field) -> type:
-    t = f.type if not isinstance(f.type, str) else f.type.split("[")[0]
-    return (
-        {"bool": bool, "int": int, "float": float, "tuple": tuple}.get(t, t)
-        if isinstance(t, str)
-        else (typing.get_origin(t) or t)
-    )
+    """What a parameter field holds: bool, int, float or tuple (annotations are strings here, as
+    every module says ``from __future__ import annotations``)."""
+    t = f.type if isinstance(f.type, str) else getattr(typing.get_origin(f.type) or f.type, "__name__", "")
+    return _KINDS[t.split("[")[0]]
 
 
 def split_flat(flat: Mapping[str, Any]) -> tuple[ModelParams, dict[str, Any]]:

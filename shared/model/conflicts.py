@@ -104,6 +104,7 @@ def conflict_table(params: ModelParams) -> dict[tuple[Movement, Movement], Confl
             if c is not None:
                 # recompute from b's side so that both intervals are exact for their own sampling
                 cb = _conflict(world.path(*b), world.path(*a), world)
+                assert cb is not None  # overlap is symmetric
                 c = Conflict(
                     a,
                     b,

@@ -50,6 +50,7 @@ class PointQueues:
             head = q[0]
             v_lim = p.speed_limit_mps(head.movement)
             leader = last.get(lane)
+            speed: float | None
             if leader is None:
                 speed = v_lim
             else:

@@ -12,11 +12,20 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Mapping, MutableMapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar, Protocol
 
 from shared.model.geometry import World
 from shared.model.params import ModelParams
 from shared.strategies.base import Strategy
+
+
+class StrategyParams(Protocol):
+    """What a strategy's parameters are: a frozen dataclass (fields with defaults, units in their
+    names) that checks itself against the model's parameters."""
+
+    __dataclass_fields__: ClassVar[dict[str, Any]]
+
+    def validate(self, model: ModelParams) -> Any: ...
 
 
 @dataclass(frozen=True)
@@ -33,7 +42,7 @@ class StrategySpec:
     #: builds the strategy for a world and the strategy's own parameters
     build: Callable[[World, Any], Strategy]
     #: frozen dataclass of the strategy's own parameters, with defaults and ``validate(model)``
-    params: type
+    params: type[StrategyParams]
     summary: str  # one line: who enters the junction when, and what it communicates
     #: summary.json key → junction-entry note (``Decision.note``) whose occurrences it counts
     counts: Mapping[str, str] = field(default_factory=dict)

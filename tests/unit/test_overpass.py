@@ -38,7 +38,9 @@ def test_no_strategy_beats_the_floor(seed):
     """Same demand: the overpass's average delay over every arrived vehicle is the lowest."""
     delays = {}
     for strategy in ("overpass", "rss", "rwa"):
-        cfg = RunConfig(strategy=strategy, rate_veh_per_lane_h=500, duration_s=120, seed=seed, agents=1, max_drain_s=300)
+        cfg = RunConfig(
+            strategy=strategy, rate_veh_per_lane_h=500, duration_s=120, seed=seed, agents=1, max_drain_s=300
+        )
         s = build_summary(run_inprocess(cfg), wall_s=0.0)
         assert s["drained"]
         delays[strategy] = s["avg_delay_all_s"]

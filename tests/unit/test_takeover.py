@@ -63,7 +63,7 @@ class Harness:
         published ``after`` V2X messages of that tick (0: before publishing anything)."""
         host, bus = self.hosts[hid], self.buses[hid]
         publish = bus.publish
-        state = {"tick": None, "v2x": 0}
+        state = {"tick": -1, "v2x": 0}  # the tick being counted, and its V2X messages so far
 
         def faulty(topic: str, payload: bytes) -> None:
             if bus.closed:
@@ -78,7 +78,7 @@ class Harness:
                     state["v2x"] += 1
             publish(topic, payload)
 
-        bus.publish = faulty
+        bus.publish = faulty  # type: ignore[method-assign]
 
     def kill(self, hid: str) -> None:
         self.handlers[self.buses[hid]] = lambda d: None
