@@ -62,10 +62,29 @@ def _log_if_wide(ax, values: list[float | None]) -> None:
         ax.set_yscale("log")
 
 
+def _floor(ax, cells: list[CellFigures], name: str) -> None:
+    """A reference's delays (the overpass floor) as a shaded band: no strategy can be below it."""
+    pts = [
+        (c.rate_veh_per_lane_h, c.delay_exited_s.mean, c.delay_all_s.mean)
+        for c in cells
+        if c.delay_exited_s.mean is not None and c.delay_all_s.mean is not None
+    ]
+    if not pts:
+        return
+    xs = [x for x, _, _ in pts]
+    lo = [min(a, b) for _, a, b in pts]
+    hi = [max(a, b) for _, a, b in pts]
+    ax.fill_between(xs, lo, hi, color="0.8", alpha=0.7, zorder=0, label=f"floor ({name}): exited … all arrived")
+    ax.plot(xs, lo, "-", color="0.45", lw=1, zorder=0)
+
+
 def delay(cs: list[CellFigures], path: Path) -> Path:
     """Fig. 6: average delay against λ, both definitions, with the paper's RSS point."""
     fig, (ax,) = _new()
     for s, cells in _by_strategy(cs).items():
+        if cells[0].reference:  # the floor: a grey band from its all-arrived to its exited delay
+            _floor(ax, cells, s)
+            continue
         col = _colour(s)
         _curve(
             ax,

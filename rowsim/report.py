@@ -102,6 +102,18 @@ def markdown(sweep_dir: Path, rows: list[dict]) -> str:
         "",
         tables.onset_table(cs),
     ]
+    floor = tables.floor_table(cs)
+    if floor:
+        out += [
+            "",
+            "## Delay above the floor",
+            "",
+            "The overpass floor lets every movement cross the others on a bridge (car following only): no strategy "
+            "can have less delay under the same lanes, kinematics and demand. Each strategy's mean delay minus the "
+            "floor's at the same λ.",
+            "",
+            floor,
+        ]
     ratios = tables.ratio_table(cs)
     out += ["", "## Communication ratios", ""]
     if ratios:

@@ -35,6 +35,7 @@ COLUMNS: tuple[tuple[str, type], ...] = (
     ("drained", bool),
     ("end_s", float),
     ("safe", bool),
+    ("reference", bool),  # a reference run (the overpass floor), not a strategy
     ("safety_violations", int),  # every violation the checker found, of any kind
     ("checks_ok", bool),  # wire counts and delays agree with what the agents reported
     ("malformed_messages", int),

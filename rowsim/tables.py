@@ -50,6 +50,11 @@ class CellFigures:
     v2x_messages_per_vehicle_by_kind: tuple[tuple[str, float | None], ...]
 
     @property
+    def reference(self) -> bool:
+        """A reference (the overpass floor), not a strategy."""
+        return any(r["reference"] for r in self.runs)
+
+    @property
     def safe_runs(self) -> tuple[dict, ...]:
         return tuple(r for r in self.runs if r["safe"])
 
@@ -178,6 +183,36 @@ def main_table(cs: list[CellFigures]) -> str:
             f"({ratio}) | {_num(c.v2x_messages_per_vehicle.mean, '.1f')} "
             f"| {_num(c.v2x_bytes_per_vehicle.mean, '.0f')} | "
             f"{len(c.safe_runs)}/{len(c.runs)} |"
+        )
+    return "\n".join(lines)
+
+
+def floors(cs: list[CellFigures]) -> dict[float, CellFigures]:
+    """The reference cell (the overpass floor) at each λ that has one."""
+    return {c.rate_veh_per_lane_h: c for c in cs if c.reference}
+
+
+def _minus(a: float | None, b: float | None) -> float | None:
+    return None if a is None or b is None else a - b
+
+
+def floor_table(cs: list[CellFigures]) -> str | None:
+    """Each strategy's average delays above the floor's at the same λ (s), where the sweep has one."""
+    ref = floors(cs)
+    rows = [c for c in cs if not c.reference and c.rate_veh_per_lane_h in ref]
+    if not rows:
+        return None
+    lines = [
+        "| strategy | λ veh/(lane·h) | delay above the floor, exited in window (s) | all arrived (s) |",
+        "|---|---|---|---|",
+    ]
+    for c in rows:
+        f = ref[c.rate_veh_per_lane_h]
+        lb = " (lower bound)" if c.delay_all_is_lower_bound else ""
+        exited = _minus(c.delay_exited_s.mean, f.delay_exited_s.mean)
+        arrived = _minus(c.delay_all_s.mean, f.delay_all_s.mean)
+        lines.append(
+            f"| {c.strategy} | {c.rate_veh_per_lane_h:g} | {_num(exited, '.2f')} | {_num(arrived, '.2f')}{lb} |"
         )
     return "\n".join(lines)
 

@@ -145,3 +145,17 @@ def test_report_of_any_subset_of_strategies(tmp_path):
     assert "| rwa | 600 | 2 | 16.5 ± 0.7 |" in report
     assert "| rwa | 600 | ≈ 400 |" in report
     assert "None: the sweep does not hold both strategies" in report and "UNSAFE" not in report
+
+
+def test_delay_above_the_floor_is_each_strategy_less_the_reference_at_the_same_rate(tmp_path):
+    floor = [{**summary("overpass", 400, k, delay=d), "reference": True} for k, d in ((1, 3.0), (2, 5.0))]
+    rwa = [summary("rwa", 400, k, delay=d) for k, d in ((1, 10.0), (2, 12.0))]
+    lonely = summary("rwa", 500, 1, delay=20.0)  # no floor at this λ: no row
+    cs = tables.cells(rows_of(*floor, *rwa, lonely))
+    assert [c.reference for c in cs] == [False, False, True]  # rwa 400, rwa 500, overpass 400
+    table = tables.floor_table(cs)
+    # exited: mean 11 − mean 4 = 7; all arrived (1.5 × delay in these summaries): 16.5 − 6 = 10.5
+    assert table.splitlines()[2:] == ["| rwa | 400 | 7.00 | 10.50 |"]
+    assert tables.floor_table(tables.cells(rows_of(*rwa))) is None
+    runs_csv.write(tmp_path / "runs.csv", rows_of(*floor, *rwa))
+    assert [r["reference"] for r in runs_csv.read(tmp_path / "runs.csv")] == [True, True, None, None]
