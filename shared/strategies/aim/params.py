@@ -1,0 +1,74 @@
+"""AIM's own parameters (Dresner & Stone, JAIR 31, 2008; issue 12); flat names ``aim_<field>`` when
+the strategy is registered.
+
+Units in every name: metres (``_m``), seconds (``_s``). The defaults of the tiling and the buffers
+are AIM4's (``spartalab/aim``: ``granularity`` 1.0 m, static buffer 0.25 m, time buffers 0.10 s on
+internal tiles and 0.25 s on edge tiles); the others are [rowsim] choices.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+from shared.model.params import ConfigError, ModelParams
+
+
+@dataclass(frozen=True)
+class AimParams:
+    #: Side of one square tile of the junction (m); the junction side must be a whole number of
+    #: tiles (6 × 6 by default). (AIM4: ``granularity`` = 1.0)
+    tile_m: float = 1.0
+    #: The body is inflated by this on every side before it is swept over the tiles (m). (AIM4)
+    static_buffer_m: float = 0.25
+    #: A tile's occupied interval is widened by this on both sides for tiles inside the grid (s). (AIM4)
+    internal_time_buffer_s: float = 0.1
+    #: ... and by this for the tiles of the grid's outer ring, where vehicles enter and leave (s). (AIM4)
+    edge_time_buffer_s: float = 0.25
+    #: A rejected vehicle asks again no sooner than this after its last rejection; the manager
+    #: rejects earlier retries as ``retry_too_soon`` (s) [rowsim].
+    retry_interval_s: float = 0.5
+    #: A vehicle starts asking once its front is this close to its stop line (m) [rowsim]; a
+    #: vehicle-side setting, checked here against the length of the inbound lane.
+    request_horizon_m: float = 50.0
+    #: Step of arc length at which the inflated body is swept over the tiles when the tables are
+    #: built; every tile's arc-length interval is rounded outward by one step (m) [rowsim].
+    sample_m: float = 0.01
+
+    def grid_size(self, model: ModelParams) -> int:
+        """Tiles along one side of the junction square."""
+        return round(2.0 * model.junction_half_m / self.tile_m)
+
+    def validate(self, model: ModelParams) -> AimParams:
+        """Itself, checked (``model``: the parameters it is used with); :class:`ConfigError` if out of range."""
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+                raise ConfigError(f"aim_{f.name} must be a finite number, got {value!r}")
+        positive = ("tile_m", "retry_interval_s", "request_horizon_m", "sample_m")
+        bad = [f"aim_{n}" for n in positive if not getattr(self, n) > 0]
+        if bad:
+            raise ConfigError(f"AIM parameters must be > 0: {', '.join(bad)}")
+        bad = [
+            f"aim_{n}"
+            for n in ("static_buffer_m", "internal_time_buffer_s", "edge_time_buffer_s")
+            if getattr(self, n) < 0
+        ]
+        if bad:
+            raise ConfigError(f"AIM parameters must be >= 0: {', '.join(bad)}")
+        side = 2.0 * model.junction_half_m
+        n = side / self.tile_m
+        if abs(n - round(n)) > 1e-9 or round(n) < 1:
+            raise ConfigError(f"aim_tile_m must divide the junction side {side} m into whole tiles, got {self.tile_m}")
+        if self.sample_m > min(self.tile_m, model.vehicle_width_m) / 10.0:
+            raise ConfigError(
+                f"aim_sample_m must be at most a tenth of a tile and of the body width, got {self.sample_m}"
+            )
+        if self.static_buffer_m > model.lane_width_m:
+            raise ConfigError(f"aim_static_buffer_m must not exceed a lane width, got {self.static_buffer_m}")
+        inbound = model.spawn_distance_m - model.junction_half_m
+        if self.request_horizon_m > inbound:
+            raise ConfigError(f"aim_request_horizon_m must not exceed the inbound lane ({inbound} m)")
+        if self.retry_interval_s < model.dt_s:
+            raise ConfigError(f"aim_retry_interval_s must be at least one tick ({model.dt_s} s)")
+        return self
