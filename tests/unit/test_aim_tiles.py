@@ -268,7 +268,7 @@ def test_expire_drops_only_what_is_past(make):
 
 
 # --- vehicles that follow one another ----------------------------------------------------------
-def test_tiles_alone_let_a_same_lane_follower_closer_than_g0(make):
+def test_same_lane_follower_tiles_keep_g0_with_buffers_the_rule_without(make):
     """Lane 5 straight, a leader crossing the line from rest at T = 0 and a follower at 10 m/s.
 
     With AIM4's buffers the tiles keep them apart by far more than g0: the follower may cross
@@ -293,6 +293,33 @@ def test_tiles_alone_let_a_same_lane_follower_closer_than_g0(make):
     follower = bare.grid.profile("S", 2.6, 10.0)
     rear_out = follower.time_at(bare.grid.rear_out_m[(5, "S")])
     assert min_gap(lead.profile, 0.0, follower, 0.0, P.vehicle_length_m, 2.6, rear_out) < 0.0
+
+
+def test_with_aim4_buffers_the_tiles_alone_keep_same_lane_bodies_apart(make, world):
+    """Lane 5: for every pair of movements and arrival speeds 0 or the limit, the follower's
+    earliest arrival (0.02 s steps) that the tiles let through keeps it more than 3.5 m behind
+    its leader for as long as the same-lane rule looks (``manager`` docstring: 3.68 m at worst
+    in a finer scan) — the g0 rule never binds there."""
+    worst = math.inf
+    for ma in MOVEMENTS:
+        for mb in MOVEMENTS:
+            for va in (0.0, P.speed_limit_mps(ma)):
+                for vb in (0.0, P.speed_limit_mps(mb)):
+                    grid = make()
+                    lead = grid.request(1, 5, ma, 0.0, va, now_s=0.0).profile
+                    t = next(
+                        k * 0.02
+                        for k in range(300)
+                        if grid.check(req(2, 5, mb, k * 0.02, vb)).reason is not Reason.TILE_CONFLICT
+                    )
+                    follower = grid.grid.profile(mb, t, vb)
+                    end = follower.time_at(grid.grid.rear_out_m[(5, mb)])
+                    div = world.divergence(5, ma, mb)
+                    if math.isfinite(div):
+                        end = min(end, lead.time_at(div - world.path(5, ma).s_entry))
+                    if end >= t:
+                        worst = min(worst, min_gap(lead, 0.0, follower, 0.0, P.vehicle_length_m, t, end))
+    assert 3.5 < worst < math.inf
 
 
 def test_same_lane_arrivals_in_either_order_and_at_the_same_time(make):

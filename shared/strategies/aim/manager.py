@@ -21,10 +21,17 @@ reservation drives its reserved profile inside the junction and does not car-fol
   path (``World.divergence``), gaps measured along the shared arc length as rowsim's car
   following does; and, when both go the same way, B must be at least the car-following distance
   of paper eq. 1 behind A when B's rear leaves the junction, where ordinary car following takes
-  over. The tiles do not give this for free: they keep the inflated bodies apart, i.e. the real
-  bodies ≥ 2 × ``static_buffer_m`` = 0.5 m apart plus what the time buffers add at the speeds in
-  question, and a follower close behind a leader that started from rest gets that 0.5 m and
-  little more (``tests/unit/test_aim_tiles.py::test_tiles_alone_let_a_same_lane_follower_closer_than_g0``).
+  over. Do the tiles give the g0 for free? They keep the inflated bodies apart inside the
+  square, which by itself guarantees only 2 × ``static_buffer_m`` = 0.5 m plus what the time
+  buffers add at the speeds in question, and nothing once the follower's front has left the
+  square while its rear is still in it. With AIM4's defaults they do give it, amply: a scan over
+  movements and arrival speeds of lane-5 pairs found 3.68 m at worst, because a follower may
+  enter the entry row only once the leader's inflated rear has left it. Without buffers they do
+  not: a follower at 10 m/s behind a leader from rest would end 0.5 m *inside* it, after its
+  front has left the square (``tests/unit/test_aim_tiles.py::
+  test_same_lane_follower_tiles_keep_g0_with_buffers_the_rule_without``). So the g0 rule is
+  explicit — a few microseconds, and the guarantee no longer hangs on the tiling — while with
+  the defaults it is the eq. 1 hand-over that binds (a fast follower behind a slow leader).
   Rejected as ``lane_gap`` / ``handover_gap``.
 * **same outbound lane** (merges) — the one whose front reaches the outbound lane later must keep
   g0 behind the other from then until its rear has left the junction, and eq. 1 at that moment
