@@ -1,0 +1,155 @@
+"""SUMO's vehicles in rowsim's terms: arc length on rowsim's path, junction entry, exit, trace.
+
+Every FCD timestep is turned into the ``VehicleRecord`` list rowsim's recorder would hold at that
+tick (front-bumper arc length s on the vehicle's rowsim path, speed, realised acceleration), which
+rowsim's own ``SafetyChecker`` checks, and optionally into ``trace.csv`` rows (body-centre pose on
+rowsim's path, as ``shared.results.outputs.write_trace`` writes them).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+from shared.model.demand import Arrival
+from shared.model.geometry import World
+from shared.model.records import VehicleRecord
+from shared.results.metrics import VehicleRow
+from shared.results.safety import SafetyChecker
+
+from .network import Network
+from .outputs import FcdVehicle, TripInfo
+
+
+class TraceRow(NamedTuple):
+    """One ``trace.csv`` row: body centre (m), heading (rad, counter-clockwise from +x), speed
+    (m/s) and realised acceleration (m/s²) of one vehicle at the end of the tick ending at ``t_s``."""
+
+    t_s: float
+    vehicle_id: int
+    x_m: float
+    y_m: float
+    heading_rad: float
+    speed_mps: float
+    accel_mps2: float
+
+
+@dataclass
+class _Track:
+    t_s: float
+    s_m: float
+    speed_mps: float
+    enter_junction_s: float | None = None
+    stopped_since_s: float | None = None
+
+
+@dataclass
+class Converter:
+    """Consumes FCD timesteps in order (:meth:`step`), checks them, and builds the vehicle rows.
+
+    ``world`` is the geometry SUMO drove (the run's junction size); ``reference`` is the world
+    whose path lengths and free-flow times define delay (by default the same; SPEC's 6 m
+    junction when asked, see ``run_sumo``'s ``delay_params``).
+    """
+
+    network: Network
+    arrivals: dict[int, Arrival]
+    world: World
+    reference: World
+    dt_s: float
+    keep_trace: bool = False
+    checker: SafetyChecker = field(init=False)
+    trace: list[TraceRow] = field(default_factory=list)
+    max_mapping_error_m: float = 0.0  # largest distance between SUMO's front point and rowsim's (m)
+    last_busy_s: float = 0.0  # last timestep with a vehicle on the road (s)
+    _tracks: dict[int, _Track] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.checker = SafetyChecker(self.world)
+
+    def step(self, t_s: float, vehicles: list[FcdVehicle]) -> list[VehicleRecord]:
+        """Map one timestep onto rowsim's paths, check it, and return its records."""
+        p = self.world.params
+        records: list[VehicleRecord] = []
+        for v in vehicles:
+            a = self.arrivals[v.vehicle_id]
+            path = self.world.path(a.lane_in, a.movement)
+            s = self.network.s_of(a.lane_in, a.movement, v.lane, v.pos_m)
+            fx, fy, _ = path.pose_at(s)
+            err = math.hypot(fx - v.x_m, fy - v.y_m)
+            if err > self.max_mapping_error_m:
+                self.max_mapping_error_m = err
+            tr = self._tracks.get(v.vehicle_id)
+            accel = v.accel_mps2 if tr is None else (v.speed_mps - tr.speed_mps) / self.dt_s
+            if tr is None:
+                tr = self._tracks[v.vehicle_id] = _Track(t_s, s, v.speed_mps)
+            elif tr.enter_junction_s is None and s >= path.s_entry > tr.s_m:
+                tr.enter_junction_s = tr.t_s + (t_s - tr.t_s) * (path.s_entry - tr.s_m) / (s - tr.s_m)
+            if tr.enter_junction_s is None and s >= path.s_entry:
+                tr.enter_junction_s = t_s
+            if v.speed_mps <= p.stopped_speed_mps:
+                if tr.stopped_since_s is None:
+                    tr.stopped_since_s = t_s
+            else:
+                tr.stopped_since_s = None
+            tr.t_s, tr.s_m, tr.speed_mps = t_s, s, v.speed_mps
+            records.append(
+                VehicleRecord(v.vehicle_id, a.lane_in, a.movement, s, v.speed_mps, accel, tr.stopped_since_s)
+            )
+            if self.keep_trace:
+                x, y, h = path.pose_at(s - p.vehicle_length_m / 2)
+                self.trace.append(TraceRow(t_s, v.vehicle_id, x, y, h, v.speed_mps, accel))
+        if records:
+            self.last_busy_s = t_s
+            self.checker.check(t_s, records)
+        return records
+
+    def exit_time(self, vehicle_id: int, trip: TripInfo | None) -> float | None:
+        """When the front reached the exit point (s), interpolated from SUMO's arrival step.
+
+        SUMO removes a vehicle in the step its front comes within 0.1 m (its position epsilon) of
+        the end of the outbound edge, the exit point. The distance covered in that step is the
+        trapezoid of the last recorded speed and the arrival speed (ballistic update): the exit is
+        placed linearly inside the step, or, for the few centimetres SUMO did not drive, after it
+        at the arrival speed.
+        """
+        if trip is None or trip.arrival_s is None:
+            return None
+        tr = self._tracks.get(vehicle_id)
+        if tr is None:
+            return trip.arrival_s
+        a = self.arrivals[vehicle_id]
+        remaining = self.world.path(a.lane_in, a.movement).length - tr.s_m
+        v_arr = trip.arrival_speed_mps or 0.0
+        dt = trip.arrival_s - tr.t_s
+        d = (tr.speed_mps + v_arr) / 2 * dt
+        if dt <= 0 or d <= 0:
+            return trip.arrival_s
+        if remaining <= d:
+            return tr.t_s + dt * max(0.0, remaining) / d
+        return trip.arrival_s + (remaining - d) / v_arr if v_arr > 0 else trip.arrival_s
+
+    def vehicle_rows(self, trips: dict[int, TripInfo]) -> list[VehicleRow]:
+        """One row per arrival: rowsim's path length and free-flow time (``reference``), SUMO's
+        insertion, junction entry and exit times; delay follows from ``VehicleRow.delay_s``."""
+        rows = []
+        for vid, a in sorted(self.arrivals.items()):
+            ref = self.reference.path(a.lane_in, a.movement)
+            trip = trips.get(vid)
+            tr = self._tracks.get(vid)
+            rows.append(
+                VehicleRow(
+                    vehicle_id=vid,
+                    lane_in=a.lane_in,
+                    movement=a.movement,
+                    arrival_s=a.arrival_s,
+                    path_length_m=ref.length,
+                    free_flow_s=ref.free_flow_s,
+                    insert_s=trip.depart_s if trip else None,
+                    exit_s=self.exit_time(vid, trip),
+                    enter_junction_s=tr.enter_junction_s if tr else None,
+                    note="sumo",
+                )
+            )
+        return rows
