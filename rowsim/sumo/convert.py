@@ -12,8 +12,10 @@ import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
+from shared.model.conflicts import conflict_table
 from shared.model.demand import Arrival
 from shared.model.geometry import World
+from shared.model.params import ModelParams
 from shared.model.records import VehicleRecord
 from shared.results.metrics import VehicleRow
 from shared.results.safety import SafetyChecker
@@ -33,6 +35,34 @@ class TraceRow(NamedTuple):
     heading_rad: float
     speed_mps: float
     accel_mps2: float
+
+
+def conflict_kind(a: Arrival, b: Arrival, params: ModelParams) -> str:
+    """The kind rowsim's conflict table (``shared.model.conflicts``, SPEC §2) gives two vehicles'
+    movements: ``cross``, ``merge`` (same outbound lane) or ``near`` (bodies can touch though
+    the centrelines never meet); ``same_lane`` for one inbound lane; ``none`` if not in the table."""
+    if a.lane_in == b.lane_in:
+        return "same_lane"
+    c = conflict_table(params).get(((a.lane_in, a.movement), (b.lane_in, b.movement)))
+    return "none" if c is None else c.kind
+
+
+def is_opposing_left(a: Arrival, b: Arrival) -> bool:
+    """Left turners from opposite branches (1 and 5, or 3 and 7)."""
+    return a.movement == b.movement == "L" and (a.lane_in - b.lane_in) % 8 == 4
+
+
+@dataclass
+class PairCountingChecker(SafetyChecker):
+    """rowsim's checker, also keeping every distinct pair of vehicles whose footprints overlapped
+    and the first time they did (``overlap_pairs``: (id, id) → s)."""
+
+    overlap_pairs: dict[tuple[int, int], float] = field(default_factory=dict)
+
+    def _flag(self, t: float, kind: str, vehicles: tuple[int, ...], detail: str) -> None:
+        super()._flag(t, kind, vehicles, detail)
+        if kind == "collision":
+            self.overlap_pairs.setdefault((min(vehicles), max(vehicles)), t)
 
 
 @dataclass
@@ -59,14 +89,14 @@ class Converter:
     reference: World
     dt_s: float
     keep_trace: bool = False
-    checker: SafetyChecker = field(init=False)
+    checker: PairCountingChecker = field(init=False)
     trace: list[TraceRow] = field(default_factory=list)
     max_mapping_error_m: float = 0.0  # largest distance between SUMO's front point and rowsim's (m)
     last_busy_s: float = 0.0  # last timestep with a vehicle on the road (s)
     _tracks: dict[int, _Track] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        self.checker = SafetyChecker(self.world)
+        self.checker = PairCountingChecker(self.world)
 
     def step(self, t_s: float, vehicles: list[FcdVehicle]) -> list[VehicleRecord]:
         """Map one timestep onto rowsim's paths, check it, and return its records."""
@@ -104,6 +134,19 @@ class Converter:
             self.last_busy_s = t_s
             self.checker.check(t_s, records)
         return records
+
+    def overlaps_by_kind(self) -> dict[str, int]:
+        """Distinct overlapping pairs by :func:`conflict_kind`, ``opposing_left`` (a subset), and by
+        movement pair such as ``"1L+5L"`` (inbound lane and movement of each, sorted)."""
+        kinds: dict[str, int] = {}
+        for i, j in self.checker.overlap_pairs:
+            a, b = self.arrivals[i], self.arrivals[j]
+            keys = [conflict_kind(a, b, self.world.params)]
+            keys += ["opposing_left"] if is_opposing_left(a, b) else []
+            keys += ["+".join(sorted((f"{a.lane_in}{a.movement}", f"{b.lane_in}{b.movement}")))]
+            for key in keys:
+                kinds[key] = kinds.get(key, 0) + 1
+        return dict(sorted(kinds.items()))
 
     def exit_time(self, vehicle_id: int, trip: TripInfo | None) -> float | None:
         """When the front reached the exit point (s), interpolated from SUMO's arrival step.

@@ -47,6 +47,9 @@ class SumoRun:
       onto rowsim's paths (of the run's junction size);
     * ``trace`` — ``trace.csv`` rows, only when asked for (``keep_trace``);
     * ``end_s`` — the last tick a vehicle was on the road when the run drained, else SUMO's end;
+    * ``overlap_pairs`` — distinct vehicle pairs whose footprints overlapped in rowsim's check,
+      by rowsim's conflict kind (``cross``, ``merge``, ``near``, ``same_lane``, ``none``), the
+      ``opposing_left`` ones among them, and by movement pair (``"1L+5L"``);
     * ``sumo_warnings`` — SUMO's log warnings by kind (collision, emergency_braking, teleport, …);
     * ``sumo_collisions`` — SUMO's collision output: events by type, distinct pairs, first time;
     * ``max_mapping_error_m`` — the largest distance between SUMO's front-bumper point and the
@@ -62,6 +65,7 @@ class SumoRun:
     junction_half_m: float
     vehicles: list[VehicleRow]
     safety: dict
+    overlap_pairs: dict[str, int]
     end_s: float
     drained: bool
     sumo_warnings: dict[str, int]
@@ -89,6 +93,7 @@ class SumoRun:
             **summarize_vehicles(self.vehicles, self.duration_s, self.end_s, self.drained),
             "end_s": round(self.end_s, 6),
             "safe": self.safety,
+            "overlap_pairs": self.overlap_pairs,
             "sumo_warnings": self.sumo_warnings,
             "sumo_collisions": self.sumo_collisions,
             "max_mapping_error_m": round(self.max_mapping_error_m, 6),
@@ -224,6 +229,7 @@ def _run_in(
         junction_half_m=junction_half_m,
         vehicles=rows,
         safety=converter.checker.verdict(),
+        overlap_pairs=converter.overlaps_by_kind(),
         end_s=end_s,
         drained=drained,
         sumo_warnings=count_log_warnings(log),

@@ -10,11 +10,12 @@ import pytest
 
 from rowsim.sumo import JUNCTION_TYPES, SumoMissing, geometry_params, run_sumo, sumo_available
 from rowsim.sumo.binaries import sumo_home
+from rowsim.sumo.convert import conflict_kind, is_opposing_left
 from rowsim.sumo.demand import read_routes
 from rowsim.sumo.files import write_outputs
 from rowsim.sumo.network import build_network, connection_shape, read_network, rowsim_paths
 from rowsim.sumo.outputs import count_log_warnings, read_tripinfo
-from shared.model.demand import generate
+from shared.model.demand import Arrival, generate
 from shared.model.geometry import World
 from shared.model.params import ModelParams
 
@@ -150,10 +151,23 @@ def test_short_run_of_each_junction_model(runs, model, tmp_path):
     assert set(run.safety["violations"]) <= {"collision"}, run.safety["first_violations"][:3]
     assert run.safety["ticks_checked"] > 0 and run.trace
     assert run.sumo_warnings["teleport"] == 0
+    # every overlap the checker counted belongs to a distinct pair, classified
+    assert bool(run.safety["violations"].get("collision")) == bool(run.overlap_pairs)
     write_outputs(tmp_path, run)
     header = (tmp_path / "trace.csv").read_text().splitlines()[0]
     assert header == "t_s,vehicle_id,x_m,y_m,heading_rad,speed_mps,accel_mps2"
     assert len((tmp_path / "vehicles.csv").read_text().splitlines()) == len(run.vehicles) + 1
+
+
+def test_conflict_kinds_are_rowsims():
+    a = lambda lane, mv: Arrival(0, lane, mv, 0.0)
+    spec, big = geometry_params(3.0), geometry_params(5.5)
+    assert conflict_kind(a(1, "L"), a(5, "L"), spec) == "cross"  # 4.5 m arcs cross twice
+    assert conflict_kind(a(1, "L"), a(5, "L"), big) == "near"  # 7 m arcs pass 1.56 m apart
+    assert is_opposing_left(a(3, "L"), a(7, "L")) and not is_opposing_left(a(1, "L"), a(3, "L"))
+    assert conflict_kind(a(5, "S"), a(3, "R"), spec) == "merge"  # both end on lane 2
+    assert conflict_kind(a(5, "S"), a(5, "L"), spec) == "same_lane"
+    assert conflict_kind(a(5, "R"), a(1, "R"), spec) == "none"
 
 
 def test_log_warnings_are_counted_by_kind():
