@@ -19,19 +19,17 @@ Channels (see ``topics``):
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import msgpack
 
+from shared.model.geometry import INBOUND_LANES, MOVEMENTS
 from shared.model.records import VehicleEvent, VehicleRecord
+from shared.protocol import fields as f
+from shared.protocol.fields import MessageError
 
 SCHEMA_VERSION = 1
-
-
-class MessageError(ValueError):
-    """A payload that is not a valid message of this schema."""
 
 
 class ArrivalInfo(NamedTuple):
@@ -131,8 +129,8 @@ class Takeover:
 
 _CODES = {Tick: 1, Frame: 2, V2X: 3, End: 4, RunInfo: 5, Checkpoint: 6, Takeover: 7}
 _TYPES = {v: k for k, v in _CODES.items()}
-_MOVEMENTS = ("S", "L", "R")
-_LANES = (1, 3, 5, 7)
+_MOVEMENTS = MOVEMENTS
+_LANES = INBOUND_LANES
 
 
 def encode(msg: Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover) -> bytes:
@@ -144,36 +142,13 @@ def encode(msg: Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover) -> b
     return msgpack.packb([SCHEMA_VERSION, code, *fields], use_bin_type=True)
 
 
-def _num(x, what: str) -> float:
-    if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-        raise MessageError(f"{what} must be a finite number, got {x!r}")
-    return float(x)
-
-
-def _int(x, what: str) -> int:
-    if isinstance(x, bool) or not isinstance(x, int):
-        raise MessageError(f"{what} must be an integer, got {x!r}")
-    return x
-
-
-def _str(x, what: str) -> str:
-    if not isinstance(x, str):
-        raise MessageError(f"{what} must be a string, got {x!r}")
-    return x
-
-
-def _seq(x, what: str, n: int | None = None) -> tuple:
-    if not isinstance(x, tuple) or (n is not None and len(x) != n):
-        raise MessageError(f"{what} must be an array" + (f" of {n}" if n is not None else "") + f", got {x!r}")
-    return x
-
-
 def _record(r) -> VehicleRecord:
     # fast path for what agents send: exact types, finite floats (NaN and ±inf fail x - x == 0)
     if type(r) is tuple and len(r) == 7:
         vid, lane, mv, s, v, a, st = r
         if (
             type(vid) is int
+            and vid <= f.INT64_MAX
             and type(lane) is int
             and lane in _LANES
             and mv in _MOVEMENTS
@@ -184,48 +159,51 @@ def _record(r) -> VehicleRecord:
             and (st is None or (type(st) is float and st - st == 0.0))
         ):
             return VehicleRecord._make(r)
-    _seq(r, "vehicle record", 7)
+    f.array(r, "vehicle record", 7)
     vid, lane, mv, s, v, a, stopped = r
     if type(lane) is not int or lane not in _LANES or mv not in _MOVEMENTS:
         raise MessageError(f"vehicle record has a bad lane or movement: {r!r}")
     return VehicleRecord(
-        _int(vid, "vehicle_id"),
+        f.integer(vid, "vehicle_id"),
         lane,
         mv,
-        _num(s, "s_m"),
-        _num(v, "speed_mps"),
-        _num(a, "accel_mps2"),
-        None if stopped is None else _num(stopped, "stopped_since_s"),
+        f.number(s, "s_m"),
+        f.number(v, "speed_mps"),
+        f.number(a, "accel_mps2"),
+        None if stopped is None else f.number(stopped, "stopped_since_s"),
     )
 
 
 def _event(e) -> VehicleEvent:
-    _seq(e, "vehicle event", 5)
+    f.array(e, "vehicle event", 5)
     return VehicleEvent(
-        _int(e[0], "vehicle_id"), _str(e[1], "kind"), _num(e[2], "t_s"), _str(e[3], "detail"), _num(e[4], "value")
+        f.integer(e[0], "vehicle_id"),
+        f.string(e[1], "kind"),
+        f.number(e[2], "t_s"),
+        f.string(e[3], "detail"),
+        f.number(e[4], "value"),
     )
 
 
 def _arrival(a) -> ArrivalInfo:
-    _seq(a, "arrival", 4)
+    f.array(a, "arrival", 4)
     if a[1] not in _LANES or a[2] not in _MOVEMENTS:
         raise MessageError(f"arrival has a bad lane or movement: {a!r}")
-    return ArrivalInfo(_int(a[0], "vehicle_id"), a[1], a[2], _num(a[3], "arrival_s"))
+    return ArrivalInfo(f.integer(a[0], "vehicle_id"), a[1], a[2], f.number(a[3], "arrival_s"))
 
 
 def _spawn(s) -> Spawn:
-    _seq(s, "spawn", 6)
+    f.array(s, "spawn", 6)
     if s[2] not in _LANES or s[3] not in _MOVEMENTS:
         raise MessageError(f"spawn has a bad lane or movement: {s!r}")
     return Spawn(
-        _int(s[0], "vehicle_id"), _str(s[1], "host"), s[2], s[3], _num(s[4], "arrival_s"), _num(s[5], "speed_mps")
+        f.integer(s[0], "vehicle_id"),
+        f.string(s[1], "host"),
+        s[2],
+        s[3],
+        f.number(s[4], "arrival_s"),
+        f.number(s[5], "speed_mps"),
     )
-
-
-def _bytes(x, what: str) -> bytes:
-    if not isinstance(x, bytes):
-        raise MessageError(f"{what} must be bytes, got {type(x).__name__}")
-    return x
 
 
 def decode(payload: bytes) -> Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover:
@@ -247,52 +225,56 @@ def decode(payload: bytes) -> Tick | Frame | V2X | End | RunInfo | Checkpoint | 
     if cls is Tick:
         tick, t, hosts, arrivals, spawns, ef, ev = fields
         return Tick(
-            _int(tick, "tick"),
-            _num(t, "t_s"),
-            tuple(_str(h, "host") for h in _seq(hosts, "hosts")),
-            tuple(_arrival(a) for a in _seq(arrivals, "arrivals")),
-            tuple(_spawn(s) for s in _seq(spawns, "spawns")),
-            _int(ef, "expect_frames"),
-            _int(ev, "expect_v2x"),
+            f.integer(tick, "tick"),
+            f.number(t, "t_s"),
+            tuple(f.string(h, "host") for h in f.array(hosts, "hosts")),
+            tuple(_arrival(a) for a in f.array(arrivals, "arrivals")),
+            tuple(_spawn(s) for s in f.array(spawns, "spawns")),
+            f.integer(ef, "expect_frames"),
+            f.integer(ev, "expect_v2x"),
         )
     if cls is Frame:
         tick, host, records, events, sent = fields
         return Frame(
-            _int(tick, "tick"),
-            _str(host, "host"),
-            tuple(_record(r) for r in _seq(records, "records")),
-            tuple(_event(e) for e in _seq(events, "events")),
-            _int(sent, "v2x_sent"),
+            f.integer(tick, "tick"),
+            f.string(host, "host"),
+            tuple(_record(r) for r in f.array(records, "records")),
+            tuple(_event(e) for e in f.array(events, "events")),
+            f.integer(sent, "v2x_sent"),
         )
     if cls is V2X:
         kind, tick, sender, receivers, seq, body = fields
         return V2X(
-            _str(kind, "kind"),
-            _int(tick, "tick"),
-            _int(sender, "sender"),
-            tuple(_int(r, "receiver") for r in _seq(receivers, "receivers")),
-            _int(seq, "seq"),
-            _seq(body, "body"),
+            f.string(kind, "kind"),
+            f.integer(tick, "tick"),
+            f.integer(sender, "sender"),
+            tuple(f.integer(r, "receiver") for r in f.array(receivers, "receivers")),
+            f.integer(seq, "seq"),
+            f.array(body, "body"),
         )
     if cls is Checkpoint:
         tick, host, sender, agents = fields
-        return Checkpoint(_int(tick, "tick"), _str(host, "host"), _str(sender, "sender"), _bytes(agents, "agents"))
+        return Checkpoint(
+            f.integer(tick, "tick"), f.string(host, "host"), f.string(sender, "sender"), f.binary(agents, "agents")
+        )
     if cls is Takeover:
         tick, host, failed, adopter, agents = fields
         return Takeover(
-            _int(tick, "tick"),
-            _str(host, "host"),
-            _str(failed, "failed"),
-            _str(adopter, "adopter"),
-            tuple(_bytes(a, "agents") for a in _seq(agents, "agents")),
+            f.integer(tick, "tick"),
+            f.string(host, "host"),
+            f.string(failed, "failed"),
+            f.string(adopter, "adopter"),
+            tuple(f.binary(a, "agents") for a in f.array(agents, "agents")),
         )
     if cls is RunInfo:
         cfg, n = fields
-        return RunInfo(_str(cfg, "config_json"), _int(n, "expect_hosts"))
+        return RunInfo(f.string(cfg, "config_json"), f.integer(n, "expect_hosts"))
     last, drained, queued = fields
     if not isinstance(drained, bool):
         raise MessageError(f"drained must be a boolean, got {drained!r}")
-    return End(_int(last, "last_tick"), drained, tuple(_int(q, "queued vehicle") for q in _seq(queued, "queued")))
+    return End(
+        f.integer(last, "last_tick"), drained, tuple(f.integer(q, "queued vehicle") for q in f.array(queued, "queued"))
+    )
 
 
 def decode_or_log(payload: bytes, topic: str, log) -> Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover | None:
