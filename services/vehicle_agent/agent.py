@@ -1,25 +1,47 @@
 """One vehicle as an agent: its own state, its own random stream, a strategy that decides for it.
 
 The agent knows about other vehicles only through the :class:`~shared.model.perception.Perception`
-built from sensing frames and the V2X messages in its inbox.
+built from sensing frames and the V2X messages in its inbox. It decodes every message's body by
+its strategy's table (``StrategySpec.bodies``) before the strategy sees it, and encodes the bodies
+the strategy sends. A message it cannot take — a body that does not decode, a kind the strategy
+does not know, or one that makes ``decide`` raise — is *dropped*: logged at WARNING and reported
+in the frame as a ``v2x_dropped`` event (detail: the message's kind), never a dead process.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import logging
+from collections.abc import Mapping, MutableMapping, Sequence
+from types import MappingProxyType
 from typing import Any, NamedTuple
 
 from shared.model import kinematics as kin
 from shared.model.demand import STREAM_VEHICLE, stream
 from shared.model.geometry import World
 from shared.model.perception import Perception
-from shared.model.records import VehicleEvent, VehicleRecord
+from shared.model.records import V2X_DROPPED, VehicleEvent, VehicleRecord
+from shared.protocol.bodies import Body, decode_body
+from shared.protocol.fields import MessageError
 from shared.protocol.messages import V2X
 from shared.protocol.statecodec import StateError
-from shared.strategies import Ego, Strategy
+from shared.strategies import Decision, Ego, Strategy
+from shared.strategies.base import Message
+
+log = logging.getLogger("rowsim.vehicle_agent")
 
 #: Layout of :meth:`VehicleAgent.state`; bump when a field is added or changes meaning.
 AGENT_STATE_VERSION = 1
+NO_BODIES: Mapping[str, type[Body]] = MappingProxyType({})
+
+#: what a host may share between its agents in one tick: each message decoded once
+DecodeCache = MutableMapping[tuple[int, int], Message | MessageError]
+
+
+class Drop(NamedTuple):
+    kind: str
+    sender: int
+    seq: int
+    reason: str
 
 
 class StepResult(NamedTuple):
@@ -39,13 +61,16 @@ class VehicleAgent:
         world: World,
         strategy: Strategy,
         seed: int,
+        bodies: Mapping[str, type[Body]] = NO_BODIES,
     ):
+        """``bodies``: the strategy's V2X kinds and their body classes (``StrategySpec.bodies``)."""
         self.vehicle_id = vehicle_id
         self.arrival_s = arrival_s
         self.world = world
         self.params = world.params
         self.path = world.path(lane_in, movement)
         self.strategy = strategy
+        self.bodies = bodies
         self.rng = stream(seed, STREAM_VEHICLE, vehicle_id)
         self.s = 0.0
         self.v = speed_mps
@@ -77,7 +102,9 @@ class VehicleAgent:
         ]
 
     @classmethod
-    def from_state(cls, state: list, world: World, strategy: Strategy, seed: int) -> VehicleAgent:
+    def from_state(
+        cls, state: list, world: World, strategy: Strategy, seed: int, bodies: Mapping[str, type[Body]] = NO_BODIES
+    ) -> VehicleAgent:
         """The agent :meth:`state` describes, exactly; :class:`StateError` if it is not one."""
         if not isinstance(state, list) or len(state) != 11 or state[0] != AGENT_STATE_VERSION:
             raise StateError(f"not a vehicle agent state of version {AGENT_STATE_VERSION}")
@@ -87,7 +114,7 @@ class VehicleAgent:
         nums = (arrival_s, s, v, a) + (() if stopped is None else (stopped,))
         if any(type(x) is not float for x in nums):
             raise StateError(f"vehicle {vid}: kinematic state must be floats")
-        agent = cls(vid, lane, movement, arrival_s, v, world, strategy, seed)
+        agent = cls(vid, lane, movement, arrival_s, v, world, strategy, seed, bodies)
         agent.s, agent.a, agent.stopped_since = s, a, stopped
         agent.memory = memory
         if (
@@ -101,14 +128,63 @@ class VehicleAgent:
             raise StateError(f"vehicle {vid}: bad random stream state: {exc}") from None
         return agent
 
-    def step(self, tick: int, t_start: float, view: Perception, inbox: Sequence[V2X]) -> StepResult:
-        """Decide and move over the tick [t_start, t_start + dt]."""
+    def read(self, inbox: Sequence[V2X], cache: DecodeCache | None = None) -> tuple[list[Message], list[Drop]]:
+        """The inbox as the strategy sees it (typed bodies), and the messages that do not decode."""
+        messages, drops = [], []
+        for m in inbox:
+            got = cache.get((m.sender, m.seq)) if cache is not None else None
+            if got is None:
+                try:
+                    got = Message(m.sender, m.seq, decode_body(m.kind, m.body, self.bodies))
+                except MessageError as exc:
+                    got = exc
+                if cache is not None:
+                    cache[(m.sender, m.seq)] = got
+            if isinstance(got, MessageError):
+                drops.append(Drop(m.kind, m.sender, m.seq, str(got)))
+            else:
+                messages.append(got)
+        return messages, drops
+
+    def decide(self, ego: Ego, view: Perception, inbox: list[Message], drops: list[Drop]) -> Decision:
+        """The strategy's decision; if it raises on this inbox, the messages that make it raise are
+        dropped (appended to ``drops``) and it decides on the others.
+
+        Which ones, deterministically: with the random stream put back each time, the messages are
+        added one at a time in inbox order, and one whose addition makes ``decide`` raise is left
+        out. With an empty inbox an exception is the strategy's own bug: it is not caught.
+        """
+        if not inbox:
+            return self.strategy.decide(ego, view, inbox, self.memory, self.rng)
+        rng_state = self.rng.bit_generator.state
+        try:
+            return self.strategy.decide(ego, view, inbox, self.memory, self.rng)
+        except Exception:  # any failure on a message is a drop of that message
+            pass
+        accepted: list[Message] = []
+        for m in inbox:
+            self.rng.bit_generator.state = rng_state
+            try:
+                self.strategy.decide(ego, view, [*accepted, m], self.memory, self.rng)
+            except Exception as exc:
+                drops.append(Drop(m.kind, m.sender, m.seq, f"{type(exc).__name__}: {exc}"))
+            else:
+                accepted.append(m)
+        self.rng.bit_generator.state = rng_state
+        return self.strategy.decide(ego, view, accepted, self.memory, self.rng)
+
+    def step(
+        self, tick: int, t_start: float, view: Perception, inbox: Sequence[V2X], cache: DecodeCache | None = None
+    ) -> StepResult:
+        """Decide and move over the tick [t_start, t_start + dt]. ``cache``: decoded bodies shared
+        by the agents a host steps in one tick (keyed by (sender, seq))."""
         p = self.params
         path = self.path
         dt = p.dt_s
         v_lim = path.speed_limit_mps
         ego = Ego(self.vehicle_id, path, self.s, self.v, t_start, tick)
-        decision = self.strategy.decide(ego, view, inbox, self.memory, self.rng)
+        messages, drops = self.read(inbox, cache)
+        decision = self.decide(ego, view, messages, drops)
         self.memory = decision.memory
         a = kin.apply_limits(decision.accel_mps2, self.v, v_lim, p)
         if 0.0 < self.v + a * dt < p.creep_speed_mps and a < 0.0 and self.v <= p.brake_max_mps2 * dt:
@@ -117,6 +193,17 @@ class VehicleAgent:
         s1, v1 = kin.advance(s0, v0, a, dt, v_lim)
         self.s, self.v, self.a = s1, v1, (v1 - v0) / dt
         events = []
+        for d in drops:
+            log.warning(
+                "vehicle %d drops a %s message from %d (tick %d, seq %d): %s",
+                self.vehicle_id,
+                d.kind,
+                d.sender,
+                tick - 1,
+                d.seq,
+                d.reason,
+            )
+            events.append(VehicleEvent(self.vehicle_id, V2X_DROPPED, t_start, d.kind, 0.0))
         if s0 <= path.s_entry < s1:
             events.append(
                 VehicleEvent(
@@ -124,7 +211,8 @@ class VehicleAgent:
                 )
             )
         outbox = tuple(
-            V2X(m.kind, tick, self.vehicle_id, m.receivers, seq, m.body) for seq, m in enumerate(decision.messages)
+            V2X(m.body.kind, tick, self.vehicle_id, m.receivers, seq, m.body.to_wire())
+            for seq, m in enumerate(decision.messages)
         )
         if s1 >= path.length:
             t_exit = _crossing(t_start, dt, s0, s1, path.length)

@@ -27,9 +27,9 @@ from shared.model.perception import Perception
 from shared.protocol.messages import V2X, Checkpoint, End, Frame, Takeover, Tick, decode_or_log, encode
 from shared.protocol.statecodec import StateError, pack_states, unpack_states
 from shared.protocol.topics import Topics
-from shared.strategies import make_strategy
+from shared.strategies import REGISTRY, make_strategy
 
-from .agent import VehicleAgent
+from .agent import DecodeCache, VehicleAgent
 
 log = logging.getLogger("rowsim.vehicle_agent")
 
@@ -47,6 +47,7 @@ class AgentHost:
         self.checkpoints = checkpoints
         self.world = World(config.model)
         self.strategy = make_strategy(config.strategy, self.world, config.params)
+        self.bodies = REGISTRY[config.strategy].bodies
         self.agents: dict[int, VehicleAgent] = {}
         self.ticks: dict[int, Tick] = {}  # received, not yet stepped
         self.stepped: dict[int, Tick] = {}  # the last two stepped: who was listed, what to redo
@@ -140,7 +141,7 @@ class AgentHost:
         try:
             for blob in t.agents:
                 for st in unpack_states(blob):
-                    a = VehicleAgent.from_state(st, self.world, self.strategy, self.config.seed)
+                    a = VehicleAgent.from_state(st, self.world, self.strategy, self.config.seed, self.bodies)
                     agents[a.vehicle_id] = a
         except StateError as exc:
             log.error("cannot take over %s at tick %d: %s", t.host, t.tick, exc)
@@ -167,9 +168,10 @@ class AgentHost:
                 if r in agents:
                     inboxes[r].append(m)
         records, events, outbox = [], [], []
+        decoded: DecodeCache = {}  # each message's body decoded once, whoever receives it
         for vid in sorted(agents):
             inbox = sorted(inboxes.get(vid, ()), key=lambda m: (m.sender, m.seq))
-            res = agents[vid].step(k, t_start, view, inbox)
+            res = agents[vid].step(k, t_start, view, inbox, decoded)
             events.extend(res.events)
             outbox.extend(res.outbox)
             if res.record is None:
@@ -187,6 +189,7 @@ class AgentHost:
                     self.world,
                     self.strategy,
                     self.config.seed,
+                    self.bodies,
                 )
                 agents[sp.vehicle_id] = agent
                 records.append(agent.record())

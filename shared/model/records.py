@@ -22,7 +22,12 @@ class VehicleEvent(NamedTuple):
     """Something that happened to a vehicle during a tick."""
 
     vehicle_id: int
-    kind: str  # "enter_junction" | "exit"
+    kind: str  # "enter_junction" | "exit" | V2X_DROPPED
     t_s: float  # when, interpolated inside the tick
-    detail: str  # free text, e.g. "lane_order_tie" for an RSS entry won on the final tie-break
+    detail: str  # free text, e.g. "lane_order_tie" (an RSS entry won on the last tie-break); a dropped kind
     value: float  # for "exit": the delay the agent computed for itself (s); else 0
+
+
+#: Event kind: a V2X message this vehicle received and dropped (detail: the message's kind) —
+#: a body that did not decode, a kind its strategy does not know, or one its strategy refused.
+V2X_DROPPED = "v2x_dropped"

@@ -61,6 +61,10 @@ def build_summary(rec: Recorder, wall_s: float | None = None, transport: str = "
         # wire-level frames and ticks: these depend on the number of agent processes
         "transport_messages": {k: c.to_dict(with_receivers=False) for k, c in sorted(rec.transport.items())},
         "malformed_messages": rec.malformed,
+        # V2X messages a receiving vehicle dropped (once per receiver): bodies that do not decode,
+        # kinds its strategy does not know, messages its strategy refused
+        "v2x_dropped": {k: n for k, n in sorted(rec.v2x_dropped.items())},
+        "v2x_dropped_total": sum(rec.v2x_dropped.values()),
         "checks": rec.checks(),
         "agents": cfg.agents,
         "transport": transport,

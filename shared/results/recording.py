@@ -5,7 +5,8 @@ order, and processes tick k once it holds ``Tick k`` and the frame of every proc
 lists. It counts every message by channel and kind with its encoded bytes (V2X also with the
 receivers it reached; sensing per vehicle state, in the bytes that state takes on the wire),
 feeds every tick to the independent safety checker, builds the vehicle table and, optionally,
-the trace of body poses.
+the trace of body poses. It also counts, by kind, the V2X messages their receivers dropped (the
+agents report each in their frame as a ``v2x_dropped`` event).
 
 After a takeover (an agent process failed and another redid its part of a tick) some V2X messages
 and frames arrive twice, identical: a V2X message is counted once per (tick, sender, sequence),
@@ -24,13 +25,13 @@ import msgpack
 from shared.bus import Delivery
 from shared.config import RunConfig
 from shared.model.geometry import World
+from shared.model.records import V2X_DROPPED
 from shared.protocol.messages import V2X, End, Frame, RunInfo, Takeover, Tick, decode_or_log
 from shared.protocol.topics import Topics
 from shared.results.metrics import VehicleRow
 from shared.results.safety import SafetyChecker
 
 log = logging.getLogger("rowsim.recorder")
-
 packb = msgpack.Packer(use_bin_type=True).pack
 
 
@@ -86,6 +87,9 @@ class Recorder:
         self.delay_mismatches: list[tuple[int, float, float]] = []  # (vehicle, reported, recomputed)
         self.on_road = 0
         self.notes: dict[str, int] = defaultdict(int)  # junction entries decided by a tie-break, deadlock break
+        #: V2X messages the receiving vehicles dropped (body not decoded, kind unknown, refused by
+        #: the strategy), by kind: once per receiving vehicle, from the frames' v2x_dropped events
+        self.v2x_dropped: dict[str, int] = defaultdict(int)
         # V2X messages seen per tick, until the tick's reported count is in; later copies are redone ones
         self._v2x_seen: dict[int, set[tuple[int, int]]] = defaultdict(set)
         self._v2x_expected: dict[int, int] = {}
@@ -217,6 +221,9 @@ class Recorder:
             self.v2x_reported += frame.v2x_sent
             records.extend(frame.records)
             for ev in frame.events:
+                if ev.kind == V2X_DROPPED:
+                    self.v2x_dropped[ev.detail] += 1
+                    continue
                 row = self.vehicles.get(ev.vehicle_id)
                 if row is None:
                     continue

@@ -9,7 +9,7 @@ import numpy as np
 
 from shared.model.geometry import Path
 from shared.model.perception import Perception
-from shared.protocol.messages import V2X
+from shared.protocol.bodies import Body
 
 
 class Ego(NamedTuple):
@@ -23,12 +23,30 @@ class Ego(NamedTuple):
     tick: int
 
 
-class Outgoing(NamedTuple):
-    """A V2X transmission a strategy asks for; the agent stamps sender, tick and sequence."""
+class Message(NamedTuple):
+    """A V2X message addressed to this vehicle, as a strategy sees it: its body already decoded by
+    the strategy's table of bodies (``StrategySpec.bodies``). A message whose body did not decode,
+    or of a kind the strategy does not know, never reaches the strategy (the agent drops it)."""
 
-    kind: str
+    sender: int
+    seq: int  # the sender's sequence number in its tick
+    body: Body
+
+    @property
+    def kind(self) -> str:
+        return self.body.kind
+
+
+class Outgoing(NamedTuple):
+    """A V2X transmission a strategy asks for; the agent stamps sender, tick and sequence and
+    encodes the body (``body.to_wire()``)."""
+
     receivers: tuple[int, ...]
-    body: tuple
+    body: Body
+
+    @property
+    def kind(self) -> str:
+        return self.body.kind
 
 
 class Decision(NamedTuple):
@@ -44,11 +62,18 @@ class Strategy(Protocol):
     name: str
 
     def decide(
-        self, ego: Ego, view: Perception, inbox: Sequence[V2X], memory: Any, rng: np.random.Generator
+        self, ego: Ego, view: Perception, inbox: Sequence[Message], memory: Any, rng: np.random.Generator
     ) -> Decision:
         """The acceleration (m/s²) for this tick and the V2X messages to send.
 
         ``inbox`` holds the V2X messages addressed to this vehicle during the previous tick, in a
-        total order (sender, sequence); ``rng`` is the vehicle's own seeded stream. No I/O, no
-        clock, no other randomness.
+        total order (sender, sequence), with typed bodies; ``rng`` is the vehicle's own seeded
+        stream. No I/O, no clock, no other randomness.
+
+        A message that makes no sense to the strategy (e.g. from a vehicle it never exchanged
+        intentions with) may raise — preferably :class:`~shared.protocol.fields.MessageError`:
+        the agent then drops that message, counted and logged, and decides again without it
+        (:meth:`services.vehicle_agent.agent.VehicleAgent.step`); so ``decide`` must not change
+        ``memory`` in place and must draw from ``rng`` only as a function of its inputs. An
+        exception with an empty inbox is a bug of the strategy and ends the process.
         """

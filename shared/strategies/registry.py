@@ -2,8 +2,9 @@
 configuration's parameters, the summary's counts, the report's order — reads it from here.
 
 A strategy is a :class:`StrategySpec`: its name, how to build it, the dataclass of its own
-parameters (flat names ``<name>_<field>`` on the command line and in configurations), and the
-junction-entry notes its runs count in ``summary.json``. Adding a strategy is one folder under
+parameters (flat names ``<name>_<field>`` on the command line and in configurations), the
+junction-entry notes its runs count in ``summary.json``, and the body class of each V2X kind it
+sends (its folder's ``bodies.py``). Adding a strategy is one folder under
 ``shared/strategies/`` exporting a ``SPEC`` and one line in ``shared/strategies/__init__.py``
 (docs/architecture.md, "Adding a strategy").
 """
@@ -16,6 +17,7 @@ from typing import Any
 
 from shared.model.geometry import World
 from shared.model.params import ModelParams
+from shared.protocol.bodies import Body
 from shared.strategies.base import Strategy
 
 
@@ -37,6 +39,9 @@ class StrategySpec:
     summary: str  # one line: who enters the junction when, and what it communicates
     #: summary.json key → junction-entry note (``Decision.note``) whose occurrences it counts
     counts: Mapping[str, str] = field(default_factory=dict)
+    #: V2X kind → its body class (``shared.protocol.bodies.kinds``): what the agent decodes an
+    #: inbox with before ``decide``; a message of any other kind is dropped. Empty: no V2X.
+    bodies: Mapping[str, type[Body]] = field(default_factory=dict)
 
 
 class Registry(MutableMapping[str, StrategySpec]):

@@ -6,6 +6,7 @@ import numpy as np
 from test_rwa_scene import SCENE  # the RWA golden scene's four vehicles
 
 from rowsim.inprocess import run_inprocess
+from services.vehicle_agent.agent import VehicleAgent
 from shared.config import RunConfig
 from shared.model.geometry import World
 from shared.model.params import ModelParams
@@ -13,7 +14,7 @@ from shared.model.perception import Perception
 from shared.model.records import VehicleRecord
 from shared.protocol.messages import V2X, decode
 from shared.strategies import Ego
-from shared.strategies.mcts import MctsParams
+from shared.strategies.mcts import SPEC, MctsParams
 from shared.strategies.mcts.strategy import PLAN, STATE_SHARE, MctsMemory, MctsStrategy, Plan, Slot
 
 P = ModelParams()
@@ -81,10 +82,11 @@ def test_planner_election_skips_vehicles_about_to_leave():
     assert strat.planner(Perception([], WORLD)) is None
 
 
-def test_malformed_plan_is_counted_and_ignored():
-    strat = MctsStrategy(WORLD, M)
+def test_malformed_plans_and_shares_are_dropped_by_the_agent():
+    """Bodies that do not decode never reach the strategy: the agent drops them, one event each."""
     good = Plan(5, (Slot(3, 3, "L", 12.0), Slot(1, 1, "S", 14.0)))
-    mem = MctsMemory(plan=good)
+    agent = VehicleAgent(1, 1, "S", 0.0, 10.0, WORLD, MctsStrategy(WORLD, M), seed=1, bodies=SPEC.bodies)
+    agent.s, agent.memory = 150.0, MctsMemory(plan=good)
     view = Perception([VehicleRecord(1, 1, "S", 150.0, 10.0, 0.0, None)], WORLD)
     inbox = [
         V2X(PLAN, 7, 3, (1,), 0, ("not", "a", "plan")),
@@ -94,9 +96,10 @@ def test_malformed_plan_is_counted_and_ignored():
         V2X(STATE_SHARE, 7, 4, (1,), 0, (7, 3, "L", float("nan"), 3.0)),  # a position that is not one
         V2X(STATE_SHARE, 7, 5, (1,), 0, (7, 3, "L", 20.0, -4.0)),  # nor a speed
     ]
-    d = strat.decide(ego_at(1, 1, "S", 150.0, 10.0, 8), view, inbox, mem, np.random.default_rng(0))
-    assert d.memory.malformed == 6 and d.memory.plan == good
-    assert np.isfinite(d.accel_mps2)
+    res = agent.step(8, 0.7, view, inbox)
+    assert [(e.kind, e.detail) for e in res.events] == [("v2x_dropped", PLAN)] * 3 + [("v2x_dropped", STATE_SHARE)] * 3
+    assert agent.memory.plan == good
+    assert np.isfinite(res.record.accel_mps2)
 
 
 def test_a_vehicle_without_a_slot_stops_at_its_line():

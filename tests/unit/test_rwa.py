@@ -8,11 +8,12 @@ from shared.model.conflicts import conflict_table
 from shared.model.geometry import footprint_corners, rectangles_overlap
 from shared.model.perception import Perception
 from shared.model.records import VehicleRecord as R
-from shared.protocol.messages import V2X
 from shared.strategies import Ego
+from shared.strategies.base import Message
 from shared.strategies.rwa.areas import Area, classify, f_front, f_front_plus_n, f_rear, f_same_intention
+from shared.strategies.rwa.bodies import RowReply, RowRequest
 from shared.strategies.rwa.params import RwaParams
-from shared.strategies.rwa.strategy import NO_CONFLICT, ROW_REPLY, ROW_REQUEST, RwaMemory, RwaStrategy
+from shared.strategies.rwa.strategy import NO_CONFLICT, ROW_REPLY, RwaMemory, RwaStrategy
 
 
 def test_area_lengths_by_hand(params):
@@ -129,12 +130,13 @@ def test_negotiation_request_granted_or_refused(rwa, world):
     b = R(2, 5, "L", 170.0, 5.0, 0.0, None)
     view = Perception([a, b], world)
     ego = Ego(1, world.path(7, "S"), 180.0, 10.0, 20.0, 200)
-    inbox = [V2X(ROW_REQUEST, 199, 2, (1,), 0, ())]
+    inbox = [Message(2, 0, RowRequest())]
     outcome = {}
     for draw in (0.3, 0.7):
         d = rwa.decide(ego, view, inbox, RwaMemory(intents={2: "L"}), FixedDraw(draw))
         granted = draw < 0.5
-        assert [(m.kind, m.receivers, m.body) for m in d.messages] == [(ROW_REPLY, (2,), (granted,))]
+        assert [(m.kind, m.receivers, m.body) for m in d.messages] == [(ROW_REPLY, (2,), RowReply(granted))]
+        assert d.messages[0].body.to_wire() == (granted,)
         rel = d.memory.relations[2]
         assert rel.first == (2 if granted else 1) and rel.area == ("granted" if granted else "refused")
         outcome[granted] = d.accel_mps2

@@ -40,9 +40,9 @@ from shared.model import kinematics as kin
 from shared.model.conflicts import conflict_table
 from shared.model.geometry import INBOUND_LANES, MOVEMENTS, World
 from shared.model.perception import Perception
-from shared.protocol.messages import V2X
 from shared.protocol.statecodec import register
-from shared.strategies.base import Decision, Ego, Outgoing
+from shared.strategies.base import Decision, Ego, Message, Outgoing
+from shared.strategies.mcts.bodies import PlanBody, Slot, StateShare
 from shared.strategies.mcts.params import MctsParams
 from shared.strategies.mcts.schedule import Problem, Vehicle, exact_order, follow_order
 from shared.strategies.mcts.search import search
@@ -50,9 +50,9 @@ from shared.strategies.mcts.subzones import Crossing
 from shared.strategies.rss.strategy import stop_line_accel
 from shared.strategies.yielding import keep_behind
 
-# message kinds, as counted
-STATE_SHARE = "state_share"
-PLAN = "plan"
+# message kinds, as counted (the bodies are in .bodies)
+STATE_SHARE = StateShare.kind
+PLAN = PlanBody.kind
 
 #: A round's states reach the planner one tick later and its plan the vehicles one more: the plan
 #: is first driven by two ticks after the states it was made from.
@@ -61,13 +61,6 @@ PLAN_LATENCY_TICKS = 2
 PLANNER_EXIT_GUARD_M = 5.0
 #: The exact solver gives up (and the tree search plans) beyond this many partial orders.
 EXACT_MAX_LABELS = 20_000
-
-
-class Slot(NamedTuple):
-    vehicle_id: int
-    lane_in: int
-    movement: str
-    entry_s: float  # planned junction entry time (s)
 
 
 class Plan(NamedTuple):
@@ -94,7 +87,6 @@ class MctsMemory(NamedTuple):
     plan: Plan | None = None
     #: (round, own state or None): the round this vehicle was elected to plan, -1 if none
     pending: tuple[int, Share | None] = (-1, None)
-    malformed: int = 0  # V2X messages that could not be read (ignored)
     part: MyPart | None = None  # this vehicle's part of ``plan``, kept up to date
 
 
@@ -103,7 +95,7 @@ register(Slot, "mcts.slot", version=1)
 register(Plan, "mcts.plan", version=1)
 register(Share, "mcts.share", version=1)
 register(MyPart, "mcts.mypart", version=1)
-register(MctsMemory, "mcts.memory", version=1)
+register(MctsMemory, "mcts.memory", version=2)  # 2: no ``malformed`` count (the agent drops bad messages)
 
 
 class MctsStrategy:
@@ -203,35 +195,25 @@ class MctsStrategy:
 
     # --- the decision ------------------------------------------------------------------------
     def decide(
-        self, ego: Ego, view: Perception, inbox: Sequence[V2X], memory: Any, rng: np.random.Generator
+        self, ego: Ego, view: Perception, inbox: Sequence[Message], memory: Any, rng: np.random.Generator
     ) -> Decision:
         p = self.model
         path = ego.path
         me = ego.vehicle_id
         mem: MctsMemory = memory or MctsMemory()
-        plan, malformed = mem.plan, mem.malformed
+        plan = mem.plan
         out: list[Outgoing] = []
 
         # 1. what arrived: the newest plan, and the states of a round this vehicle plans
         shares: list[Share] = []
         for m in inbox:
-            try:
-                if m.kind == PLAN:
-                    got = _read_plan(m.body)
-                    if got.round_tick < ego.tick and (plan is None or got.round_tick > plan.round_tick):
-                        plan = got
-                elif m.kind == STATE_SHARE:
-                    rnd, lane, mv, s, v = m.body
-                    if (
-                        lane not in INBOUND_LANES
-                        or mv not in MOVEMENTS
-                        or not (math.isfinite(float(s)) and 0 <= float(v) < 100)
-                    ):
-                        raise ValueError("bad state")
-                    if rnd == ego.tick - 1:
-                        shares.append(Share(m.sender, int(lane), str(mv), float(s), float(v)))
-            except (TypeError, ValueError):
-                malformed += 1
+            body = m.body
+            if isinstance(body, PlanBody):
+                if body.round_tick < ego.tick and (plan is None or body.round_tick > plan.round_tick):
+                    plan = Plan(body.round_tick, body.slots)
+            elif isinstance(body, StateShare):
+                if body.round_tick == ego.tick - 1:
+                    shares.append(Share(m.sender, body.lane_in, body.movement, body.s_m, body.speed_mps))
 
         # 2. plan the round this vehicle was elected for
         pending, own = mem.pending
@@ -244,7 +226,7 @@ class MctsStrategy:
             # must hold this order
             receivers = tuple(vid for vid in view.records if vid != me)
             if receivers and any(sh.vehicle_id != me for sh in shares):  # alone: nothing to tell
-                out.append(Outgoing(PLAN, receivers, _plan_body(plan)))
+                out.append(Outgoing(receivers, PlanBody(plan.round_tick, plan.slots)))
         pending, own = -1, None
 
         # 3. a round starts: share state and intention with the planner (elected from the frame)
@@ -257,7 +239,7 @@ class MctsStrategy:
                 pending, own = ego.tick, share
             elif share is not None:
                 out.append(
-                    Outgoing(STATE_SHARE, (planner,), (ego.tick, path.lane_in, path.movement, ego.s_m, ego.speed_mps))
+                    Outgoing((planner,), StateShare(ego.tick, path.lane_in, path.movement, ego.s_m, ego.speed_mps))
                 )
 
         # 4. drive
@@ -269,7 +251,7 @@ class MctsStrategy:
         if not self.cleared(path.lane_in, path.movement, ego.s_m):
             a, part = self.plan_accel(ego, view, part)
             accel = min(accel, a)
-        return Decision(accel_mps2=accel, messages=tuple(out), memory=MctsMemory(plan, (pending, own), malformed, part))
+        return Decision(accel_mps2=accel, messages=tuple(out), memory=MctsMemory(plan, (pending, own), part))
 
     def my_part(self, ego: Ego, plan: Plan | None) -> MyPart | None:
         """This vehicle's slot in a plan: its entry time and the earlier vehicles whose paths
@@ -315,18 +297,3 @@ class MctsStrategy:
                 ),
             )
         return accel, MyPart(part.entry_s, tuple(still))
-
-
-def _plan_body(plan: Plan) -> tuple:
-    return (plan.round_tick, tuple(tuple(s) for s in plan.slots))
-
-
-def _read_plan(body: tuple) -> Plan:
-    """A plan from a message body; ``ValueError`` if it is not one."""
-    rnd, slots = body
-    out = []
-    for vid, lane, mv, t in slots:
-        if lane not in INBOUND_LANES or mv not in MOVEMENTS or not math.isfinite(float(t)):
-            raise ValueError("bad slot")
-        out.append(Slot(int(vid), int(lane), str(mv), float(t)))
-    return Plan(int(rnd), tuple(out))

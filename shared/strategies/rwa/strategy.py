@@ -50,24 +50,34 @@ from shared.model import kinematics as kin
 from shared.model.conflicts import Conflict, conflict_table
 from shared.model.geometry import World
 from shared.model.perception import Perception
-from shared.protocol.messages import V2X
+from shared.protocol.fields import MessageError
 from shared.protocol.statecodec import register
-from shared.strategies.base import Decision, Ego, Outgoing
+from shared.strategies.base import Decision, Ego, Message, Outgoing
 from shared.strategies.rss.strategy import stop_line_accel
 from shared.strategies.rwa.areas import Area, classify, priority_key
+from shared.strategies.rwa.bodies import (
+    NO_CONFLICT,
+    IntentQuery,
+    IntentReply,
+    Release,
+    RowAssign,
+    RowOverride,
+    RowOverrideRefused,
+    RowReply,
+    RowRequest,
+)
 from shared.strategies.rwa.params import RwaParams
 from shared.strategies.yielding import keep_behind
 
-# message kinds, as counted
-INTENT_QUERY = "intent_query"
-INTENT_REPLY = "intent_reply"
-ROW_ASSIGN = "row_assign"
-ROW_REQUEST = "row_request"
-ROW_REPLY = "row_reply"
-RELEASE = "release"
-ROW_OVERRIDE = "row_override"  # a deadlock break: the sender goes first
-OVERRIDE_REFUSED = "row_override_refused"  # the receiver had already entered the junction
-NO_CONFLICT = -1
+# message kinds, as counted (the bodies are in .bodies)
+INTENT_QUERY = IntentQuery.kind
+INTENT_REPLY = IntentReply.kind
+ROW_ASSIGN = RowAssign.kind
+ROW_REQUEST = RowRequest.kind
+ROW_REPLY = RowReply.kind
+RELEASE = Release.kind
+ROW_OVERRIDE = RowOverride.kind  # a deadlock break: the sender goes first
+OVERRIDE_REFUSED = RowOverrideRefused.kind  # the receiver had already entered the junction
 
 
 @dataclass(frozen=True)
@@ -98,8 +108,8 @@ register(RwaMemory, "rwa.memory", version=1)
 register(Area, "rwa.area", version=1)
 
 
-def _reply(kind: str, to: int, *body) -> Outgoing:
-    return Outgoing(kind, (to,), tuple(body))
+def _reply(to: int, body) -> Outgoing:
+    return Outgoing((to,), body)
 
 
 class RwaStrategy:
@@ -199,7 +209,7 @@ class RwaStrategy:
         return w.vehicle_id, frozenset(h.vehicle_id for h in standing)
 
     def decide(
-        self, ego: Ego, view: Perception, inbox: Sequence[V2X], memory: Any, rng: np.random.Generator
+        self, ego: Ego, view: Perception, inbox: Sequence[Message], memory: Any, rng: np.random.Generator
     ) -> Decision:
         p = self.model
         me = ego.vehicle_id
@@ -213,35 +223,43 @@ class RwaStrategy:
 
         # 1. what the others said
         for m in inbox:
-            x = m.sender
-            if m.kind == INTENT_QUERY:
-                intents[x] = m.body[0]
-                out.append(_reply(INTENT_REPLY, x, path.movement))
-            elif m.kind == INTENT_REPLY:
-                intents[x] = m.body[0]
+            x, body = m.sender, m.body
+            if x == me:
+                raise MessageError(f"a {m.kind} from this vehicle itself")
+            if not isinstance(body, (IntentQuery, IntentReply)) and x not in intents:
+                # every other message of a pair comes after both intentions were exchanged
+                raise MessageError(f"a {m.kind} from vehicle {x}, whose intention this one does not know")
+            if isinstance(body, IntentQuery):
+                intents[x] = body.movement
+                out.append(_reply(x, IntentReply(path.movement)))
+            elif isinstance(body, IntentReply):
+                intents[x] = body.movement
                 to_decide.append(x)
-            elif m.kind == ROW_ASSIGN:
-                first, how = m.body
+            elif isinstance(body, RowAssign):
+                first, how = body.first, body.how
+                if first not in (me, x, NO_CONFLICT):
+                    raise MessageError(f"a row_assign from vehicle {x} naming vehicle {first} first")
                 negotiate = how == Area.NEGOTIATION.value and first == x
                 relations[x] = Relation(first, how, pending=negotiate)
                 if negotiate:  # I am B, in A's negotiation area: ask
-                    out.append(_reply(ROW_REQUEST, x))
-            elif m.kind == ROW_REQUEST:
+                    out.append(_reply(x, RowRequest()))
+            elif isinstance(body, RowRequest):
                 granted = bool(rng.random() < self.params.accept_probability)
                 relations[x] = Relation(x if granted else me, "granted" if granted else "refused")
-                out.append(_reply(ROW_REPLY, x, granted))
-            elif m.kind == ROW_REPLY:
-                granted = bool(m.body[0])
+                out.append(_reply(x, RowReply(granted)))
+            elif isinstance(body, RowReply):
+                granted = body.granted
                 relations[x] = Relation(me if granted else x, "granted" if granted else "refused")
-            elif m.kind == RELEASE and x in relations:
-                relations[x] = replace(relations[x], cleared=True)
-            elif m.kind == ROW_OVERRIDE:
+            elif isinstance(body, Release):
+                if x in relations:
+                    relations[x] = replace(relations[x], cleared=True)
+            elif isinstance(body, RowOverride):
                 if ego.s_m > path.s_entry + 1e-9:  # too late: already inside, it goes first
                     relations[x] = Relation(me, "in_junction")
-                    out.append(_reply(OVERRIDE_REFUSED, x))
+                    out.append(_reply(x, RowOverrideRefused()))
                 else:
                     relations[x] = Relation(x, "deadlock")
-            elif m.kind == OVERRIDE_REFUSED:
+            elif isinstance(body, RowOverrideRefused):
                 relations[x] = Relation(x, "in_junction")
 
         # 2. pairs this vehicle decides
@@ -253,9 +271,9 @@ class RwaStrategy:
             first, how = self.decide_pair(me, mine, x, (r.lane_in, intents[x], r.s_m, r.speed_mps))
             negotiate = how == Area.NEGOTIATION.value
             relations[x] = Relation(first, how, pending=negotiate and first == x)
-            out.append(_reply(ROW_ASSIGN, x, first, how))
+            out.append(_reply(x, RowAssign(first, how)))
             if negotiate and first == x:  # the decider itself is B: ask at once
-                out.append(_reply(ROW_REQUEST, x))
+                out.append(_reply(x, RowRequest()))
 
         # 3. forget vehicles that are gone; tell the second of a pair when this one has cleared it
         for x in list(relations):
@@ -265,7 +283,7 @@ class RwaStrategy:
             elif rel.first == me and not rel.cleared:
                 c = self.conflict(path.lane_in, path.movement, view.records[x].lane_in, intents[x])
                 if ego.s_m >= c.a_interval[1]:
-                    out.append(_reply(RELEASE, x))
+                    out.append(_reply(x, Release()))
                     relations[x] = replace(rel, cleared=True)
         for x in [x for x in intents if x not in view.records]:
             del intents[x]
@@ -286,7 +304,7 @@ class RwaStrategy:
                 if x in intents or x in asked:
                     continue
                 if x in view.junction_occupants or me < x:
-                    out.append(_reply(INTENT_QUERY, x, path.movement))
+                    out.append(_reply(x, IntentQuery(path.movement)))
                     asked.add(x)
             resolved = all(x in relations and not relations[x].pending for x in partners)
             winner, standing = self.deadlock_winner(view, ego.t_s)
@@ -295,7 +313,7 @@ class RwaStrategy:
             for x, rel in list(relations.items()):
                 if x in standing and rel.binds and rel.first != me:
                     relations[x] = Relation(me, "deadlock")
-                    out.append(_reply(ROW_OVERRIDE, x))
+                    out.append(_reply(x, RowOverride()))
                     note = "deadlock_break"
             if note:
                 resolved = all(x in relations and not relations[x].pending for x in partners)
