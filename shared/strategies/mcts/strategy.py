@@ -22,7 +22,7 @@ able to stop at its stop line.
 
 How a vehicle drives by the plan. Car following as always; behind every vehicle earlier in the
 plan whose path conflicts with its own it keeps the first's image, mapped through their conflict
-zone, ahead (:func:`shared.strategies.yielding.keep_behind`), so the order is kept by the
+zone, ahead (:func:`shared.strategies.driving.keep_behind`), so the order is kept by the
 footprint-derived conflict zones whatever the timing; and it slows so as not to reach its stop
 line before its planned entry time (``mcts_track_entry_times``). The plan is a total order, so no
 one ever waits for someone behind it: no deadlock. Subzones and Δ only shape the planned times.
@@ -42,13 +42,12 @@ from shared.model.geometry import INBOUND_LANES, MOVEMENTS, World
 from shared.model.perception import Perception
 from shared.protocol.statecodec import register
 from shared.strategies.base import Decision, Ego, Message, Outgoing
+from shared.strategies.driving import before_line, cannot_stop_before, follow_accel, keep_behind, stop_line_accel
 from shared.strategies.mcts.bodies import PlanBody, Slot, StateShare
 from shared.strategies.mcts.params import MctsParams
 from shared.strategies.mcts.schedule import Problem, Vehicle, exact_order, follow_order
 from shared.strategies.mcts.search import search
 from shared.strategies.mcts.subzones import Crossing
-from shared.strategies.rss.strategy import stop_line_accel
-from shared.strategies.yielding import keep_behind
 
 # message kinds, as counted (the bodies are in .bodies)
 STATE_SHARE = StateShare.kind
@@ -150,7 +149,7 @@ class MctsStrategy:
             # where it may be when the plan reaches it, at worst; committed if it cannot stop there
             v_la = min(v_lim, sh.speed_mps + p.accel_max_mps2 * lookahead)
             s_la = sh.s_m + 0.5 * (sh.speed_mps + v_la) * lookahead
-            committed = not kin.can_stop_before(s_la, v_la, path.s_entry, p.brake_max_mps2)
+            committed = cannot_stop_before(s_la, v_la, path.s_entry, p)
             vehicle = self.crossing.vehicle(sh.vehicle_id, sh.lane_in, sh.movement, release, v_free)
             by_lane[sh.lane_in].append((sh, vehicle, committed))
         rank = {slot.vehicle_id: i for i, slot in enumerate(previous.slots)} if previous else {}
@@ -243,10 +242,7 @@ class MctsStrategy:
                 )
 
         # 4. drive
-        accel = p.accel_max_mps2
-        leader = view.leader(path.lane_in, path.movement, ego.s_m)
-        if leader is not None:
-            accel = min(accel, kin.accel_to_follow(ego.s_m, ego.speed_mps, leader[0], leader[1], p))
+        accel = follow_accel(ego, view, p)
         part = mem.part if plan is mem.plan and mem.part is not None else self.my_part(ego, plan)
         if not self.cleared(path.lane_in, path.movement, ego.s_m):
             a, part = self.plan_accel(ego, view, part)
@@ -274,10 +270,10 @@ class MctsStrategy:
         still binding (vehicles that have left their conflict zone are dropped for good)."""
         p = self.model
         path = ego.path
-        before_line = ego.s_m <= path.s_entry + 1e-9
+        waiting = before_line(ego)
         if part is None:
             # no slot yet (or any more): wait at the line; a vehicle in the junction has one
-            return (stop_line_accel(ego, self.world) if before_line else math.inf), None
+            return (stop_line_accel(ego, self.world) if waiting else math.inf), None
         accel = math.inf
         mine = (path.lane_in, path.movement)
         still = []
@@ -289,7 +285,7 @@ class MctsStrategy:
             if a is not None:
                 accel = min(accel, a)
                 still.append((vid, lane, mv))
-        if self.params.track_entry_times and before_line:
+        if self.params.track_entry_times and waiting:
             accel = min(
                 accel,
                 kin.accel_to_arrive_not_before(

@@ -15,11 +15,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from shared.model import kinematics as kin
 from shared.model.geometry import World
 from shared.model.perception import LaneHead, Perception
-from shared.protocol.messages import V2X
-from shared.strategies.base import Decision, Ego
+from shared.strategies.base import Decision, Ego, Message
+from shared.strategies.driving import before_line, follow_accel, stop_line_accel
 from shared.strategies.rss.params import RssParams
 
 
@@ -53,15 +52,6 @@ def priority_vehicle(view: Perception, lane_order: tuple[int, ...], window_m: fl
     return heads[0].vehicle_id, tie
 
 
-def stop_line_accel(ego: Ego, world: World) -> float:
-    """Largest acceleration that keeps the vehicle able to stop at its stop line.
-
-    Comfortable braking (b_min) where that suffices; otherwise the gentlest braking of at least
-    b_min that keeps a hard stop (b_max) possible.
-    """
-    return kin.accel_to_stop_comfortably(ego.s_m, ego.speed_mps, ego.path.s_entry, 0.0, world.params)
-
-
 class RssStrategy:
     name = "rss"
 
@@ -70,15 +60,12 @@ class RssStrategy:
         self.model = world.params
         self.params = params
 
-    def decide(self, ego: Ego, view: Perception, inbox: Sequence[V2X], memory: Any, rng=None) -> Decision:
+    def decide(self, ego: Ego, view: Perception, inbox: Sequence[Message], memory: Any, rng=None) -> Decision:
         p, own = self.model, self.params
         path = ego.path
-        accel = p.accel_max_mps2
-        leader = view.leader(path.lane_in, path.movement, ego.s_m)
-        if leader is not None:
-            accel = min(accel, kin.accel_to_follow(ego.s_m, ego.speed_mps, leader[0], leader[1], p))
+        accel = follow_accel(ego, view, p)
         note = ""
-        if ego.s_m <= path.s_entry + 1e-9:  # not yet in the junction
+        if before_line(ego):  # not yet in the junction
             head = view.lane_heads.get(path.lane_in)
             released, tie = False, False
             if head is not None and head.vehicle_id == ego.vehicle_id:

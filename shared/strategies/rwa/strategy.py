@@ -46,14 +46,20 @@ from typing import Any
 
 import numpy as np
 
-from shared.model import kinematics as kin
 from shared.model.conflicts import Conflict, conflict_table
 from shared.model.geometry import World
 from shared.model.perception import Perception
 from shared.protocol.fields import MessageError
 from shared.protocol.statecodec import register
 from shared.strategies.base import Decision, Ego, Message, Outgoing
-from shared.strategies.rss.strategy import stop_line_accel
+from shared.strategies.driving import (
+    before_line,
+    cannot_stop_before,
+    follow_accel,
+    keep_behind,
+    past_line,
+    stop_line_accel,
+)
 from shared.strategies.rwa.areas import Area, classify, priority_key
 from shared.strategies.rwa.bodies import (
     NO_CONFLICT,
@@ -67,7 +73,6 @@ from shared.strategies.rwa.bodies import (
     RowRequest,
 )
 from shared.strategies.rwa.params import RwaParams
-from shared.strategies.yielding import keep_behind
 
 # message kinds, as counted (the bodies are in .bodies)
 INTENT_QUERY = IntentQuery.kind
@@ -127,7 +132,7 @@ class RwaStrategy:
 
     def committed_to_zone(self, s: float, v: float, zone_lo: float) -> bool:
         """Cannot stop before the conflict zone even braking at b_max."""
-        return s + v * v / (2 * self.model.brake_max_mps2) > zone_lo + 1e-9
+        return cannot_stop_before(s, v, zone_lo, self.model)
 
     def decide_pair(
         self, me: int, my: tuple[int, str, float, float], other: int, its: tuple[int, str, float, float]
@@ -139,8 +144,8 @@ class RwaStrategy:
         p = self.model
         # a vehicle already past its stop line goes first: it may have moved on since the frame
         # this is decided on, while a lane head not yet settled can always stop at its line
-        my_in = my[2] > self.world.path(my[0], my[1]).s_entry + 1e-9
-        its_in = its[2] > self.world.path(its[0], its[1]).s_entry + 1e-9
+        my_in = past_line(self.world.path(my[0], my[1]), my[2])
+        its_in = past_line(self.world.path(its[0], its[1]), its[2])
         if my_in != its_in:
             return (me if my_in else other), "in_junction"
         my_commit = self.committed_to_zone(my[2], my[3], c.a_interval[0])
@@ -173,9 +178,7 @@ class RwaStrategy:
         r = view.records.get(vid)
         if r is None:
             return True  # gone: nothing to wait for
-        return (
-            r.s_m > self.world.path(r.lane_in, r.movement).s_entry + 1e-9 and r.speed_mps > self.model.stopped_speed_mps
-        )
+        return past_line(self.world.path(r.lane_in, r.movement), r.s_m) and r.speed_mps > self.model.stopped_speed_mps
 
     def deadlock_winner(self, view: Perception, t_s: float) -> tuple[int | None, frozenset[int]]:
         """The lane head that has stood longest, and the heads standing for ``rwa_deadlock_wait_s``.
@@ -254,7 +257,7 @@ class RwaStrategy:
                 if x in relations:
                     relations[x] = replace(relations[x], cleared=True)
             elif isinstance(body, RowOverride):
-                if ego.s_m > path.s_entry + 1e-9:  # too late: already inside, it goes first
+                if not before_line(ego):  # too late: already inside, it goes first
                     relations[x] = Relation(me, "in_junction")
                     out.append(_reply(x, RowOverrideRefused()))
                 else:
@@ -292,7 +295,7 @@ class RwaStrategy:
         # 4. the decision stage: a lane head in the control zone talks to the junction and the heads
         head = view.lane_heads.get(path.lane_in)
         is_head = head is not None and head.vehicle_id == me
-        before_line = ego.s_m <= path.s_entry + 1e-9
+        waiting = before_line(ego)
         resolved = False
         winner, standing = None, frozenset()
         if is_head and head.in_control_zone:
@@ -319,16 +322,13 @@ class RwaStrategy:
                 resolved = all(x in relations and not relations[x].pending for x in partners)
 
         # 5. acceleration
-        accel = p.accel_max_mps2
-        leader = view.leader(path.lane_in, path.movement, ego.s_m)
-        if leader is not None:
-            accel = min(accel, kin.accel_to_follow(ego.s_m, ego.speed_mps, leader[0], leader[1], p))
+        accel = follow_accel(ego, view, p)
         for x, rel in relations.items():
             if rel.binds and rel.first != me:
                 a = self.yield_accel(ego, x, view, intents.get(x, ""))
                 if a is not None:
                     accel = min(accel, a)
-        if before_line and not self.committed_to_zone(ego.s_m, ego.speed_mps, path.s_entry):
+        if waiting and not self.committed_to_zone(ego.s_m, ego.speed_mps, path.s_entry):
             # a vehicle that still has to let someone go first waits at its line — it may follow
             # into the junction only vehicles already in it and moving. Vehicles in the junction
             # then only wait for ones that entered before them: no cycle can form inside it.
