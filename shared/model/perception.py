@@ -3,9 +3,15 @@
 A :class:`Perception` is built from the sensing frames of the previous tick. It exposes only what
 sensors can observe — where each vehicle is on the road (inbound lane and distance to the stop
 line, inside the junction, or on an outbound lane), its speed, and whether it has been standing at
-its stop line and since when — never a vehicle's intention. Strategies that know intentions learn
-them from V2X messages. Building it is pure; one instance serves every agent of a process for a
-tick, since all of them see the same world.
+its stop line and since when — never a vehicle's intention: its :class:`Sensed` records have no
+movement. Strategies that know intentions learn them from V2X messages.
+
+Internally it is built from the ground truth (:class:`~shared.model.records.VehicleRecord`, which
+has the movement) and uses the movement to place each body: where its front is, whether its body
+is in the junction, which vehicle leads which (:meth:`Perception.leader`), how far it is from
+leaving the model. That is what position and heading sensing gives; nothing of the movement is
+exposed beyond it. Building it is pure; one instance serves every agent of a process for a tick,
+since all of them see the same world.
 """
 
 from __future__ import annotations
@@ -13,9 +19,22 @@ from __future__ import annotations
 import bisect
 from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import NamedTuple
 
-from shared.model.geometry import INBOUND_LANES, World
+from shared.model.geometry import INBOUND_LANES, Path, World
 from shared.model.records import VehicleRecord
+
+
+class Sensed(NamedTuple):
+    """One vehicle as the sensors see it at the start of a tick: no intention."""
+
+    vehicle_id: int
+    lane_in: int  # the inbound lane it came from (its place on the road tells)
+    s_m: float  # front-bumper arc length along the road it is on
+    speed_mps: float
+    stopped_since_s: float | None  # standing still since (anywhere), None if moving
+    past_line: bool  # its front has crossed its stop line (by more than 1 nm)
+    in_junction: bool  # its body overlaps the junction square
 
 
 @dataclass(frozen=True)
@@ -36,23 +55,28 @@ class Perception:
         p = world.params
         self.world = world
         self.length = p.vehicle_length_m
-        self.records: dict[int, VehicleRecord] = {}
+        self.records: dict[int, Sensed] = {}
+        self._paths: dict[int, Path] = {}  # the ground truth's, to place bodies (never exposed)
         by_lane: dict[int, list[tuple[float, float, int, str]]] = {lane: [] for lane in INBOUND_LANES}
         outbound: dict[int, list[tuple[float, float, int]]] = {}
         occupants: list[int] = []
         heads: dict[int, LaneHead] = {}
         cz_start = p.spawn_distance_m - p.control_zone_radius_m
         for r in sorted(records, key=lambda r: r.vehicle_id):
-            self.records[r.vehicle_id] = r
             path = world.path(r.lane_in, r.movement)
+            self._paths[r.vehicle_id] = path
             s = r.s_m
             if s < path.s_exit + self.length:  # not yet wholly on its outbound lane
                 by_lane[r.lane_in].append((s, r.speed_mps, r.vehicle_id, r.movement))
             if s >= path.s_exit:  # front on the outbound lane
                 outbound.setdefault(path.lane_out, []).append((path.outbound_coordinate(s), r.speed_mps, r.vehicle_id))
             lo, hi = world.junction_occupancy(r.lane_in, r.movement)
-            if lo + 1e-9 < s < hi:
+            inside = lo + 1e-9 < s < hi
+            if inside:
                 occupants.append(r.vehicle_id)
+            self.records[r.vehicle_id] = Sensed(
+                r.vehicle_id, r.lane_in, s, r.speed_mps, r.stopped_since_s, s > path.s_entry + 1e-9, inside
+            )
             if s <= path.s_entry + 1e-9:
                 head = heads.get(r.lane_in)
                 if head is None or s > path.s_entry - head.distance_m:
@@ -72,6 +96,11 @@ class Perception:
         self._outbound = outbound
         self.junction_occupants: tuple[int, ...] = tuple(occupants)
         self.lane_heads: dict[int, LaneHead] = heads
+
+    def leaving(self, vehicle_id: int, within_m: float) -> bool:
+        """Whether vehicle ``vehicle_id``'s front is within ``within_m`` of its exit from the model
+        (its position on its outbound road tells)."""
+        return self.records[vehicle_id].s_m >= self._paths[vehicle_id].length - within_m
 
     def _ahead(self, lane_in: int, s: float) -> list[tuple[float, float, int, str]]:
         """The vehicles of inbound lane ``lane_in`` with fronts beyond ``s``, nearest first."""

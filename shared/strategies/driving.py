@@ -20,8 +20,7 @@ from shared.model import kinematics as kin
 from shared.model.conflicts import Conflict
 from shared.model.geometry import Path, World
 from shared.model.params import ModelParams
-from shared.model.perception import Perception
-from shared.model.records import VehicleRecord
+from shared.model.perception import Perception, Sensed
 from shared.strategies.base import Ego
 
 #: a front this close past its stop line (m) still counts as before it
@@ -62,7 +61,7 @@ def stop_line_accel(ego: Ego, world: World) -> float:
 
 
 def keep_behind(
-    ego: Ego, first: VehicleRecord, c: Conflict, same_intention: bool, margin_m: float, p: ModelParams
+    ego: Ego, first: Sensed, c: Conflict, same_intention: bool, margin_m: float, p: ModelParams
 ) -> float | None:
     """Largest acceleration (m/s²) keeping ``ego`` behind ``first`` through conflict ``c``
     (``c.a`` is ego's movement), or None once ``first`` has left its conflict zone."""

@@ -118,11 +118,7 @@ class MctsStrategy:
     # --- who plans ---------------------------------------------------------------------------
     def planner(self, view: Perception) -> int | None:
         """The elected planner: lowest id among the vehicles not about to leave the model."""
-        ids = [
-            vid
-            for vid, r in view.records.items()
-            if r.s_m < self.world.path(r.lane_in, r.movement).length - PLANNER_EXIT_GUARD_M
-        ]
+        ids = [vid for vid in view.records if not view.leaving(vid, PLANNER_EXIT_GUARD_M)]
         return min(ids) if ids else None
 
     def cleared(self, lane_in: int, movement: str, s_m: float) -> bool:

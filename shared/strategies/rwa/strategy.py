@@ -178,7 +178,7 @@ class RwaStrategy:
         r = view.records.get(vid)
         if r is None:
             return True  # gone: nothing to wait for
-        return past_line(self.world.path(r.lane_in, r.movement), r.s_m) and r.speed_mps > self.model.stopped_speed_mps
+        return r.past_line and r.speed_mps > self.model.stopped_speed_mps
 
     def deadlock_winner(self, view: Perception, t_s: float) -> tuple[int | None, frozenset[int]]:
         """The lane head that has stood longest, and the heads standing for ``rwa_deadlock_wait_s``.
