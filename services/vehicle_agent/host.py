@@ -11,7 +11,9 @@ Fault tolerance: after its frame it publishes a :class:`~shared.protocol.message
 failed process's agents from their states after tick k-1 and redoes that process's part of tick k
 — the same V2X messages, frame and checkpoint, bit for bit — then hosts those vehicles. That is
 why it keeps the frames and V2X messages of one tick more than it needs for itself, and why V2X
-messages are kept by (sender, sequence): a redone message replaces nothing and counts once. A
+messages are kept by (sender, sequence): a redone message replaces nothing and counts once. The
+barrier counts a sender's messages only in sequence (:mod:`shared.protocol.sequence`), so that a
+message no frame reported cannot stand in for one still on its way. A
 process that learns it has been declared failed (a tick without it, or a takeover of it) stops.
 """
 
@@ -25,6 +27,7 @@ from shared.config import RunConfig
 from shared.model.geometry import World
 from shared.model.perception import Perception
 from shared.protocol.messages import V2X, Checkpoint, End, Frame, Takeover, Tick, decode_or_log, encode
+from shared.protocol.sequence import InSequence
 from shared.protocol.statecodec import StateError, pack_states, unpack_states
 from shared.protocol.topics import Topics
 from shared.strategies import REGISTRY, make_strategy
@@ -53,6 +56,7 @@ class AgentHost:
         self.stepped: dict[int, Tick] = {}  # the last two stepped: who was listed, what to redo
         self.frames: dict[int, dict[str, Frame]] = defaultdict(dict)
         self.v2x: dict[int, dict[tuple[int, int], V2X]] = defaultdict(dict)  # by (sender, seq): once each
+        self.v2x_counted: dict[int, InSequence] = defaultdict(InSequence)  # what the barrier counts
         self.takeovers: dict[int, list[Takeover]] = defaultdict(list)  # addressed to this process
         self.redone: set[tuple[int, str]] = set()
         self.next_tick = 1
@@ -80,8 +84,8 @@ class AgentHost:
             if msg.tick >= keep_from:
                 self.frames[msg.tick].setdefault(msg.host, msg)
         elif isinstance(msg, V2X):
-            if msg.tick >= keep_from:
-                self.v2x[msg.tick].setdefault((msg.sender, msg.seq), msg)
+            if msg.tick >= keep_from and self.v2x_counted[msg.tick].add(msg.sender, msg.seq):
+                self.v2x[msg.tick][(msg.sender, msg.seq)] = msg
         elif isinstance(msg, Takeover):
             if msg.failed == self.host_id:
                 self._stop(f"declared failed at tick {msg.tick}")
@@ -102,9 +106,10 @@ class AgentHost:
         prev = tick.tick - 1
         listed = self.stepped[prev].hosts if prev in self.stepped else ()
         frames = self.frames.get(prev, {})
+        v2x = self.v2x_counted.get(prev)
         return (
             sum(1 for h in listed if h in frames) >= tick.expect_frames
-            and len(self.v2x.get(prev, ())) >= tick.expect_v2x
+            and (v2x.count if v2x is not None else 0) >= tick.expect_v2x
         )
 
     def _advance(self) -> None:
@@ -121,6 +126,7 @@ class AgentHost:
                     del self.stepped[old]
                 self.frames.pop(tick.tick - 2, None)
                 self.v2x.pop(tick.tick - 2, None)
+                self.v2x_counted.pop(tick.tick - 2, None)
                 self.next_tick += 1
                 continue
             # a takeover of tick k is redone once this process has stepped k itself

@@ -9,9 +9,11 @@ the trace of body poses. It also counts, by kind, the V2X messages their receive
 agents report each in their frame as a ``v2x_dropped`` event).
 
 After a takeover (an agent process failed and another redid its part of a tick) some V2X messages
-and frames arrive twice, identical: a V2X message is counted once per (tick, sender, sequence),
-and a tick's frames are the first one of each process its ``Tick`` lists. Checkpoints are
-simulation control for the clock; the recorder does not subscribe to them.
+and frames arrive twice, identical: a V2X message is counted once per (tick, sender, sequence)
+(a tick is complete once its frames' count of messages is in, each sender's in sequence:
+:mod:`shared.protocol.sequence`), and a tick's frames are the first one of each process its
+``Tick`` lists. Checkpoints are simulation control for the clock; the recorder does not
+subscribe to them.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from shared.config import RunConfig
 from shared.model.geometry import World
 from shared.model.records import V2X_DROPPED
 from shared.protocol.messages import V2X, End, Frame, RunInfo, Takeover, Tick, decode_or_log
+from shared.protocol.sequence import InSequence
 from shared.protocol.topics import Topics
 from shared.results.metrics import VehicleRow
 from shared.results.safety import SafetyChecker
@@ -91,7 +94,8 @@ class Recorder:
         #: the strategy), by kind: once per receiving vehicle, from the frames' v2x_dropped events
         self.v2x_dropped: dict[str, int] = defaultdict(int)
         # V2X messages seen per tick, until the tick's reported count is in; later copies are redone ones
-        self._v2x_seen: dict[int, set[tuple[int, int]]] = defaultdict(set)
+        self._v2x_seen: dict[int, InSequence] = defaultdict(InSequence)
+        self.v2x_in_sequence = 0  # of the V2X messages counted, those in their sender's sequence
         self._v2x_expected: dict[int, int] = {}
         self._v2x_closed: set[int] = set()
         self.v2x_duplicates = 0
@@ -149,17 +153,18 @@ class Recorder:
             self.v2x_duplicates += 1
             return
         seen = self._v2x_seen[k]
-        key = (msg.sender, msg.seq)
-        if key in seen:
+        before = seen.count
+        if not seen.add(msg.sender, msg.seq):
             self.v2x_duplicates += 1
             return
-        seen.add(key)
+        self.v2x_in_sequence += seen.count - before
         self.v2x[msg.kind].add(size, len(msg.receivers))
         self._close_v2x(k)
 
     def _close_v2x(self, k: int) -> None:
         """Once every V2X message tick ``k``'s frames reported is in, later ones are copies."""
-        if k in self._v2x_expected and len(self._v2x_seen.get(k, ())) >= self._v2x_expected[k]:
+        seen = self._v2x_seen.get(k)
+        if k in self._v2x_expected and (seen.count if seen is not None else 0) >= self._v2x_expected[k]:
             self._v2x_closed.add(k)
             self._v2x_seen.pop(k, None)
             del self._v2x_expected[k]
@@ -167,8 +172,8 @@ class Recorder:
     @property
     def settled(self) -> bool:
         """Ended, and every V2X message the agents reported has arrived (nothing orders the last
-        tick's V2X messages against its frames)."""
-        return self.done and self.v2x_observed >= self.v2x_reported
+        tick's V2X messages against its frames); counted in sequence, as the agents' barrier does."""
+        return self.done and self.v2x_in_sequence >= self.v2x_reported
 
     @property
     def v2x_observed(self) -> int:
