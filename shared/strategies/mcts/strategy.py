@@ -192,14 +192,27 @@ class MctsStrategy:
     def decide(
         self, ego: Ego, view: Perception, inbox: Sequence[Message], memory: Any, rng: np.random.Generator
     ) -> Decision:
-        p = self.model
         path = ego.path
-        me = ego.vehicle_id
         mem: MctsMemory = memory or MctsMemory()
-        plan = mem.plan
         out: list[Outgoing] = []
-
         # 1. what arrived: the newest plan, and the states of a round this vehicle plans
+        plan, shares = self._hear(ego, inbox, mem.plan)
+        # 2. plan the round this vehicle was elected for
+        pending, own = mem.pending
+        if pending == ego.tick - 1:
+            plan = self._plan_round(ego, view, pending, [*shares, *(() if own is None else (own,))], plan, rng, out)
+        # 3. a round starts: share state and intention with the planner (elected from the frame)
+        pending, own = self._join_round(ego, view, out) if ego.tick % self.period_ticks == 0 else (-1, None)
+        # 4. drive
+        accel = follow_accel(ego, view, self.model)
+        part = mem.part if plan is mem.plan and mem.part is not None else self.my_part(ego, plan)
+        if not self.cleared(path.lane_in, path.movement, ego.s_m):
+            a, part = self.plan_accel(ego, view, part)
+            accel = min(accel, a)
+        return Decision(accel_mps2=accel, messages=tuple(out), memory=MctsMemory(plan, (pending, own), part))
+
+    def _hear(self, ego: Ego, inbox: Sequence[Message], plan: Plan | None) -> tuple[Plan | None, list[Share]]:
+        """The newest plan of a past round, and the states shared for the round of the last tick."""
         shares: list[Share] = []
         for m in inbox:
             body = m.body
@@ -209,41 +222,42 @@ class MctsStrategy:
             elif isinstance(body, StateShare):
                 if body.round_tick == ego.tick - 1:
                     shares.append(Share(m.sender, body.lane_in, body.movement, body.s_m, body.speed_mps))
+        return plan, shares
 
-        # 2. plan the round this vehicle was elected for
-        pending, own = mem.pending
-        if pending == ego.tick - 1:
-            if own is not None:
-                shares.append(own)
-            shares.sort(key=lambda sh: sh.vehicle_id)
-            plan = self.plan(pending, shares, (pending - 1) * p.dt_s, plan, rng)
-            # to every vehicle in range, whether it takes part or not: whoever plans next round
-            # must hold this order
-            receivers = tuple(vid for vid in view.records if vid != me)
-            if receivers and any(sh.vehicle_id != me for sh in shares):  # alone: nothing to tell
-                out.append(Outgoing(receivers, PlanBody(plan.round_tick, plan.slots)))
-        pending, own = -1, None
+    def _plan_round(
+        self,
+        ego: Ego,
+        view: Perception,
+        round_tick: int,
+        shares: list[Share],
+        previous: Plan | None,
+        rng: np.random.Generator,
+        out: list[Outgoing],
+    ) -> Plan:
+        """Plan the round this vehicle was elected for and tell every vehicle in range."""
+        me = ego.vehicle_id
+        shares.sort(key=lambda sh: sh.vehicle_id)
+        plan = self.plan(round_tick, shares, (round_tick - 1) * self.model.dt_s, previous, rng)
+        # to every vehicle in range, whether it takes part or not: whoever plans next round
+        # must hold this order
+        receivers = tuple(vid for vid in view.records if vid != me)
+        if receivers and any(sh.vehicle_id != me for sh in shares):  # alone: nothing to tell
+            out.append(Outgoing(receivers, PlanBody(plan.round_tick, plan.slots)))
+        return plan
 
-        # 3. a round starts: share state and intention with the planner (elected from the frame)
-        if ego.tick % self.period_ticks == 0:
-            planner = self.planner(view)
-            share = None
-            if not self.cleared(path.lane_in, path.movement, ego.s_m):
-                share = Share(me, path.lane_in, path.movement, ego.s_m, ego.speed_mps)
-            if planner is None or planner == me:
-                pending, own = ego.tick, share
-            elif share is not None:
-                out.append(
-                    Outgoing((planner,), StateShare(ego.tick, path.lane_in, path.movement, ego.s_m, ego.speed_mps))
-                )
-
-        # 4. drive
-        accel = follow_accel(ego, view, p)
-        part = mem.part if plan is mem.plan and mem.part is not None else self.my_part(ego, plan)
+    def _join_round(self, ego: Ego, view: Perception, out: list[Outgoing]) -> tuple[int, Share | None]:
+        """At a round's tick: send this vehicle's state to the planner, or keep it if it plans
+        itself; returns what to remember — (the round it plans, its own state), or (-1, None)."""
+        path, me = ego.path, ego.vehicle_id
+        planner = self.planner(view)
+        share = None
         if not self.cleared(path.lane_in, path.movement, ego.s_m):
-            a, part = self.plan_accel(ego, view, part)
-            accel = min(accel, a)
-        return Decision(accel_mps2=accel, messages=tuple(out), memory=MctsMemory(plan, (pending, own), part))
+            share = Share(me, path.lane_in, path.movement, ego.s_m, ego.speed_mps)
+        if planner is None or planner == me:
+            return ego.tick, share
+        if share is not None:
+            out.append(Outgoing((planner,), StateShare(ego.tick, path.lane_in, path.movement, ego.s_m, ego.speed_mps)))
+        return -1, None
 
     def my_part(self, ego: Ego, plan: Plan | None) -> MyPart | None:
         """This vehicle's slot in a plan: its entry time and the earlier vehicles whose paths

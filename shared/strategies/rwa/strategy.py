@@ -49,6 +49,7 @@ import numpy as np
 from shared.model.conflicts import Conflict, conflict_table
 from shared.model.geometry import World
 from shared.model.perception import Perception
+from shared.protocol.bodies import Body
 from shared.protocol.fields import MessageError
 from shared.protocol.statecodec import register
 from shared.strategies.base import Decision, Ego, Message, Outgoing
@@ -111,10 +112,6 @@ class RwaMemory:
 register(Relation, "rwa.relation", version=1)
 register(RwaMemory, "rwa.memory", version=1)
 register(Area, "rwa.area", version=1)
-
-
-def _reply(to: int, body) -> Outgoing:
-    return Outgoing((to,), body)
 
 
 class RwaStrategy:
@@ -214,132 +211,157 @@ class RwaStrategy:
     def decide(
         self, ego: Ego, view: Perception, inbox: Sequence[Message], memory: Any, rng: np.random.Generator
     ) -> Decision:
-        p = self.model
-        me = ego.vehicle_id
-        path = ego.path
         mem: RwaMemory = memory or RwaMemory()
-        intents = dict(mem.intents)
-        relations = dict(mem.relations)
-        asked = set(mem.asked)
-        out: list[Outgoing] = []
-        to_decide: list[int] = []
+        t = _Work(ego, view, dict(mem.intents), dict(mem.relations), set(mem.asked))
+        for m in inbox:  # 1. what the others said
+            self._hear(t, m, rng)
+        self._decide_pairs(t)  # 2. pairs this vehicle decides
+        self._forget_and_release(t)  # 3. vehicles gone; pairs this one has cleared
+        is_head, resolved, note = self._talk(t)  # 4. a lane head talks to the junction and the heads
+        accel = self._accel(t, is_head, resolved)  # 5. acceleration
+        memory_out = RwaMemory(t.intents, frozenset(t.asked), t.relations)
+        return Decision(accel_mps2=accel, messages=tuple(t.out), memory=memory_out, note=note)
 
-        # 1. what the others said
-        for m in inbox:
-            x, body = m.sender, m.body
-            if x == me:
-                raise MessageError(f"a {m.kind} from this vehicle itself")
-            if not isinstance(body, (IntentQuery, IntentReply)) and x not in intents:
-                # every other message of a pair comes after both intentions were exchanged
-                raise MessageError(f"a {m.kind} from vehicle {x}, whose intention this one does not know")
-            if isinstance(body, IntentQuery):
-                intents[x] = body.movement
-                out.append(_reply(x, IntentReply(path.movement)))
-            elif isinstance(body, IntentReply):
-                intents[x] = body.movement
-                to_decide.append(x)
-            elif isinstance(body, RowAssign):
-                first, how = body.first, body.how
-                if first not in (me, x, NO_CONFLICT):
-                    raise MessageError(f"a row_assign from vehicle {x} naming vehicle {first} first")
-                negotiate = how == Area.NEGOTIATION.value and first == x
-                relations[x] = Relation(first, how, pending=negotiate)
-                if negotiate:  # I am B, in A's negotiation area: ask
-                    out.append(_reply(x, RowRequest()))
-            elif isinstance(body, RowRequest):
-                granted = bool(rng.random() < self.params.accept_probability)
-                relations[x] = Relation(x if granted else me, "granted" if granted else "refused")
-                out.append(_reply(x, RowReply(granted)))
-            elif isinstance(body, RowReply):
-                granted = body.granted
-                relations[x] = Relation(me if granted else x, "granted" if granted else "refused")
-            elif isinstance(body, Release):
-                if x in relations:
-                    relations[x] = replace(relations[x], cleared=True)
-            elif isinstance(body, RowOverride):
-                if not before_line(ego):  # too late: already inside, it goes first
-                    relations[x] = Relation(me, "in_junction")
-                    out.append(_reply(x, RowOverrideRefused()))
-                else:
-                    relations[x] = Relation(x, "deadlock")
-            elif isinstance(body, RowOverrideRefused):
-                relations[x] = Relation(x, "in_junction")
+    def _hear(self, t: _Work, m: Message, rng: np.random.Generator) -> None:
+        """Take one message in; :class:`MessageError` for one that cannot be part of a pair."""
+        me, x, body = t.ego.vehicle_id, m.sender, m.body
+        if x == me:
+            raise MessageError(f"a {m.kind} from this vehicle itself")
+        if not isinstance(body, (IntentQuery, IntentReply)) and x not in t.intents:
+            # every other message of a pair comes after both intentions were exchanged
+            raise MessageError(f"a {m.kind} from vehicle {x}, whose intention this one does not know")
+        relations = t.relations
+        if isinstance(body, IntentQuery):
+            t.intents[x] = body.movement
+            t.send(x, IntentReply(t.ego.path.movement))
+        elif isinstance(body, IntentReply):
+            t.intents[x] = body.movement
+            t.to_decide.append(x)
+        elif isinstance(body, RowAssign):
+            first, how = body.first, body.how
+            if first not in (me, x, NO_CONFLICT):
+                raise MessageError(f"a row_assign from vehicle {x} naming vehicle {first} first")
+            negotiate = how == Area.NEGOTIATION.value and first == x
+            relations[x] = Relation(first, how, pending=negotiate)
+            if negotiate:  # I am B, in A's negotiation area: ask
+                t.send(x, RowRequest())
+        elif isinstance(body, RowRequest):
+            granted = bool(rng.random() < self.params.accept_probability)
+            relations[x] = Relation(x if granted else me, "granted" if granted else "refused")
+            t.send(x, RowReply(granted))
+        elif isinstance(body, RowReply):
+            granted = body.granted
+            relations[x] = Relation(me if granted else x, "granted" if granted else "refused")
+        elif isinstance(body, Release):
+            if x in relations:
+                relations[x] = replace(relations[x], cleared=True)
+        elif isinstance(body, RowOverride):
+            if not before_line(t.ego):  # too late: already inside, it goes first
+                relations[x] = Relation(me, "in_junction")
+                t.send(x, RowOverrideRefused())
+            else:
+                relations[x] = Relation(x, "deadlock")
+        elif isinstance(body, RowOverrideRefused):
+            relations[x] = Relation(x, "in_junction")
 
-        # 2. pairs this vehicle decides
-        mine = (path.lane_in, path.movement, ego.s_m, ego.speed_mps)
-        for x in to_decide:
-            r = view.records.get(x)
+    def _decide_pairs(self, t: _Work) -> None:
+        """Decide the pairs whose intentions came in answer to this vehicle's queries."""
+        me, ego = t.ego.vehicle_id, t.ego
+        mine = (ego.path.lane_in, ego.path.movement, ego.s_m, ego.speed_mps)
+        for x in t.to_decide:
+            r = t.view.records.get(x)
             if r is None:
                 continue
-            first, how = self.decide_pair(me, mine, x, (r.lane_in, intents[x], r.s_m, r.speed_mps))
+            first, how = self.decide_pair(me, mine, x, (r.lane_in, t.intents[x], r.s_m, r.speed_mps))
             negotiate = how == Area.NEGOTIATION.value
-            relations[x] = Relation(first, how, pending=negotiate and first == x)
-            out.append(_reply(x, RowAssign(first, how)))
+            t.relations[x] = Relation(first, how, pending=negotiate and first == x)
+            t.send(x, RowAssign(first, how))
             if negotiate and first == x:  # the decider itself is B: ask at once
-                out.append(_reply(x, RowRequest()))
+                t.send(x, RowRequest())
 
-        # 3. forget vehicles that are gone; tell the second of a pair when this one has cleared it
+    def _forget_and_release(self, t: _Work) -> None:
+        """Forget vehicles that are gone; tell the second of a pair when this one has cleared it."""
+        me, path, view = t.ego.vehicle_id, t.ego.path, t.view
+        relations = t.relations
         for x in list(relations):
             rel = relations[x]
             if x not in view.records:
                 del relations[x]
             elif rel.first == me and not rel.cleared:
-                c = self.conflict(path.lane_in, path.movement, view.records[x].lane_in, intents[x])
-                if ego.s_m >= c.a_interval[1]:
-                    out.append(_reply(x, Release()))
+                c = self.conflict(path.lane_in, path.movement, view.records[x].lane_in, t.intents[x])
+                if t.ego.s_m >= c.a_interval[1]:
+                    t.send(x, Release())
                     relations[x] = replace(rel, cleared=True)
-        for x in [x for x in intents if x not in view.records]:
-            del intents[x]
-        asked &= set(view.records)
+        for x in [x for x in t.intents if x not in view.records]:
+            del t.intents[x]
+        t.asked &= set(view.records)
 
-        # 4. the decision stage: a lane head in the control zone talks to the junction and the heads
+    def _talk(self, t: _Work) -> tuple[bool, bool, str]:
+        """A lane head in the control zone asks the intentions of the vehicles in the junction and
+        of the other lane heads, and breaks a deadlock if it is the winner. Returns whether this
+        vehicle is its lane's head, whether every pair with its partners is settled, the note."""
+        me, path, view = t.ego.vehicle_id, t.ego.path, t.view
         head = view.lane_heads.get(path.lane_in)
         is_head = head is not None and head.vehicle_id == me
-        waiting = before_line(ego)
-        resolved = False
-        winner, standing = None, frozenset()
-        if is_head and head.in_control_zone:
-            partners = [v for v in view.junction_occupants if view.records[v].lane_in != path.lane_in]
-            partners += [
-                h.vehicle_id for h in view.lane_heads.values() if h.in_control_zone and h.lane_in != path.lane_in
-            ]
-            for x in partners:
-                if x in intents or x in asked:
-                    continue
-                if x in view.junction_occupants or me < x:
-                    out.append(_reply(x, IntentQuery(path.movement)))
-                    asked.add(x)
-            resolved = all(x in relations and not relations[x].pending for x in partners)
-            winner, standing = self.deadlock_winner(view, ego.t_s)
+        if not (is_head and head.in_control_zone):
+            return is_head, False, ""
+        partners = [v for v in view.junction_occupants if view.records[v].lane_in != path.lane_in]
+        partners += [h.vehicle_id for h in view.lane_heads.values() if h.in_control_zone and h.lane_in != path.lane_in]
+        for x in partners:
+            if x in t.intents or x in t.asked:
+                continue
+            if x in view.junction_occupants or me < x:
+                t.send(x, IntentQuery(path.movement))
+                t.asked.add(x)
+        winner, standing = self.deadlock_winner(view, t.ego.t_s)
         note = ""
         if winner == me:  # the winner goes first over the standing partners, and tells them
-            for x, rel in list(relations.items()):
+            for x, rel in list(t.relations.items()):
                 if x in standing and rel.binds and rel.first != me:
-                    relations[x] = Relation(me, "deadlock")
-                    out.append(_reply(x, RowOverride()))
+                    t.relations[x] = Relation(me, "deadlock")
+                    t.send(x, RowOverride())
                     note = "deadlock_break"
-            if note:
-                resolved = all(x in relations and not relations[x].pending for x in partners)
+        resolved = all(x in t.relations and not t.relations[x].pending for x in partners)
+        return is_head, resolved, note
 
-        # 5. acceleration
-        accel = follow_accel(ego, view, p)
-        for x, rel in relations.items():
+    def _accel(self, t: _Work, is_head: bool, resolved: bool) -> float:
+        """Car following, behind the first of every pair it is second of, and at the stop line
+        while it must still let someone go first or too many streams are in the junction."""
+        ego, view, me = t.ego, t.view, t.ego.vehicle_id
+        accel = follow_accel(ego, view, self.model)
+        for x, rel in t.relations.items():
             if rel.binds and rel.first != me:
-                a = self.yield_accel(ego, x, view, intents.get(x, ""))
+                a = self.yield_accel(ego, x, view, t.intents.get(x, ""))
                 if a is not None:
                     accel = min(accel, a)
-        if waiting and not self.committed_to_zone(ego.s_m, ego.speed_mps, path.s_entry):
+        if before_line(ego) and not self.committed_to_zone(ego.s_m, ego.speed_mps, ego.path.s_entry):
             # a vehicle that still has to let someone go first waits at its line — it may follow
             # into the junction only vehicles already in it and moving. Vehicles in the junction
             # then only wait for ones that entered before them: no cycle can form inside it.
             yields = any(
-                rel.binds and rel.first != me and not self._moving_inside(view, rel.first) for rel in relations.values()
+                rel.binds and rel.first != me and not self._moving_inside(view, rel.first)
+                for rel in t.relations.values()
             )
             hold = not (is_head and resolved) or yields
             if not hold:  # at most rwa_max_streams streams in the junction
-                streams = {view.records[v].lane_in for v in view.junction_occupants} - {path.lane_in}
+                streams = {view.records[v].lane_in for v in view.junction_occupants} - {ego.path.lane_in}
                 hold = len(streams) >= self.params.max_streams
             if hold:
                 accel = min(accel, stop_line_accel(ego, self.world))
-        memory_out = RwaMemory(intents, frozenset(asked), relations)
-        return Decision(accel_mps2=accel, messages=tuple(out), memory=memory_out, note=note)
+        return accel
+
+
+@dataclass
+class _Work:
+    """One decision's working state: copies of the memory it updates, and what it sends."""
+
+    ego: Ego
+    view: Perception
+    intents: dict[int, str]
+    relations: dict[int, Relation]
+    asked: set[int]
+    out: list[Outgoing] = field(default_factory=list)
+    to_decide: list[int] = field(default_factory=list)  # vehicles whose intention came in reply
+
+    def send(self, to: int, body: Body) -> None:
+        self.out.append(Outgoing((to,), body))
