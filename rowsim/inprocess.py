@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 from services.clock.core import ClockCore
 from services.vehicle_agent.host import AgentHost
-from shared.bus import Delivery, MemoryNetwork
+from shared.bus import Delivery, MemoryBus, MemoryNetwork
 from shared.config import RunConfig
 from shared.model.demand import Arrival
 from shared.results.recording import Recorder
@@ -25,11 +25,14 @@ def run_inprocess(
     progress: bool = False,
     arrivals: list[Arrival] | None = None,
     tap: Callable[[Delivery], None] | None = None,
+    nodes: Sequence[Callable[[MemoryBus], Callable[[Delivery], None]]] = (),
 ) -> Recorder:
     """Play a run with ``config.agents`` agent hosts, all in this process.
 
     ``arrivals`` replaces the Poisson demand with a hand-built scene; ``tap`` sees every payload
-    the recorder receives, in delivery order (used by golden-trace tests to list the messages).
+    the recorder receives, in delivery order (used by golden-trace tests to list the messages);
+    each of ``nodes`` is given a bus endpoint of its own on the run's network, subscribes with it
+    and returns its handler (tests use one to inject forged messages).
     """
     config.validate()
     net = MemoryNetwork()
@@ -52,6 +55,9 @@ def run_inprocess(
         host = AgentHost(config, bus, run_id, hid, checkpoints=False)
         host.start()
         handlers[bus] = host.handle
+    for make in nodes:
+        bus = net.bus()
+        handlers[bus] = make(bus)
     bar = Progress(rec, enabled=progress)
     net.pump(handlers, done=lambda: (bar.update(), rec.done)[1])
     bar.close()
