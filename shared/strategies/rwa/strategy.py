@@ -303,7 +303,7 @@ class RwaStrategy:
         me, path, view = t.ego.vehicle_id, t.ego.path, t.view
         head = view.lane_heads.get(path.lane_in)
         is_head = head is not None and head.vehicle_id == me
-        if not (is_head and head.in_control_zone):
+        if head is None or not is_head or not head.in_control_zone:
             return is_head, False, ""
         partners = [v for v in view.junction_occupants if view.records[v].lane_in != path.lane_in]
         partners += [h.vehicle_id for h in view.lane_heads.values() if h.in_control_zone and h.lane_in != path.lane_in]
