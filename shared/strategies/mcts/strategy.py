@@ -22,7 +22,7 @@ able to stop at its stop line.
 
 How a vehicle drives by the plan. Car following as always; behind every vehicle earlier in the
 plan whose path conflicts with its own it keeps the first's image, mapped through their conflict
-zone, ahead (:func:`shared.strategies.yielding.keep_behind`), so the order is kept by the
+zone, ahead (:func:`shared.strategies.driving.keep_behind`), so the order is kept by the
 footprint-derived conflict zones whatever the timing; and it slows so as not to reach its stop
 line before its planned entry time (``mcts_track_entry_times``). The plan is a total order, so no
 one ever waits for someone behind it: no deadlock. Subzones and Δ only shape the planned times.
@@ -40,19 +40,18 @@ from shared.model import kinematics as kin
 from shared.model.conflicts import conflict_table
 from shared.model.geometry import INBOUND_LANES, MOVEMENTS, World
 from shared.model.perception import Perception
-from shared.protocol.messages import V2X
 from shared.protocol.statecodec import register
-from shared.strategies.base import Decision, Ego, Outgoing
+from shared.strategies.base import Decision, Ego, Message, Outgoing
+from shared.strategies.driving import before_line, cannot_stop_before, follow_accel, keep_behind, stop_line_accel
+from shared.strategies.mcts.bodies import PlanBody, Slot, StateShare
 from shared.strategies.mcts.params import MctsParams
 from shared.strategies.mcts.schedule import Problem, Vehicle, exact_order, follow_order
 from shared.strategies.mcts.search import search
 from shared.strategies.mcts.subzones import Crossing
-from shared.strategies.rss.strategy import stop_line_accel
-from shared.strategies.yielding import keep_behind
 
-# message kinds, as counted
-STATE_SHARE = "state_share"
-PLAN = "plan"
+# message kinds, as counted (the bodies are in .bodies)
+STATE_SHARE = StateShare.kind
+PLAN = PlanBody.kind
 
 #: A round's states reach the planner one tick later and its plan the vehicles one more: the plan
 #: is first driven by two ticks after the states it was made from.
@@ -61,13 +60,6 @@ PLAN_LATENCY_TICKS = 2
 PLANNER_EXIT_GUARD_M = 5.0
 #: The exact solver gives up (and the tree search plans) beyond this many partial orders.
 EXACT_MAX_LABELS = 20_000
-
-
-class Slot(NamedTuple):
-    vehicle_id: int
-    lane_in: int
-    movement: str
-    entry_s: float  # planned junction entry time (s)
 
 
 class Plan(NamedTuple):
@@ -94,7 +86,6 @@ class MctsMemory(NamedTuple):
     plan: Plan | None = None
     #: (round, own state or None): the round this vehicle was elected to plan, -1 if none
     pending: tuple[int, Share | None] = (-1, None)
-    malformed: int = 0  # V2X messages that could not be read (ignored)
     part: MyPart | None = None  # this vehicle's part of ``plan``, kept up to date
 
 
@@ -103,7 +94,7 @@ register(Slot, "mcts.slot", version=1)
 register(Plan, "mcts.plan", version=1)
 register(Share, "mcts.share", version=1)
 register(MyPart, "mcts.mypart", version=1)
-register(MctsMemory, "mcts.memory", version=1)
+register(MctsMemory, "mcts.memory", version=2)  # 2: no ``malformed`` count (the agent drops bad messages)
 
 
 class MctsStrategy:
@@ -127,11 +118,7 @@ class MctsStrategy:
     # --- who plans ---------------------------------------------------------------------------
     def planner(self, view: Perception) -> int | None:
         """The elected planner: lowest id among the vehicles not about to leave the model."""
-        ids = [
-            vid
-            for vid, r in view.records.items()
-            if r.s_m < self.world.path(r.lane_in, r.movement).length - PLANNER_EXIT_GUARD_M
-        ]
+        ids = [vid for vid in view.records if not view.leaving(vid, PLANNER_EXIT_GUARD_M)]
         return min(ids) if ids else None
 
     def cleared(self, lane_in: int, movement: str, s_m: float) -> bool:
@@ -158,7 +145,7 @@ class MctsStrategy:
             # where it may be when the plan reaches it, at worst; committed if it cannot stop there
             v_la = min(v_lim, sh.speed_mps + p.accel_max_mps2 * lookahead)
             s_la = sh.s_m + 0.5 * (sh.speed_mps + v_la) * lookahead
-            committed = not kin.can_stop_before(s_la, v_la, path.s_entry, p.brake_max_mps2)
+            committed = cannot_stop_before(s_la, v_la, path.s_entry, p)
             vehicle = self.crossing.vehicle(sh.vehicle_id, sh.lane_in, sh.movement, release, v_free)
             by_lane[sh.lane_in].append((sh, vehicle, committed))
         rank = {slot.vehicle_id: i for i, slot in enumerate(previous.slots)} if previous else {}
@@ -203,73 +190,74 @@ class MctsStrategy:
 
     # --- the decision ------------------------------------------------------------------------
     def decide(
-        self, ego: Ego, view: Perception, inbox: Sequence[V2X], memory: Any, rng: np.random.Generator
+        self, ego: Ego, view: Perception, inbox: Sequence[Message], memory: Any, rng: np.random.Generator
     ) -> Decision:
-        p = self.model
         path = ego.path
-        me = ego.vehicle_id
         mem: MctsMemory = memory or MctsMemory()
-        plan, malformed = mem.plan, mem.malformed
         out: list[Outgoing] = []
-
         # 1. what arrived: the newest plan, and the states of a round this vehicle plans
-        shares: list[Share] = []
-        for m in inbox:
-            try:
-                if m.kind == PLAN:
-                    got = _read_plan(m.body)
-                    if got.round_tick < ego.tick and (plan is None or got.round_tick > plan.round_tick):
-                        plan = got
-                elif m.kind == STATE_SHARE:
-                    rnd, lane, mv, s, v = m.body
-                    if (
-                        lane not in INBOUND_LANES
-                        or mv not in MOVEMENTS
-                        or not (math.isfinite(float(s)) and 0 <= float(v) < 100)
-                    ):
-                        raise ValueError("bad state")
-                    if rnd == ego.tick - 1:
-                        shares.append(Share(m.sender, int(lane), str(mv), float(s), float(v)))
-            except (TypeError, ValueError):
-                malformed += 1
-
+        plan, shares = self._hear(ego, inbox, mem.plan)
         # 2. plan the round this vehicle was elected for
         pending, own = mem.pending
         if pending == ego.tick - 1:
-            if own is not None:
-                shares.append(own)
-            shares.sort(key=lambda sh: sh.vehicle_id)
-            plan = self.plan(pending, shares, (pending - 1) * p.dt_s, plan, rng)
-            # to every vehicle in range, whether it takes part or not: whoever plans next round
-            # must hold this order
-            receivers = tuple(vid for vid in view.records if vid != me)
-            if receivers and any(sh.vehicle_id != me for sh in shares):  # alone: nothing to tell
-                out.append(Outgoing(PLAN, receivers, _plan_body(plan)))
-        pending, own = -1, None
-
+            plan = self._plan_round(ego, view, pending, [*shares, *(() if own is None else (own,))], plan, rng, out)
         # 3. a round starts: share state and intention with the planner (elected from the frame)
-        if ego.tick % self.period_ticks == 0:
-            planner = self.planner(view)
-            share = None
-            if not self.cleared(path.lane_in, path.movement, ego.s_m):
-                share = Share(me, path.lane_in, path.movement, ego.s_m, ego.speed_mps)
-            if planner is None or planner == me:
-                pending, own = ego.tick, share
-            elif share is not None:
-                out.append(
-                    Outgoing(STATE_SHARE, (planner,), (ego.tick, path.lane_in, path.movement, ego.s_m, ego.speed_mps))
-                )
-
+        pending, own = self._join_round(ego, view, out) if ego.tick % self.period_ticks == 0 else (-1, None)
         # 4. drive
-        accel = p.accel_max_mps2
-        leader = view.leader(path.lane_in, path.movement, ego.s_m)
-        if leader is not None:
-            accel = min(accel, kin.accel_to_follow(ego.s_m, ego.speed_mps, leader[0], leader[1], p))
+        accel = follow_accel(ego, view, self.model)
         part = mem.part if plan is mem.plan and mem.part is not None else self.my_part(ego, plan)
         if not self.cleared(path.lane_in, path.movement, ego.s_m):
             a, part = self.plan_accel(ego, view, part)
             accel = min(accel, a)
-        return Decision(accel_mps2=accel, messages=tuple(out), memory=MctsMemory(plan, (pending, own), malformed, part))
+        return Decision(accel_mps2=accel, messages=tuple(out), memory=MctsMemory(plan, (pending, own), part))
+
+    def _hear(self, ego: Ego, inbox: Sequence[Message], plan: Plan | None) -> tuple[Plan | None, list[Share]]:
+        """The newest plan of a past round, and the states shared for the round of the last tick."""
+        shares: list[Share] = []
+        for m in inbox:
+            body = m.body
+            if isinstance(body, PlanBody):
+                if body.round_tick < ego.tick and (plan is None or body.round_tick > plan.round_tick):
+                    plan = Plan(body.round_tick, body.slots)
+            elif isinstance(body, StateShare):
+                if body.round_tick == ego.tick - 1:
+                    shares.append(Share(m.sender, body.lane_in, body.movement, body.s_m, body.speed_mps))
+        return plan, shares
+
+    def _plan_round(
+        self,
+        ego: Ego,
+        view: Perception,
+        round_tick: int,
+        shares: list[Share],
+        previous: Plan | None,
+        rng: np.random.Generator,
+        out: list[Outgoing],
+    ) -> Plan:
+        """Plan the round this vehicle was elected for and tell every vehicle in range."""
+        me = ego.vehicle_id
+        shares.sort(key=lambda sh: sh.vehicle_id)
+        plan = self.plan(round_tick, shares, (round_tick - 1) * self.model.dt_s, previous, rng)
+        # to every vehicle in range, whether it takes part or not: whoever plans next round
+        # must hold this order
+        receivers = tuple(vid for vid in view.records if vid != me)
+        if receivers and any(sh.vehicle_id != me for sh in shares):  # alone: nothing to tell
+            out.append(Outgoing(receivers, PlanBody(plan.round_tick, plan.slots)))
+        return plan
+
+    def _join_round(self, ego: Ego, view: Perception, out: list[Outgoing]) -> tuple[int, Share | None]:
+        """At a round's tick: send this vehicle's state to the planner, or keep it if it plans
+        itself; returns what to remember — (the round it plans, its own state), or (-1, None)."""
+        path, me = ego.path, ego.vehicle_id
+        planner = self.planner(view)
+        share = None
+        if not self.cleared(path.lane_in, path.movement, ego.s_m):
+            share = Share(me, path.lane_in, path.movement, ego.s_m, ego.speed_mps)
+        if planner is None or planner == me:
+            return ego.tick, share
+        if share is not None:
+            out.append(Outgoing((planner,), StateShare(ego.tick, path.lane_in, path.movement, ego.s_m, ego.speed_mps)))
+        return -1, None
 
     def my_part(self, ego: Ego, plan: Plan | None) -> MyPart | None:
         """This vehicle's slot in a plan: its entry time and the earlier vehicles whose paths
@@ -292,10 +280,10 @@ class MctsStrategy:
         still binding (vehicles that have left their conflict zone are dropped for good)."""
         p = self.model
         path = ego.path
-        before_line = ego.s_m <= path.s_entry + 1e-9
+        waiting = before_line(ego)
         if part is None:
             # no slot yet (or any more): wait at the line; a vehicle in the junction has one
-            return (stop_line_accel(ego, self.world) if before_line else math.inf), None
+            return (stop_line_accel(ego, self.world) if waiting else math.inf), None
         accel = math.inf
         mine = (path.lane_in, path.movement)
         still = []
@@ -307,7 +295,7 @@ class MctsStrategy:
             if a is not None:
                 accel = min(accel, a)
                 still.append((vid, lane, mv))
-        if self.params.track_entry_times and before_line:
+        if self.params.track_entry_times and waiting:
             accel = min(
                 accel,
                 kin.accel_to_arrive_not_before(
@@ -315,18 +303,3 @@ class MctsStrategy:
                 ),
             )
         return accel, MyPart(part.entry_s, tuple(still))
-
-
-def _plan_body(plan: Plan) -> tuple:
-    return (plan.round_tick, tuple(tuple(s) for s in plan.slots))
-
-
-def _read_plan(body: tuple) -> Plan:
-    """A plan from a message body; ``ValueError`` if it is not one."""
-    rnd, slots = body
-    out = []
-    for vid, lane, mv, t in slots:
-        if lane not in INBOUND_LANES or mv not in MOVEMENTS or not math.isfinite(float(t)):
-            raise ValueError("bad slot")
-        out.append(Slot(int(vid), int(lane), str(mv), float(t)))
-    return Plan(int(rnd), tuple(out))
