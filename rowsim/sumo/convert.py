@@ -59,8 +59,8 @@ class PairCountingChecker(SafetyChecker):
 
     overlap_pairs: dict[tuple[int, int], float] = field(default_factory=dict)
 
-    def _flag(self, t: float, kind: str, vehicles: tuple[int, ...], detail: str) -> None:
-        super()._flag(t, kind, vehicles, detail)
+    def _flag(self, t: float, kind: str, vehicles: tuple[int, ...], detail: str, lanes: tuple[int, ...] = ()) -> None:
+        super()._flag(t, kind, vehicles, detail, lanes)
         if kind == "collision":
             self.overlap_pairs.setdefault((min(vehicles), max(vehicles)), t)
 

@@ -16,10 +16,10 @@ from typing import Any
 
 import numpy as np
 
-from shared.model import kinematics as kin
 from shared.model.geometry import World
 from shared.model.perception import Perception
-from shared.strategies.base import Decision, Ego
+from shared.strategies.base import Decision, Ego, Message
+from shared.strategies.driving import follow_accel
 from shared.strategies.registry import NoParams
 
 
@@ -30,11 +30,6 @@ class OverpassStrategy:
         self.model = world.params
 
     def decide(
-        self, ego: Ego, view: Perception, inbox: Sequence[Any], memory: Any, rng: np.random.Generator
+        self, ego: Ego, view: Perception, inbox: Sequence[Message], memory: Any, rng: np.random.Generator
     ) -> Decision:
-        p = self.model
-        accel = p.accel_max_mps2
-        leader = view.leader(ego.path.lane_in, ego.path.movement, ego.s_m)
-        if leader is not None:
-            accel = min(accel, kin.accel_to_follow(ego.s_m, ego.speed_mps, leader[0], leader[1], p))
-        return Decision(accel_mps2=accel)
+        return Decision(accel_mps2=follow_accel(ego, view, self.model))
