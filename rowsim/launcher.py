@@ -27,7 +27,7 @@ from services.clock.core import DEFAULT_HOST_TIMEOUT_S
 from shared.bus.zenoh_bus import ZenohBus, zenoh_config
 from shared.config import RunConfig
 from shared.results.recording import Recorder
-from shared.runtime.service import wait_for_ready
+from shared.runtime.readiness import wait_for_ready
 
 from .inprocess import host_ids
 from .progress import Progress

@@ -15,7 +15,7 @@ import time
 from typing import TextIO
 
 from shared.config import RunConfig
-from shared.runtime.service import Stopped, stop_on_signals
+from shared.runtime.loop import Stopped, stop_on_signals
 
 from .launcher import (
     RunFailed,

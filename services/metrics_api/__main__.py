@@ -7,7 +7,9 @@ import os
 import threading
 
 from shared.model.params import ConfigError
-from shared.runtime.service import Stopped, setup_logging, stop_on_signals, wait_for_endpoint
+from shared.runtime.cli_args import setup_logging
+from shared.runtime.loop import Stopped, stop_on_signals
+from shared.runtime.readiness import wait_for_endpoint
 from shared.runtime.settings import check_endpoint
 
 

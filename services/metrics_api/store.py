@@ -17,7 +17,7 @@ from pathlib import Path
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS runs (
     run_id TEXT PRIMARY KEY,
-    status TEXT NOT NULL,            -- running | finished | incomplete
+    status TEXT NOT NULL,            -- running | finished
     source TEXT NOT NULL,            -- watched (over the bus) | rowsim-run
     created_unix REAL NOT NULL,
     updated_unix REAL NOT NULL,

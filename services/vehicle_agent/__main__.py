@@ -15,16 +15,9 @@ import sys
 
 from shared.bus.zenoh_bus import ZenohBus, zenoh_config
 from shared.config import RunConfig
-from shared.runtime.service import (
-    Stopped,
-    common_arguments,
-    log_level,
-    resolve_common,
-    serve,
-    setup_logging,
-    stop_on_signals,
-    wait_for_endpoint,
-)
+from shared.runtime.cli_args import common_arguments, log_level, resolve_common, setup_logging
+from shared.runtime.loop import Stopped, serve, stop_on_signals
+from shared.runtime.readiness import wait_for_endpoint
 
 from .host import AgentHost
 

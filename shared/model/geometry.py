@@ -15,7 +15,6 @@ from shared.model.params import ModelParams
 
 MOVEMENTS = ("S", "L", "R")  # straight, left, right
 INBOUND_LANES = (1, 3, 5, 7)  # from N, E, S, W (SPEC §1)
-OUTBOUND_LANES = (2, 4, 6, 8)  # to N, E, S, W
 
 # Branches counter-clockwise from the south: index k is the south branch rotated by k·90°.
 _BRANCH_OF_INBOUND = {5: 0, 3: 1, 1: 2, 7: 3}

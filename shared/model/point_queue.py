@@ -66,6 +66,3 @@ class PointQueues:
 
     def queued_ids(self) -> list[int]:
         return sorted(a.vehicle_id for q in self.queues.values() for a in q)
-
-    def queue_lengths(self) -> dict[int, int]:
-        return {lane: len(q) for lane, q in self.queues.items()}
