@@ -112,7 +112,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         store = Store(args.db)
         try:
-            save_recorder(store, rec.topics.root.split("/")[1], rec, source="rowsim-run", summary=summary)
+            save_recorder(store, rec.topics.run_id, rec, source="rowsim-run", summary=summary)
         finally:
             store.close()
     print_summary(summary, out_dir)

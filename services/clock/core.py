@@ -24,7 +24,7 @@ import logging
 import time
 from collections.abc import Callable
 
-from shared.bus import Bus, Delivery
+from shared.bus import Bus, Delivery, Liveliness
 from shared.config import RunConfig
 from shared.model.demand import Arrival, generate
 from shared.model.geometry import World
@@ -119,7 +119,7 @@ class ClockCore:
         return self.alive - set(self.failed)
 
     def handle(self, d: Delivery) -> None:
-        if d.alive is not None:
+        if isinstance(d, Liveliness):
             host = Topics.leaf(d.topic)
             if host in self.failed:
                 return
@@ -131,7 +131,7 @@ class ClockCore:
                         self.topics.info, encode(RunInfo(json.dumps(self.config.to_dict()), self.expect_hosts))
                     )
                     self._send_tick(1, [], 0)
-            elif d.alive is False and not self.done and host in self.members:
+            elif not d.alive and not self.done and host in self.members:
                 self._fail(host, "its liveliness token vanished")
             return
         msg = decode_or_log(d.payload, d.topic, log)

@@ -14,8 +14,9 @@ import threading
 import time
 from collections import defaultdict
 
-from shared.bus import Bus, Delivery
+from shared.bus import Bus, Delivery, Liveliness, Sample
 from shared.config import RunConfig
+from shared.protocol import topics
 from shared.protocol.messages import RunInfo, decode_or_log
 from shared.results.recording import Recorder
 
@@ -32,7 +33,7 @@ class Watcher:
         self.save_every_s = save_every_s
         self.max_early = max_early
         self.recorders: dict[str, Recorder] = {}
-        self._early: dict[str, list[Delivery]] = defaultdict(list)
+        self._early: dict[str, list[Sample]] = defaultdict(list)
         self._saved: dict[str, float] = {}
         self._counts: dict[str, int] = defaultdict(int)
         self._lock = threading.Lock()
@@ -40,20 +41,20 @@ class Watcher:
         self.stopped = threading.Event()
 
     def start(self) -> None:
-        self.bus.subscribe("rowsim")
+        self.bus.subscribe(topics.ROOT)  # every run
         self.connected = True
 
     # --- the bus side ---------------------------------------------------------------------------
     def handle(self, d: Delivery) -> None:
-        parts = d.topic.split("/")
-        if d.alive is not None or len(parts) < 3 or parts[0] != "rowsim":
+        key = topics.parse(d.topic)
+        if isinstance(d, Liveliness) or key is None:
             return
-        run_id, channel = parts[1], parts[2]
+        run_id, channel = key.run_id, key.channel
         with self._lock:
             self._counts[channel] += 1
             rec = self.recorders.get(run_id)
             if rec is None:
-                if channel != "info":
+                if channel != topics.INFO:
                     early = self._early[run_id]
                     if len(early) < self.max_early:
                         early.append(d)
@@ -66,7 +67,7 @@ class Watcher:
             rec.handle(d)
             self._maybe_save(run_id, rec)
 
-    def _begin(self, run_id: str, d: Delivery) -> Recorder | None:
+    def _begin(self, run_id: str, d: Sample) -> Recorder | None:
         msg = decode_or_log(d.payload, d.topic, log)
         if not isinstance(msg, RunInfo):
             self._counts["malformed"] += 1

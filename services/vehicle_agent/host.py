@@ -65,7 +65,7 @@ class AgentHost:
         self.bus.declare_alive(self.topics.alive_of(self.host_id))
 
     def handle(self, d: Delivery) -> None:
-        if d.alive is not None or self.done:
+        if d.kind != "sample" or self.done:
             return
         msg = decode_or_log(d.payload, d.topic, log)
         if msg is None:

@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Callable
 
-from shared.bus.port import Delivery
+from shared.bus.port import Delivery, Liveliness, Sample
 
 
 def _matches(prefix: str, topic: str) -> bool:
@@ -32,7 +32,7 @@ class MemoryNetwork:
     def _broadcast_alive(self, topic: str, alive: bool) -> None:
         for ep in self.endpoints:
             if any(_matches(p, topic) for p in ep.alive_prefixes):
-                ep.inbox.append(Delivery(topic, alive=alive))
+                ep.inbox.append(Liveliness(topic, alive))
 
     def pump(self, handlers: dict[MemoryBus, Callable[[Delivery], None]], done: Callable[[], bool]) -> None:
         """Deliver to each endpoint's handler in turn until ``done()`` or nothing is left."""
@@ -61,19 +61,25 @@ class MemoryBus:
         self.alive_prefixes.append(prefix)
         for topic in sorted(self.network.tokens):  # history, as Zenoh's liveliness subscriber gives
             if _matches(prefix, topic):
-                self.inbox.append(Delivery(topic, alive=True))
+                self.inbox.append(Liveliness(topic, True))
 
     def declare_alive(self, topic: str) -> None:
         self.network.tokens[topic] = self
         self.network._broadcast_alive(topic, True)
 
     def publish(self, topic: str, payload: bytes) -> None:
-        d = Delivery(topic, bytes(payload))
+        d = Sample(topic, bytes(payload))
         for ep in self.network.endpoints:
             if not ep.closed and any(_matches(p, topic) for p in ep.prefixes):
                 ep.inbox.append(d)
 
     def receive(self, timeout_s: float | None = None) -> Delivery | None:
+        """The next delivery, or None at once when the inbox is empty, whatever ``timeout_s``.
+
+        The network is single-threaded: deliveries are appended by the publishers' calls, so
+        nothing can arrive while this caller waits; waiting (for ``timeout_s`` or for ever) could
+        only delay the same None, or hang. That is within the :class:`Bus` contract ("at most").
+        """
         return self.inbox.popleft() if self.inbox else None
 
     def close(self) -> None:

@@ -15,7 +15,7 @@ import queue
 
 import zenoh
 
-from shared.bus.port import Delivery
+from shared.bus.port import Delivery, Liveliness, Sample
 
 
 def zenoh_config(
@@ -51,10 +51,10 @@ class ZenohBus:
         self._closed = False
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
-        self._inbox.put(Delivery(str(sample.key_expr), sample.payload.to_bytes()))
+        self._inbox.put(Sample(str(sample.key_expr), sample.payload.to_bytes()))
 
     def _on_alive(self, sample: zenoh.Sample) -> None:
-        self._inbox.put(Delivery(str(sample.key_expr), alive=sample.kind == zenoh.SampleKind.PUT))
+        self._inbox.put(Liveliness(str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT))
 
     def subscribe(self, prefix: str) -> None:
         # "a/**" matches "a" itself too

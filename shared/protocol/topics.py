@@ -1,13 +1,35 @@
 """The key layout of a run on the bus: one place that builds keys and reads them back.
 
-Every key of run ``R`` is ``rowsim/R/<channel>[/<rest>]``; channels: ``info``, ``tick``, ``end``
+Every key of run ``R`` is ``ROOT/R/<channel>[/<rest>]``; channels: ``info``, ``tick``, ``end``
 (control), ``frame/<process>`` (sensing), ``v2x/<kind>/<sender>``, ``ckpt/<process>`` and
-``takeover`` (recovery), ``alive/<process>`` (liveliness).
+``takeover`` (recovery), ``alive/<process>`` (liveliness). Subscribing to :data:`ROOT` sees every
+run; :func:`parse` reads a key back.
 """
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
+#: The first chunk of every key; a subscription to it covers every run.
 ROOT = "rowsim"
+
+INFO, TICK, END, FRAME, V2X, ALIVE, CKPT, TAKEOVER = "info", "tick", "end", "frame", "v2x", "alive", "ckpt", "takeover"
+
+
+class Key(NamedTuple):
+    """A key of the layout, read back: ``ROOT/run_id/channel[/rest]``."""
+
+    run_id: str
+    channel: str
+    rest: str  # "" when the key ends at the channel
+
+
+def parse(topic: str) -> Key | None:
+    """The run, channel and rest of a key of this layout; None for any other key."""
+    parts = topic.split("/", 3)
+    if len(parts) < 3 or parts[0] != ROOT or not parts[1] or not parts[2]:
+        return None
+    return Key(parts[1], parts[2], parts[3] if len(parts) > 3 else "")
 
 
 class Topics:
@@ -16,15 +38,16 @@ class Topics:
     def __init__(self, run_id: str):
         if not run_id or any(c in run_id for c in "/*$?#"):
             raise ValueError(f"run id must be a non-empty key chunk, got {run_id!r}")
-        self.root = f"rowsim/{run_id}"
-        self.tick = f"{self.root}/tick"
-        self.end = f"{self.root}/end"
-        self.info = f"{self.root}/info"
-        self.frames = f"{self.root}/frame"
-        self.v2x = f"{self.root}/v2x"
-        self.alive = f"{self.root}/alive"
-        self.checkpoints = f"{self.root}/ckpt"
-        self.takeover = f"{self.root}/takeover"
+        self.run_id = run_id
+        self.root = f"{ROOT}/{run_id}"
+        self.tick = f"{self.root}/{TICK}"
+        self.end = f"{self.root}/{END}"
+        self.info = f"{self.root}/{INFO}"
+        self.frames = f"{self.root}/{FRAME}"
+        self.v2x = f"{self.root}/{V2X}"
+        self.alive = f"{self.root}/{ALIVE}"
+        self.checkpoints = f"{self.root}/{CKPT}"
+        self.takeover = f"{self.root}/{TAKEOVER}"
 
     def frame(self, host: str) -> str:
         return f"{self.frames}/{host}"

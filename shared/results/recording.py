@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import msgpack
 
-from shared.bus import Delivery
+from shared.bus import Delivery, Liveliness
 from shared.config import RunConfig
 from shared.model.geometry import World
 from shared.protocol.messages import V2X, End, Frame, RunInfo, Takeover, Tick, decode_or_log
@@ -113,7 +113,7 @@ class Recorder:
         return self.last_tick * self.config.model.dt_s
 
     def handle(self, d: Delivery) -> None:
-        if d.alive is not None or d.topic.startswith(self._ckpt_prefix):
+        if isinstance(d, Liveliness) or d.topic.startswith(self._ckpt_prefix):
             return
         msg = decode_or_log(d.payload, d.topic, log)
         if msg is None:

@@ -13,6 +13,7 @@ import pytest
 from rowsim.launcher import free_port, start_router, stop_processes
 from shared.bus.zenoh_bus import ZenohBus, zenoh_config
 from shared.config import RunConfig
+from shared.protocol.topics import Topics
 
 pytestmark = pytest.mark.integration
 
@@ -44,7 +45,7 @@ def test_router_and_agents_exit_at_once_on_a_signal_to_their_group(sig):
     procs = [router, *agents]
     try:
         with ZenohBus(zenoh_config("client", connect=[endpoint])) as bus:
-            bus.watch_alive("rowsim/stop/alive")
+            bus.watch_alive(Topics("stop").alive)
             seen = set()
             while len(seen) < 3:
                 d = bus.receive(timeout_s=20)

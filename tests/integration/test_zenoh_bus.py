@@ -6,6 +6,7 @@ import textwrap
 
 import pytest
 
+from shared.bus import Liveliness
 from shared.bus.zenoh_bus import ZenohBus, zenoh_config
 
 pytestmark = pytest.mark.integration
@@ -36,7 +37,7 @@ def test_messages_cross_processes_reliably_with_liveliness(router):
         child = subprocess.Popen([sys.executable, "-c", PUBLISHER, router, str(n)])
         try:
             d = bus.receive(timeout_s=20)
-            assert d is not None and d.alive is True and d.topic == "test/alive/pub"
+            assert d == Liveliness("test/alive/pub", alive=True)
             bus.publish("test/go", b"")
             got, done = [], False
             # no order across keys (the done marker may overtake data): count, as the tick barrier does
@@ -56,7 +57,7 @@ def test_messages_cross_processes_reliably_with_liveliness(router):
             bus.publish("test/go", b"")  # releases the child's final wait
             assert child.wait(timeout=20) == 0
             gone = bus.receive(timeout_s=20)
-            assert gone is not None and gone.alive is False and gone.topic == "test/alive/pub"
+            assert gone == Liveliness("test/alive/pub", alive=False)
         finally:
             if child.poll() is None:
                 child.kill()

@@ -4,6 +4,7 @@ import msgpack
 import pytest
 
 from shared.model.records import VehicleEvent, VehicleRecord
+from shared.protocol import topics
 from shared.protocol.messages import (
     SCHEMA_VERSION,
     V2X,
@@ -82,3 +83,14 @@ def test_topics_reject_bad_run_ids():
     for bad in ("", "a/b", "x*", "$y"):
         with pytest.raises(ValueError):
             Topics(bad)
+
+
+def test_topics_parse_reads_back_every_key_it_builds():
+    t = Topics("run-1")
+    assert t.run_id == "run-1" and t.root == f"{topics.ROOT}/run-1"
+    assert topics.parse(t.info) == ("run-1", topics.INFO, "")
+    assert topics.parse(t.frame("agent-0")) == ("run-1", topics.FRAME, "agent-0")
+    assert topics.parse(t.v2x_of("plan", 7)) == topics.Key("run-1", topics.V2X, "plan/7")
+    assert topics.parse(t.alive_of("h")).channel == topics.ALIVE
+    for other in ("rowsim", "rowsim/run-1", "other/run-1/tick", "rowsim//tick", "rowsim/run-1/", "test/alive/pub"):
+        assert topics.parse(other) is None, other
