@@ -52,7 +52,7 @@ def timed(cfg: RunConfig, transport: str) -> tuple[float, str, int]:
         p = Path(d) / "vehicles.csv"
         write_vehicles(p, rec)
         digest = hashlib.sha256(p.read_bytes()).hexdigest()[:16]
-    assert rec.safety.safe, rec.safety.verdict()
+    assert rec.safe, rec.safety
     return wall, digest, rec.end.last_tick
 
 

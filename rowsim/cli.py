@@ -93,26 +93,26 @@ def cmd_run(args: argparse.Namespace) -> int:
         if args.transport == "inprocess":
             from .inprocess import run_inprocess
 
-            rec = run_inprocess(config, keep_trace=trace, progress=progress, run_id=uuid.uuid4().hex[:12])
+            result = run_inprocess(config, keep_trace=trace, progress=progress, run_id=uuid.uuid4().hex[:12])
         else:
             from .launcher import run_distributed
 
-            rec = run_distributed(config, keep_trace=trace, progress=progress)
+            result = run_distributed(config, keep_trace=trace, progress=progress)
     except KeyboardInterrupt:
         print("rowsim run: interrupted", file=sys.stderr)
         return 130
     except Exception as exc:  # a failed run: say what, loudly
         print(f"rowsim run: FAILED: {exc}", file=sys.stderr)
         return 1
-    summary = build_summary(rec, wall_s=time.monotonic() - t0, transport=args.transport)
-    write_outputs(out_dir, rec, summary)
+    summary = build_summary(result, wall_s=time.monotonic() - t0, transport=args.transport)
+    write_outputs(out_dir, result, summary)
     if args.db:
-        from services.metrics_api.ingest import save_recorder
+        from services.metrics_api.ingest import save_result
         from services.metrics_api.store import Store
 
         store = Store(args.db)
         try:
-            save_recorder(store, rec.topics.run_id, rec, source="rowsim-run", summary=summary)
+            save_result(store, result, source="rowsim-run", summary=summary)
         finally:
             store.close()
     print_summary(summary, out_dir)

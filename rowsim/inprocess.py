@@ -10,6 +10,7 @@ from shared.bus import Delivery, MemoryNetwork
 from shared.config import RunConfig
 from shared.model.demand import Arrival
 from shared.results.recording import Recorder
+from shared.results.result import RunResult
 
 from .progress import Progress
 
@@ -25,8 +26,8 @@ def run_inprocess(
     progress: bool = False,
     arrivals: list[Arrival] | None = None,
     tap: Callable[[Delivery], None] | None = None,
-) -> Recorder:
-    """Play a run with ``config.agents`` agent hosts, all in this process.
+) -> RunResult:
+    """Play a run with ``config.agents`` agent hosts, all in this process; what it produced.
 
     ``arrivals`` replaces the Poisson demand with a hand-built scene; ``tap`` sees every payload
     the recorder receives, in delivery order (used by golden-trace tests to list the messages).
@@ -59,4 +60,4 @@ def run_inprocess(
         raise RuntimeError(
             "the in-process run stopped before its end (a node is waiting for a message that never came)"
         )
-    return rec
+    return rec.result()

@@ -27,6 +27,7 @@ from services.clock.core import DEFAULT_HOST_TIMEOUT_S
 from shared.bus.zenoh_bus import ZenohBus, zenoh_config
 from shared.config import RunConfig
 from shared.results.recording import Recorder
+from shared.results.result import RunResult
 from shared.runtime.readiness import wait_for_ready
 
 from .inprocess import host_ids
@@ -85,8 +86,8 @@ def run_distributed(
     host_timeout_s: float = DEFAULT_HOST_TIMEOUT_S,
     fence_after_s: float = 2.0,
     watch: Watch | None = None,
-) -> Recorder:
-    """Play a run over Zenoh between separate processes; returns the recorder of this process.
+) -> RunResult:
+    """Play a run over Zenoh between separate processes; what this process, its recorder, saw.
 
     With ``router_endpoint`` the run joins a router that is already up (where a metrics service
     may be watching); otherwise it starts its own on ``port`` (default: a free one).
@@ -110,7 +111,7 @@ def run_distributed(
     finally:
         stop_processes(procs)
         stop_processes(router)  # the router last, once its clients have left
-    return rec
+    return rec.result()
 
 
 def service_env() -> dict[str, str]:

@@ -6,9 +6,12 @@ import sys
 import time
 
 from shared.results.recording import Recorder
+from shared.results.result import RunProgress
 
 
 class Progress:
+    """The progress line of one run, from its recorder's :meth:`~Recorder.progress`."""
+
     def __init__(self, rec: Recorder, enabled: bool = True, every_s: float = 2.0, stream=sys.stderr):
         self.rec = rec
         self.enabled = enabled
@@ -24,19 +27,19 @@ class Progress:
         if not force and now - self._last < self.every_s:
             return
         self._last = now
-        rec, cfg = self.rec, self.rec.config
-        exited = sum(1 for r in rec.vehicles.values() if r.exit_s is not None)
+        p: RunProgress = self.rec.progress()
+        cfg = self.rec.config
         wall = now - self.t0
-        speed = rec.t_s / wall if wall > 0 else 0.0
-        if rec.t_s < cfg.duration_s:
-            left = f"~{(cfg.duration_s - rec.t_s) / speed:4.0f} s left" if speed > 0 else ""
+        speed = p.t_s / wall if wall > 0 else 0.0
+        if p.t_s < cfg.duration_s:
+            left = f"~{(cfg.duration_s - p.t_s) / speed:4.0f} s left" if speed > 0 else ""
             phase = "demand"
         else:  # how long the drain takes is not known in advance
-            left = f"draining, at most {cfg.duration_s + cfg.max_drain_s - rec.t_s:5.0f} simulated s more"
+            left = f"draining, at most {cfg.duration_s + cfg.max_drain_s - p.t_s:5.0f} simulated s more"
             phase = "drain"
         self.stream.write(
-            f"\r  t = {rec.t_s:7.1f} s ({phase})  on road {rec.on_road:4d}  arrived {len(rec.vehicles):5d}"
-            f"  exited {exited:5d}  {speed:6.0f}× real time  {left}   "
+            f"\r  t = {p.t_s:7.1f} s ({phase})  on road {p.on_road:4d}  arrived {p.arrived:5d}"
+            f"  exited {p.exited:5d}  {speed:6.0f}× real time  {left}   "
         )
         self.stream.flush()
 

@@ -156,10 +156,10 @@ def run_cell(job: tuple[dict, str, bool]) -> dict:
     partial = final.with_name(final.name + ".partial")
     try:
         t0 = time.monotonic()
-        rec = run_inprocess(RunConfig.from_dict(config_dict), keep_trace=keep_trace, run_id="sweep")
-        summary = build_summary(rec, wall_s=time.monotonic() - t0, transport="inprocess")
+        result = run_inprocess(RunConfig.from_dict(config_dict), keep_trace=keep_trace, run_id="sweep")
+        summary = build_summary(result, wall_s=time.monotonic() - t0, transport="inprocess")
         shutil.rmtree(partial, ignore_errors=True)
-        write_outputs(partial, rec, summary)
+        write_outputs(partial, result, summary)
         os.replace(partial, final)
         return {"summary": summary}
     except Exception as exc:  # reported by the parent, which goes on with the other cells

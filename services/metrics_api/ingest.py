@@ -1,22 +1,22 @@
-"""From a recorder (live or finished) to the rows the store keeps."""
+"""From a run's :class:`~shared.results.result.RunResult` (live or finished) to the rows the store keeps."""
 
 from __future__ import annotations
 
 from shared.results.metrics import breakdown, timeline
 from shared.results.outputs import build_summary
-from shared.results.recording import Recorder
+from shared.results.result import RunResult
 
 from .store import Store
 
 
-def message_rows(rec: Recorder) -> list[tuple[str, str, int, int, int | None]]:
-    rows = [("v2x", k, c.messages, c.bytes, c.receivers) for k, c in sorted(rec.v2x.items())]
-    rows.append(("sensing", "state", rec.sensing.messages, rec.sensing.bytes, None))
-    rows += [("transport", k, c.messages, c.bytes, None) for k, c in sorted(rec.transport.items())]
+def message_rows(result: RunResult) -> list[tuple[str, str, int, int, int | None]]:
+    rows = [("v2x", k, c.messages, c.bytes, c.receivers) for k, c in sorted(result.v2x.items())]
+    rows.append(("sensing", "state", result.sensing.messages, result.sensing.bytes, None))
+    rows += [("transport", k, c.messages, c.bytes, None) for k, c in sorted(result.transport.items())]
     return rows
 
 
-def vehicle_rows(rec: Recorder) -> list[tuple]:
+def vehicle_rows(result: RunResult) -> list[tuple]:
     return [
         (
             r.vehicle_id,
@@ -29,44 +29,43 @@ def vehicle_rows(rec: Recorder) -> list[tuple]:
             r.free_flow_s,
             r.delay_s,
         )
-        for r in sorted(rec.vehicles.values(), key=lambda r: r.vehicle_id)
+        for r in sorted(result.vehicles.values(), key=lambda r: r.vehicle_id)
     ]
 
 
-def detailed_metrics(rec: Recorder) -> dict:
-    cfg = rec.config
-    end_s = (rec.end.last_tick if rec.end else rec.last_tick) * cfg.model.dt_s
-    drained = bool(rec.end and rec.end.drained)
-    rows = list(rec.vehicles.values())
+def detailed_metrics(result: RunResult) -> dict:
+    cfg = result.config
+    end_s = (result.end.last_tick if result.end else result.last_tick) * cfg.model.dt_s
+    drained = bool(result.end and result.end.drained)
+    rows = list(result.vehicles.values())
     return {
-        "t_s": rec.t_s,
+        "t_s": result.t_s,
         "by_lane": breakdown(rows, cfg.duration_s, end_s, drained, lambda r: r.lane_in),
         "by_movement": breakdown(rows, cfg.duration_s, end_s, drained, lambda r: r.movement),
         "per_minute": timeline(rows, end_s),
-        "checks": rec.checks(),
+        "checks": result.checks,
     }
 
 
-def save_recorder(
+def save_result(
     store: Store,
-    run_id: str,
-    rec: Recorder,
+    result: RunResult,
     source: str,
     wall_s: float | None = None,
     transport: str = "",
     summary: dict | None = None,
 ) -> None:
-    """Store a run: finished (with its summary) once the recorder has seen its end, else live."""
-    finished = rec.done
+    """Store a run under its run id: finished (with its summary) once it has ended, else live."""
+    finished = result.done
     if finished and summary is None:
-        summary = build_summary(rec, wall_s=wall_s, transport=transport)
+        summary = build_summary(result, wall_s=wall_s, transport=transport)
     store.save(
-        run_id,
+        result.run_id,
         "finished" if finished else "running",
         source,
-        rec.config.to_dict(),
+        result.config.to_dict(),
         summary if finished else None,
-        detailed_metrics(rec),
-        message_rows(rec),
-        vehicle_rows(rec),
+        detailed_metrics(result),
+        message_rows(result),
+        vehicle_rows(result),
     )

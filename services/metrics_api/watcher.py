@@ -20,7 +20,7 @@ from shared.protocol import topics
 from shared.protocol.messages import RunInfo, decode_or_log
 from shared.results.recording import Recorder
 
-from .ingest import detailed_metrics, save_recorder
+from .ingest import detailed_metrics, save_result
 from .store import Store
 
 log = logging.getLogger("rowsim.metrics_api")
@@ -87,13 +87,13 @@ class Watcher:
         now = time.monotonic()
         if rec.done:
             if rec.settled or now - self._saved.get(run_id, now) > 5.0:
-                save_recorder(self.store, run_id, rec, source="watched", transport="zenoh")
+                save_result(self.store, rec.result(), source="watched", transport="zenoh")
                 del self.recorders[run_id]
                 self._saved.pop(run_id, None)
             return
         if now - self._saved.get(run_id, 0.0) >= self.save_every_s:
             self._saved[run_id] = now
-            save_recorder(self.store, run_id, rec, source="watched", transport="zenoh")
+            save_result(self.store, rec.result(), source="watched", transport="zenoh")
 
     def serve(self) -> None:
         """Receive until :attr:`stopped` is set (run it in a thread beside the web server)."""
@@ -112,7 +112,7 @@ class Watcher:
             rec = self.recorders.get(run_id)
             if rec is None:
                 return None
-            return {"run_id": run_id, "status": "running", **detailed_metrics(rec)}
+            return {"run_id": run_id, "status": "running", **detailed_metrics(rec.result())}
 
     def counters(self) -> dict[str, int]:
         with self._lock:

@@ -1,4 +1,5 @@
-"""A run's result files: ``summary.json``, ``vehicles.csv`` and ``trace.csv``."""
+"""A run's result files: ``summary.json``, ``vehicles.csv`` and ``trace.csv``, from its
+:class:`~shared.results.result.RunResult` (``rec`` below: the record of the run)."""
 
 from __future__ import annotations
 
@@ -9,8 +10,9 @@ from pathlib import Path as FsPath
 
 import numpy as np
 
+from shared.model.geometry import World
 from shared.results.metrics import per_vehicle, summarize_vehicles
-from shared.results.recording import Recorder
+from shared.results.result import RunResult
 from shared.strategies import REGISTRY
 
 VEHICLE_COLUMNS = [
@@ -31,7 +33,7 @@ def _fmt(x: float | None, digits: int = 6) -> str:
     return "" if x is None else f"{x:.{digits}f}"
 
 
-def build_summary(rec: Recorder, wall_s: float | None = None, transport: str = "") -> dict:
+def build_summary(rec: RunResult, wall_s: float | None = None, transport: str = "") -> dict:
     """The figures of a finished run (SPEC §7), keyed as documented in the README."""
     cfg = rec.config
     if rec.end is None:
@@ -49,7 +51,7 @@ def build_summary(rec: Recorder, wall_s: float | None = None, transport: str = "
         "duration_s": cfg.duration_s,
         **traffic,
         "end_s": round(end_s, 6),
-        "safe": rec.safety.verdict(),
+        "safe": rec.safety,
         # each strategy's counted junction-entry notes (every summary has every strategy's keys)
         **{key: rec.notes.get(note, 0) for key, note in REGISTRY.counts().items()},
         "v2x": {k: c.to_dict() for k, c in sorted(rec.v2x.items())},
@@ -61,7 +63,7 @@ def build_summary(rec: Recorder, wall_s: float | None = None, transport: str = "
         # wire-level frames and ticks: these depend on the number of agent processes
         "transport_messages": {k: c.to_dict(with_receivers=False) for k, c in sorted(rec.transport.items())},
         "malformed_messages": rec.malformed,
-        "checks": rec.checks(),
+        "checks": rec.checks,
         "agents": cfg.agents,
         "transport": transport,
         "wall_s": None if wall_s is None else round(wall_s, 3),
@@ -69,7 +71,7 @@ def build_summary(rec: Recorder, wall_s: float | None = None, transport: str = "
     }
 
 
-def write_vehicles(path: FsPath, rec: Recorder) -> None:
+def write_vehicles(path: FsPath, rec: RunResult) -> None:
     with open(path, "w", newline="") as f:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(VEHICLE_COLUMNS)
@@ -89,16 +91,17 @@ def write_vehicles(path: FsPath, rec: Recorder) -> None:
             )
 
 
-def write_trace(path: FsPath, rec: Recorder) -> None:
+def write_trace(path: FsPath, rec: RunResult) -> None:
     """Body-centre pose of every vehicle on the road at every tick (SPEC §1 coordinates)."""
-    rows = rec.trace
+    rows = rec.trace or ()
+    paths = World(rec.config.model).paths
     n = len(rows)
     x, y, h = np.empty(n), np.empty(n), np.empty(n)
     groups: dict[tuple[int, str], list[int]] = defaultdict(list)
     for i, r in enumerate(rows):
         groups[(r.lane_in, r.movement)].append(i)
     for key, idx in groups.items():
-        gx, gy, gh = rec.world.paths[key].body_pose([rows[i].s_m for i in idx])
+        gx, gy, gh = paths[key].body_pose([rows[i].s_m for i in idx])
         x[idx], y[idx], h[idx] = gx, gy, gh
     with open(path, "w", newline="") as f:
         w = csv.writer(f, lineterminator="\n")
@@ -117,12 +120,12 @@ def write_trace(path: FsPath, rec: Recorder) -> None:
             )
 
 
-def write_outputs(out_dir: FsPath, rec: Recorder, summary: dict) -> None:
+def write_outputs(out_dir: FsPath, rec: RunResult, summary: dict) -> None:
     out_dir = FsPath(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     with open(out_dir / "summary.json", "w") as f:
         json.dump(summary, f, indent=2, sort_keys=False)
         f.write("\n")
     write_vehicles(out_dir / "vehicles.csv", rec)
-    if rec.keep_trace:
+    if rec.trace is not None:
         write_trace(out_dir / "trace.csv", rec)

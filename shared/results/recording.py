@@ -15,9 +15,9 @@ simulation control for the clock; the recorder does not subscribe to them.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from collections import defaultdict
-from dataclasses import dataclass
 
 import msgpack
 
@@ -27,41 +27,12 @@ from shared.model.geometry import World
 from shared.protocol.messages import V2X, End, Frame, RunInfo, Takeover, Tick, decode_or_log
 from shared.protocol.topics import Topics
 from shared.results.metrics import VehicleRow
+from shared.results.result import Count, RunProgress, RunResult, TraceRow
 from shared.results.safety import SafetyChecker
 
 log = logging.getLogger("rowsim.recorder")
 
 packb = msgpack.Packer(use_bin_type=True).pack
-
-
-@dataclass
-class Count:
-    messages: int = 0
-    bytes: int = 0
-    receivers: int = 0
-
-    def add(self, size: int, receivers: int = 0) -> None:
-        """One more message of ``size`` bytes, reaching ``receivers`` vehicles."""
-        self.messages += 1
-        self.bytes += size
-        self.receivers += receivers
-
-    def to_dict(self, with_receivers: bool = True) -> dict:
-        d = {"messages": self.messages, "bytes": self.bytes}
-        if with_receivers:
-            d["receivers"] = self.receivers
-        return d
-
-
-@dataclass
-class TraceRow:
-    t_s: float
-    vehicle_id: int
-    lane_in: int
-    movement: str
-    s_m: float
-    speed_mps: float
-    accel_mps2: float
 
 
 class Recorder:
@@ -93,6 +64,31 @@ class Recorder:
         self.v2x_duplicates = 0
         self.takeovers: list[Takeover] = []
         self._ckpt_prefix = self.topics.checkpoints + "/"
+
+    def result(self) -> RunResult:
+        """What the run produced so far, as a value (copies: recording on does not change it)."""
+        return RunResult(
+            run_id=self.topics.run_id,
+            config=self.config,
+            vehicles={k: dataclasses.replace(r) for k, r in self.vehicles.items()},
+            v2x={k: dataclasses.replace(c) for k, c in self.v2x.items()},
+            sensing=dataclasses.replace(self.sensing),
+            transport={k: dataclasses.replace(c) for k, c in self.transport.items()},
+            malformed=self.malformed,
+            notes=dict(self.notes),
+            safety=self.safety.verdict(),
+            checks=self.checks(),
+            end=self.end,
+            last_tick=self.last_tick,
+            on_road=self.on_road,
+            failed_hosts=tuple(self.failed_hosts),
+            trace=tuple(self.trace) if self.keep_trace else None,
+        )
+
+    def progress(self) -> RunProgress:
+        """The figures of a progress line, without copying anything."""
+        exited = sum(1 for r in self.vehicles.values() if r.exit_s is not None)
+        return RunProgress(self.t_s, self.on_road, len(self.vehicles), exited)
 
     @property
     def failed_hosts(self) -> list[str]:

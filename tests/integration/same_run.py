@@ -45,13 +45,13 @@ def inprocess_views(config, run_id: str) -> dict:
 
     from rowsim.inprocess import run_inprocess
     from services.metrics_api.app import create_app
-    from services.metrics_api.ingest import save_recorder
+    from services.metrics_api.ingest import save_result
     from services.metrics_api.store import Store
 
     rec = run_inprocess(config, run_id=run_id)
     store = Store(":memory:")
     try:
-        save_recorder(store, run_id, rec, source="watched", transport="inprocess")
+        save_result(store, rec, source="watched", transport="inprocess")
         with TestClient(create_app(store)) as client:
             return rest_views(lambda path: client.get(f"/api/v1{path}").raise_for_status().json(), run_id)
     finally:

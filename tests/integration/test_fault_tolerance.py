@@ -55,7 +55,7 @@ def test_sigkill_of_one_of_three_agent_processes(tmp_path, strategy, rate):
 
     rec = run_distributed(cfg, keep_trace=True, watch=watch, stall_timeout_s=120)
     assert killed and rec.end.last_tick > killed[0] + 10, "the kill did not happen mid-run"
-    assert rec.failed_hosts == ["agent-1"]
+    assert rec.failed_hosts == ("agent-1",)
     assert_same(outputs(tmp_path, "killed", rec, "zenoh"), ref)
 
 
@@ -86,7 +86,7 @@ def test_sigstop_of_one_agent_process(tmp_path, resume):
         stall_timeout_s=120,
     )
     assert "stopped" in events and rec.end.last_tick > events["stopped"] + 10
-    assert rec.failed_hosts == ["agent-2"]
+    assert rec.failed_hosts == ("agent-2",)
     if resume:
         assert "continued" in events
         assert procs["agent-2"].returncode == 0  # woken, it saw it had been declared failed and left

@@ -23,7 +23,7 @@ SEEDS = [1, 2, 3]
 def test_strategy_is_safe(strategy, rate, seed):
     cfg = RunConfig(strategy=strategy, rate_veh_per_lane_h=rate, duration_s=240, seed=seed, agents=1, max_drain_s=60)
     rec = run_inprocess(cfg)
-    verdict = rec.safety.verdict()
+    verdict = rec.safety
     assert verdict["safe"], verdict
     assert verdict["ticks_checked"] == rec.end.last_tick
     assert sum(1 for r in rec.vehicles.values() if r.exit_s is not None) > 0
@@ -36,7 +36,7 @@ def test_mcts_is_safe(rate, seed):
     runs of docs/results.md are checked the same way."""
     cfg = RunConfig(strategy="mcts", rate_veh_per_lane_h=rate, duration_s=120, seed=seed, agents=1, max_drain_s=60)
     rec = run_inprocess(cfg)
-    verdict = rec.safety.verdict()
+    verdict = rec.safety
     assert verdict["safe"], verdict
     assert verdict["ticks_checked"] == rec.end.last_tick
     assert sum(1 for r in rec.vehicles.values() if r.exit_s is not None) > 0
@@ -48,4 +48,4 @@ def test_mcts_is_safe(rate, seed):
 def test_safe_over_zenoh_at_high_demand(strategy):
     cfg = RunConfig(strategy=strategy, rate_veh_per_lane_h=800, duration_s=180, seed=4, agents=2, max_drain_s=0)
     rec = run_distributed(cfg)
-    assert rec.safety.verdict()["safe"], rec.safety.verdict()
+    assert rec.safety["safe"], rec.safety

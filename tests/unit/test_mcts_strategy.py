@@ -36,7 +36,7 @@ def play(config: RunConfig | None = None):
 
 def test_rounds_on_the_bus():
     rec, log = play()
-    assert rec.safety.safe
+    assert rec.safe
     assert {m.kind for m in log} == {STATE_SHARE, PLAN}
     period = round(M.replan_period_s / P.dt_s)
     shares = [m for m in log if m.kind == STATE_SHARE]

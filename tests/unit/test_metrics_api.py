@@ -7,7 +7,7 @@ from fastapi.testclient import TestClient
 
 from rowsim.inprocess import run_inprocess
 from services.metrics_api.app import create_app
-from services.metrics_api.ingest import save_recorder
+from services.metrics_api.ingest import save_result
 from services.metrics_api.store import Store
 from shared.config import RunConfig
 from shared.results.outputs import build_summary
@@ -27,8 +27,8 @@ def runs():
 def db(tmp_path, runs):
     path = tmp_path / "runs.sqlite"
     store = Store(path)
-    for name, (rec, summary) in runs.items():
-        save_recorder(store, name, rec, source="rowsim-run", summary=summary)
+    for rec, summary in runs.values():
+        save_result(store, rec, source="rowsim-run", summary=summary)
     store.close()
     return path
 

@@ -24,7 +24,7 @@ def play(strategy):
 
     cfg = RunConfig(strategy=strategy, rate_veh_per_lane_h=0, duration_s=60, agents=1)
     rec = run_inprocess(cfg, arrivals=SCENE, tap=tap)
-    assert rec.safety.safe
+    assert rec.safe
     order = [r.vehicle_id for r in sorted(rec.vehicles.values(), key=lambda r: r.enter_junction_s)]
     return rec, order, sorted(log)
 

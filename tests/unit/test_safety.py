@@ -70,11 +70,11 @@ def test_planted_collision_in_a_full_run_is_caught(monkeypatch):
     )
     cfg = RunConfig(strategy="reckless", rate_veh_per_lane_h=600, duration_s=120, seed=3, agents=1, max_drain_s=60)
     rec = run_inprocess(cfg)
-    verdict = rec.safety.verdict()
+    verdict = rec.safety
     assert not verdict["safe"]
     assert verdict["violations"].get("collision", 0) > 0
     # the same demand under RSS is clean
     rss = run_inprocess(
         RunConfig(strategy="rss", rate_veh_per_lane_h=600, duration_s=120, seed=3, agents=1, max_drain_s=60)
     )
-    assert rss.safety.safe
+    assert rss.safe

@@ -101,8 +101,9 @@ class Harness:
 def finish(h: Harness, tmp_path, name: str):
     assert h.rec.done, "the run stopped before its end"
     out = tmp_path / name
-    summary = build_summary(h.rec, wall_s=0.0, transport="inprocess")
-    write_outputs(out, h.rec, summary)
+    result = h.rec.result()
+    summary = build_summary(result, wall_s=0.0, transport="inprocess")
+    write_outputs(out, result, summary)
     return out, summary
 
 

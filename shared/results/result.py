@@ -1,0 +1,95 @@
+"""What a run produced, as a value: :class:`RunResult`, made by the recorder
+(:meth:`~shared.results.recording.Recorder.result`) and read by everything that reports a run —
+the result files (``outputs``), the metrics service's store (``ingest``), the CLI — so that none
+of them reaches into the recorder's state.
+
+A result of an unfinished run is a snapshot of the figures so far (``done`` is false); the
+recorder goes on without changing it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import NamedTuple
+
+from shared.config import RunConfig
+from shared.protocol.messages import End
+from shared.results.metrics import VehicleRow
+
+
+@dataclass
+class Count:
+    messages: int = 0
+    bytes: int = 0
+    receivers: int = 0
+
+    def add(self, size: int, receivers: int = 0) -> None:
+        """One more message of ``size`` bytes, reaching ``receivers`` vehicles."""
+        self.messages += 1
+        self.bytes += size
+        self.receivers += receivers
+
+    def to_dict(self, with_receivers: bool = True) -> dict:
+        d = {"messages": self.messages, "bytes": self.bytes}
+        if with_receivers:
+            d["receivers"] = self.receivers
+        return d
+
+
+@dataclass
+class TraceRow:
+    t_s: float
+    vehicle_id: int
+    lane_in: int
+    movement: str
+    s_m: float
+    speed_mps: float
+    accel_mps2: float
+
+
+class RunProgress(NamedTuple):
+    """The few figures a progress line shows, cheap to take after every tick."""
+
+    t_s: float  # simulated time processed so far
+    on_road: int
+    arrived: int
+    exited: int
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """The figures of one run as the recorder saw them on the wire (copies, never live views)."""
+
+    run_id: str
+    config: RunConfig
+    vehicles: Mapping[int, VehicleRow]  # by id, in the order vehicles arrived
+    v2x: Mapping[str, Count]  # by kind: messages, bytes, receivers
+    sensing: Count  # one per vehicle state in a frame, with its encoded bytes
+    transport: Mapping[str, Count]  # info, tick, frame, takeover, end: depend on the process layout
+    malformed: int  # payloads that did not decode, dropped
+    notes: Mapping[str, int]  # junction entries by their note (tie-break, deadlock break, …)
+    safety: dict  # the safety checker's verdict: safe, ticks_checked, violations, first_violations
+    checks: dict  # cross-checks against the agents' own reports (Recorder.checks)
+    end: End | None  # the clock's End, once it has been seen
+    last_tick: int  # last tick fully processed
+    on_road: int  # vehicles in the last processed tick's frames
+    failed_hosts: tuple[str, ...]  # agent processes the clock declared failed, in order
+    trace: tuple[TraceRow, ...] | None  # every vehicle's state at every tick; None unless kept
+
+    @property
+    def done(self) -> bool:
+        """The run has ended and its last tick has been processed."""
+        return self.end is not None and self.last_tick >= self.end.last_tick
+
+    @property
+    def safe(self) -> bool:
+        return self.safety["safe"]
+
+    @property
+    def t_s(self) -> float:
+        return self.last_tick * self.config.model.dt_s
+
+    @property
+    def v2x_observed(self) -> int:
+        return sum(c.messages for c in self.v2x.values())
