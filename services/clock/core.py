@@ -120,19 +120,7 @@ class ClockCore:
 
     def handle(self, d: Delivery) -> None:
         if isinstance(d, Liveliness):
-            host = Topics.leaf(d.topic)
-            if host in self.failed:
-                return
-            (self.alive.add if d.alive else self.alive.discard)(host)
-            if self.tick is None:
-                if len(self.alive) >= self.expect_hosts:
-                    self.members = set(self.alive)
-                    self.bus.publish(
-                        self.topics.info, encode(RunInfo(json.dumps(self.config.to_dict()), self.expect_hosts))
-                    )
-                    self._send_tick(1, [], 0)
-            elif not d.alive and not self.done and host in self.members:
-                self._fail(host, "its liveliness token vanished")
+            self._liveliness(d)
             return
         msg = decode_or_log(d.payload, d.topic, log)
         if msg is None:
@@ -156,6 +144,22 @@ class ClockCore:
             return
         if self._complete():
             self._finish_tick()
+
+    def _liveliness(self, d: Liveliness) -> None:
+        """An agent process appeared (the run starts once enough have) or vanished (it failed)."""
+        host = Topics.leaf(d.topic)
+        if host in self.failed:
+            return
+        (self.alive.add if d.alive else self.alive.discard)(host)
+        if self.tick is None:
+            if len(self.alive) >= self.expect_hosts:
+                self.members = set(self.alive)
+                self.bus.publish(
+                    self.topics.info, encode(RunInfo(json.dumps(self.config.to_dict()), self.expect_hosts))
+                )
+                self._send_tick(1, [], 0)
+        elif not d.alive and not self.done and host in self.members:
+            self._fail(host, "its liveliness token vanished")
 
     def _part_done(self, part: str) -> bool:
         return part in self.frames and (not self.checkpoints or part in self.ckpts)

@@ -20,6 +20,7 @@ Channels (see ``topics``):
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -228,8 +229,17 @@ def _bytes(x, what: str) -> bytes:
     return x
 
 
-def decode(payload: bytes) -> Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover:
+Message = Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover
+
+
+def decode(payload: bytes) -> Message:
     """Message from bytes; raises :class:`MessageError` on anything that is not one."""
+    cls, fields = _envelope(payload)
+    return _DECODERS[cls](*fields)
+
+
+def _envelope(payload: bytes) -> tuple[type, list]:
+    """The message type and its raw fields, as many as the type has."""
     try:
         obj = msgpack.unpackb(payload, raw=False, use_list=False, strict_map_key=True)
     except Exception as exc:  # msgpack raises several unrelated types
@@ -244,58 +254,79 @@ def decode(payload: bytes) -> Tick | Frame | V2X | End | RunInfo | Checkpoint | 
         raise MessageError(f"unknown message type code {code!r}")
     if len(fields) != len(cls.__dataclass_fields__):
         raise MessageError(f"{cls.__name__} needs {len(cls.__dataclass_fields__)} fields, got {len(fields)}")
-    if cls is Tick:
-        tick, t, hosts, arrivals, spawns, ef, ev = fields
-        return Tick(
-            _int(tick, "tick"),
-            _num(t, "t_s"),
-            tuple(_str(h, "host") for h in _seq(hosts, "hosts")),
-            tuple(_arrival(a) for a in _seq(arrivals, "arrivals")),
-            tuple(_spawn(s) for s in _seq(spawns, "spawns")),
-            _int(ef, "expect_frames"),
-            _int(ev, "expect_v2x"),
-        )
-    if cls is Frame:
-        tick, host, records, events, sent = fields
-        return Frame(
-            _int(tick, "tick"),
-            _str(host, "host"),
-            tuple(_record(r) for r in _seq(records, "records")),
-            tuple(_event(e) for e in _seq(events, "events")),
-            _int(sent, "v2x_sent"),
-        )
-    if cls is V2X:
-        kind, tick, sender, receivers, seq, body = fields
-        return V2X(
-            _str(kind, "kind"),
-            _int(tick, "tick"),
-            _int(sender, "sender"),
-            tuple(_int(r, "receiver") for r in _seq(receivers, "receivers")),
-            _int(seq, "seq"),
-            _seq(body, "body"),
-        )
-    if cls is Checkpoint:
-        tick, host, sender, agents = fields
-        return Checkpoint(_int(tick, "tick"), _str(host, "host"), _str(sender, "sender"), _bytes(agents, "agents"))
-    if cls is Takeover:
-        tick, host, failed, adopter, agents = fields
-        return Takeover(
-            _int(tick, "tick"),
-            _str(host, "host"),
-            _str(failed, "failed"),
-            _str(adopter, "adopter"),
-            tuple(_bytes(a, "agents") for a in _seq(agents, "agents")),
-        )
-    if cls is RunInfo:
-        cfg, n = fields
-        return RunInfo(_str(cfg, "config_json"), _int(n, "expect_hosts"))
-    last, drained, queued = fields
+    return cls, fields
+
+
+def _tick(tick, t, hosts, arrivals, spawns, ef, ev) -> Tick:
+    return Tick(
+        _int(tick, "tick"),
+        _num(t, "t_s"),
+        tuple(_str(h, "host") for h in _seq(hosts, "hosts")),
+        tuple(_arrival(a) for a in _seq(arrivals, "arrivals")),
+        tuple(_spawn(s) for s in _seq(spawns, "spawns")),
+        _int(ef, "expect_frames"),
+        _int(ev, "expect_v2x"),
+    )
+
+
+def _frame(tick, host, records, events, sent) -> Frame:
+    return Frame(
+        _int(tick, "tick"),
+        _str(host, "host"),
+        tuple(_record(r) for r in _seq(records, "records")),
+        tuple(_event(e) for e in _seq(events, "events")),
+        _int(sent, "v2x_sent"),
+    )
+
+
+def _v2x(kind, tick, sender, receivers, seq, body) -> V2X:
+    return V2X(
+        _str(kind, "kind"),
+        _int(tick, "tick"),
+        _int(sender, "sender"),
+        tuple(_int(r, "receiver") for r in _seq(receivers, "receivers")),
+        _int(seq, "seq"),
+        _seq(body, "body"),
+    )
+
+
+def _checkpoint(tick, host, sender, agents) -> Checkpoint:
+    return Checkpoint(_int(tick, "tick"), _str(host, "host"), _str(sender, "sender"), _bytes(agents, "agents"))
+
+
+def _takeover(tick, host, failed, adopter, agents) -> Takeover:
+    return Takeover(
+        _int(tick, "tick"),
+        _str(host, "host"),
+        _str(failed, "failed"),
+        _str(adopter, "adopter"),
+        tuple(_bytes(a, "agents") for a in _seq(agents, "agents")),
+    )
+
+
+def _run_info(cfg, n) -> RunInfo:
+    return RunInfo(_str(cfg, "config_json"), _int(n, "expect_hosts"))
+
+
+def _end(last, drained, queued) -> End:
     if not isinstance(drained, bool):
         raise MessageError(f"drained must be a boolean, got {drained!r}")
     return End(_int(last, "last_tick"), drained, tuple(_int(q, "queued vehicle") for q in _seq(queued, "queued")))
 
 
-def decode_or_log(payload: bytes, topic: str, log) -> Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover | None:
+#: Each message type's decoder, called with the type's fields in order (the envelope counted them).
+_DECODERS: dict[type, Callable[..., Message]] = {
+    Tick: _tick,
+    Frame: _frame,
+    V2X: _v2x,
+    Checkpoint: _checkpoint,
+    Takeover: _takeover,
+    RunInfo: _run_info,
+    End: _end,
+}
+
+
+def decode_or_log(payload: bytes, topic: str, log) -> Message | None:
     """:func:`decode`, or None after logging why the payload on ``topic`` is not a message."""
     try:
         return decode(payload)

@@ -6,14 +6,17 @@ import pytest
 from shared.model.records import VehicleEvent, VehicleRecord
 from shared.protocol import topics
 from shared.protocol.messages import (
+    _TYPES,
     SCHEMA_VERSION,
     V2X,
     ArrivalInfo,
+    Checkpoint,
     End,
     Frame,
     MessageError,
     RunInfo,
     Spawn,
+    Takeover,
     Tick,
     decode,
     encode,
@@ -40,7 +43,13 @@ SAMPLES = [
     V2X("intent", 9, 4, (1, 2, 3), 0, ("L", 12.0)),
     End(12000, False, (5, 6)),
     RunInfo('{"strategy": "rss"}', 2),
+    Checkpoint(3, "agent-1", "agent-0", b"\x01\x02"),
+    Takeover(3, "agent-1", "agent-1", "agent-0", (b"\x01", b"")),
 ]
+
+
+def test_the_samples_cover_every_message_type():
+    assert {type(m) for m in SAMPLES} == set(_TYPES.values())
 
 
 @pytest.mark.parametrize("msg", SAMPLES, ids=lambda m: type(m).__name__)
