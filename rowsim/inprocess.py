@@ -6,7 +6,7 @@ from collections.abc import Callable
 
 from services.clock.core import ClockCore
 from services.vehicle_agent.host import AgentHost
-from shared.bus import Delivery, MemoryNetwork
+from shared.bus import Delivery, MemoryBus, MemoryNetwork
 from shared.config import RunConfig
 from shared.model.demand import Arrival
 from shared.results.recording import Recorder
@@ -47,14 +47,19 @@ def run_inprocess(
             tap(d)
         rec.handle(d)
 
-    handlers = {clock_bus: clock.handle, rec_bus: record}
+    handlers: dict[MemoryBus, Callable[[Delivery], None]] = {clock_bus: clock.handle, rec_bus: record}
     for hid in host_ids(config.agents):
         bus = net.bus()
         host = AgentHost(config, bus, run_id, hid, checkpoints=False)
         host.start()
         handlers[bus] = host.handle
     bar = Progress(rec, enabled=progress)
-    net.pump(handlers, done=lambda: (bar.update(), rec.done)[1])
+
+    def done() -> bool:
+        bar.update()
+        return rec.done
+
+    net.pump(handlers, done=done)
     bar.close()
     if not rec.done:
         raise RuntimeError(

@@ -43,7 +43,7 @@ def main(port: int, db: str, connect: str | None, host: str = "127.0.0.1", log_l
         except Stopped:
             pass
     finally:
-        if watcher is not None:
+        if watcher is not None and thread is not None:
             watcher.stopped.set()
             thread.join(timeout=5)
         if bus is not None:

@@ -3,7 +3,7 @@ a function, so that a test can replace any of them with ``app.dependency_overrid
 
 from __future__ import annotations
 
-from typing import Annotated, Protocol
+from typing import Annotated, Any, Protocol
 
 from fastapi import Depends, HTTPException, Path, Request
 
@@ -42,7 +42,7 @@ StreamIntervalDep = Annotated[float, Depends(get_stream_interval)]
 RunId = Annotated[str, Path(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.-]+$")]
 
 #: The 404 of every route that names a run.
-UNKNOWN_RUN = {404: {"description": "unknown run"}}
+UNKNOWN_RUN: dict[int | str, dict[str, Any]] = {404: {"description": "unknown run"}}
 
 
 def load_run(store: Store, run_id: str) -> dict:

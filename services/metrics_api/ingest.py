@@ -8,9 +8,11 @@ from shared.results.result import RunResult
 
 from .store import Store
 
+MessageRow = tuple[str, str, int, int, int | None]  # channel, kind, messages, bytes, receivers
 
-def message_rows(result: RunResult) -> list[tuple[str, str, int, int, int | None]]:
-    rows = [("v2x", k, c.messages, c.bytes, c.receivers) for k, c in sorted(result.v2x.items())]
+
+def message_rows(result: RunResult) -> list[MessageRow]:
+    rows: list[MessageRow] = [("v2x", k, c.messages, c.bytes, c.receivers) for k, c in sorted(result.v2x.items())]
     rows.append(("sensing", "state", result.sensing.messages, result.sensing.bytes, None))
     rows += [("transport", k, c.messages, c.bytes, None) for k, c in sorted(result.transport.items())]
     return rows
