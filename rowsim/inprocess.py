@@ -10,6 +10,7 @@ from shared.bus import Delivery, MemoryBus, MemoryNetwork
 from shared.config import RunConfig
 from shared.model.demand import Arrival
 from shared.results.recording import Recorder
+from shared.results.result import RunResult
 
 from .progress import Progress
 
@@ -26,8 +27,8 @@ def run_inprocess(
     arrivals: list[Arrival] | None = None,
     tap: Callable[[Delivery], None] | None = None,
     nodes: Sequence[Callable[[MemoryBus], Callable[[Delivery], None]]] = (),
-) -> Recorder:
-    """Play a run with ``config.agents`` agent hosts, all in this process.
+) -> RunResult:
+    """Play a run with ``config.agents`` agent hosts, all in this process; what it produced.
 
     ``arrivals`` replaces the Poisson demand with a hand-built scene; ``tap`` sees every payload
     the recorder receives, in delivery order (used by golden-trace tests to list the messages);
@@ -49,7 +50,7 @@ def run_inprocess(
             tap(d)
         rec.handle(d)
 
-    handlers = {clock_bus: clock.handle, rec_bus: record}
+    handlers: dict[MemoryBus, Callable[[Delivery], None]] = {clock_bus: clock.handle, rec_bus: record}
     for hid in host_ids(config.agents):
         bus = net.bus()
         host = AgentHost(config, bus, run_id, hid, checkpoints=False)
@@ -59,10 +60,15 @@ def run_inprocess(
         bus = net.bus()
         handlers[bus] = make(bus)
     bar = Progress(rec, enabled=progress)
-    net.pump(handlers, done=lambda: (bar.update(), rec.done)[1])
+
+    def done() -> bool:
+        bar.update()
+        return rec.done
+
+    net.pump(handlers, done=done)
     bar.close()
     if not rec.done:
         raise RuntimeError(
             "the in-process run stopped before its end (a node is waiting for a message that never came)"
         )
-    return rec
+    return rec.result()

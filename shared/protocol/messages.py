@@ -19,6 +19,7 @@ Channels (see ``topics``):
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -206,8 +207,17 @@ def _spawn(s) -> Spawn:
     )
 
 
-def decode(payload: bytes) -> Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover:
+Message = Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover
+
+
+def decode(payload: bytes) -> Message:
     """Message from bytes; raises :class:`MessageError` on anything that is not one."""
+    cls, fields = _envelope(payload)
+    return _DECODERS[cls](*fields)
+
+
+def _envelope(payload: bytes) -> tuple[type, list]:
+    """The message type and its raw fields, as many as the type has."""
     try:
         obj = msgpack.unpackb(payload, raw=False, use_list=False, strict_map_key=True)
     except Exception as exc:  # msgpack raises several unrelated types
@@ -222,54 +232,63 @@ def decode(payload: bytes) -> Tick | Frame | V2X | End | RunInfo | Checkpoint | 
         raise MessageError(f"unknown message type code {code!r}")
     if len(fields) != len(cls.__dataclass_fields__):
         raise MessageError(f"{cls.__name__} needs {len(cls.__dataclass_fields__)} fields, got {len(fields)}")
-    if cls is Tick:
-        tick, t, hosts, arrivals, spawns, ef, ev = fields
-        return Tick(
-            f.integer(tick, "tick"),
-            f.number(t, "t_s"),
-            tuple(f.string(h, "host") for h in f.array(hosts, "hosts")),
-            tuple(_arrival(a) for a in f.array(arrivals, "arrivals")),
-            tuple(_spawn(s) for s in f.array(spawns, "spawns")),
-            f.integer(ef, "expect_frames"),
-            f.integer(ev, "expect_v2x"),
-        )
-    if cls is Frame:
-        tick, host, records, events, sent = fields
-        return Frame(
-            f.integer(tick, "tick"),
-            f.string(host, "host"),
-            tuple(_record(r) for r in f.array(records, "records")),
-            tuple(_event(e) for e in f.array(events, "events")),
-            f.integer(sent, "v2x_sent"),
-        )
-    if cls is V2X:
-        kind, tick, sender, receivers, seq, body = fields
-        return V2X(
-            f.string(kind, "kind"),
-            f.integer(tick, "tick"),
-            f.integer(sender, "sender"),
-            tuple(f.integer(r, "receiver") for r in f.array(receivers, "receivers")),
-            f.integer(seq, "seq"),
-            f.array(body, "body"),
-        )
-    if cls is Checkpoint:
-        tick, host, sender, agents = fields
-        return Checkpoint(
-            f.integer(tick, "tick"), f.string(host, "host"), f.string(sender, "sender"), f.binary(agents, "agents")
-        )
-    if cls is Takeover:
-        tick, host, failed, adopter, agents = fields
-        return Takeover(
-            f.integer(tick, "tick"),
-            f.string(host, "host"),
-            f.string(failed, "failed"),
-            f.string(adopter, "adopter"),
-            tuple(f.binary(a, "agents") for a in f.array(agents, "agents")),
-        )
-    if cls is RunInfo:
-        cfg, n = fields
-        return RunInfo(f.string(cfg, "config_json"), f.integer(n, "expect_hosts"))
-    last, drained, queued = fields
+    return cls, fields
+
+
+def _tick(tick, t, hosts, arrivals, spawns, ef, ev) -> Tick:
+    return Tick(
+        f.integer(tick, "tick"),
+        f.number(t, "t_s"),
+        tuple(f.string(h, "host") for h in f.array(hosts, "hosts")),
+        tuple(_arrival(a) for a in f.array(arrivals, "arrivals")),
+        tuple(_spawn(s) for s in f.array(spawns, "spawns")),
+        f.integer(ef, "expect_frames"),
+        f.integer(ev, "expect_v2x"),
+    )
+
+
+def _frame(tick, host, records, events, sent) -> Frame:
+    return Frame(
+        f.integer(tick, "tick"),
+        f.string(host, "host"),
+        tuple(_record(r) for r in f.array(records, "records")),
+        tuple(_event(e) for e in f.array(events, "events")),
+        f.integer(sent, "v2x_sent"),
+    )
+
+
+def _v2x(kind, tick, sender, receivers, seq, body) -> V2X:
+    return V2X(
+        f.string(kind, "kind"),
+        f.integer(tick, "tick"),
+        f.integer(sender, "sender"),
+        tuple(f.integer(r, "receiver") for r in f.array(receivers, "receivers")),
+        f.integer(seq, "seq"),
+        f.array(body, "body"),
+    )
+
+
+def _checkpoint(tick, host, sender, agents) -> Checkpoint:
+    return Checkpoint(
+        f.integer(tick, "tick"), f.string(host, "host"), f.string(sender, "sender"), f.binary(agents, "agents")
+    )
+
+
+def _takeover(tick, host, failed, adopter, agents) -> Takeover:
+    return Takeover(
+        f.integer(tick, "tick"),
+        f.string(host, "host"),
+        f.string(failed, "failed"),
+        f.string(adopter, "adopter"),
+        tuple(f.binary(a, "agents") for a in f.array(agents, "agents")),
+    )
+
+
+def _run_info(cfg, n) -> RunInfo:
+    return RunInfo(f.string(cfg, "config_json"), f.integer(n, "expect_hosts"))
+
+
+def _end(last, drained, queued) -> End:
     if not isinstance(drained, bool):
         raise MessageError(f"drained must be a boolean, got {drained!r}")
     return End(
@@ -277,7 +296,19 @@ def decode(payload: bytes) -> Tick | Frame | V2X | End | RunInfo | Checkpoint | 
     )
 
 
-def decode_or_log(payload: bytes, topic: str, log) -> Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover | None:
+#: Each message type's decoder, called with the type's fields in order (the envelope counted them).
+_DECODERS: dict[type, Callable[..., Message]] = {
+    Tick: _tick,
+    Frame: _frame,
+    V2X: _v2x,
+    Checkpoint: _checkpoint,
+    Takeover: _takeover,
+    RunInfo: _run_info,
+    End: _end,
+}
+
+
+def decode_or_log(payload: bytes, topic: str, log) -> Message | None:
     """:func:`decode`, or None after logging why the payload on ``topic`` is not a message."""
     try:
         return decode(payload)

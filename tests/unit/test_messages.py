@@ -4,15 +4,19 @@ import msgpack
 import pytest
 
 from shared.model.records import VehicleEvent, VehicleRecord
+from shared.protocol import topics
 from shared.protocol.messages import (
+    _TYPES,
     SCHEMA_VERSION,
     V2X,
     ArrivalInfo,
+    Checkpoint,
     End,
     Frame,
     MessageError,
     RunInfo,
     Spawn,
+    Takeover,
     Tick,
     decode,
     encode,
@@ -39,7 +43,13 @@ SAMPLES = [
     V2X("intent", 9, 4, (1, 2, 3), 0, ("L", 12.0)),
     End(12000, False, (5, 6)),
     RunInfo('{"strategy": "rss"}', 2),
+    Checkpoint(3, "agent-1", "agent-0", b"\x01\x02"),
+    Takeover(3, "agent-1", "agent-1", "agent-0", (b"\x01", b"")),
 ]
+
+
+def test_the_samples_cover_every_message_type():
+    assert {type(m) for m in SAMPLES} == set(_TYPES.values())
 
 
 @pytest.mark.parametrize("msg", SAMPLES, ids=lambda m: type(m).__name__)
@@ -82,3 +92,14 @@ def test_topics_reject_bad_run_ids():
     for bad in ("", "a/b", "x*", "$y"):
         with pytest.raises(ValueError):
             Topics(bad)
+
+
+def test_topics_parse_reads_back_every_key_it_builds():
+    t = Topics("run-1")
+    assert t.run_id == "run-1" and t.root == f"{topics.ROOT}/run-1"
+    assert topics.parse(t.info) == ("run-1", topics.INFO, "")
+    assert topics.parse(t.frame("agent-0")) == ("run-1", topics.FRAME, "agent-0")
+    assert topics.parse(t.v2x_of("plan", 7)) == topics.Key("run-1", topics.V2X, "plan/7")
+    assert topics.parse(t.alive_of("h")).channel == topics.ALIVE
+    for other in ("rowsim", "rowsim/run-1", "other/run-1/tick", "rowsim//tick", "rowsim/run-1/", "test/alive/pub"):
+        assert topics.parse(other) is None, other
