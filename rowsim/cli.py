@@ -11,13 +11,11 @@ import argparse
 import dataclasses
 import os
 import sys
-import time
 import uuid
 from pathlib import Path
 
 from shared.config import RunConfig, param_names, parse_param, split_flat
 from shared.model.params import ConfigError
-from shared.results.outputs import build_summary, write_outputs
 from shared.strategies import REGISTRY
 
 EXIT_UNSAFE = 3
@@ -92,25 +90,22 @@ def cmd_run(args: argparse.Namespace) -> int:
         return 2
     trace = args.trace if args.trace is not None else config.duration_s < 600
     out_dir = Path(args.out)
-    progress = not args.quiet
-    t0 = time.monotonic()
+    from .play import play
+    from .sumo import SumoMissing
+
     try:
-        if args.transport == "inprocess":
-            from .inprocess import run_inprocess
-
-            result = run_inprocess(config, keep_trace=trace, progress=progress, run_id=uuid.uuid4().hex[:12])
-        else:
-            from .launcher import run_distributed
-
-            result = run_distributed(config, keep_trace=trace, progress=progress)
+        played = play(config, args.transport, keep_trace=trace, progress=not args.quiet, run_id=uuid.uuid4().hex[:12])
     except KeyboardInterrupt:
         print("rowsim run: interrupted", file=sys.stderr)
         return 130
+    except SumoMissing as exc:  # a SUMO baseline without the optional sumo extra
+        print(f"rowsim run: error: {exc}", file=sys.stderr)
+        return 2
     except Exception as exc:  # a failed run: say what, loudly
         print(f"rowsim run: FAILED: {exc}", file=sys.stderr)
         return 1
-    summary = build_summary(result, wall_s=time.monotonic() - t0, transport=args.transport)
-    write_outputs(out_dir, result, summary)
+    result, summary = played.result, played.summary
+    played.write(out_dir)
     if args.db:
         from services.metrics_api.ingest import save_result
         from services.metrics_api.store import Store
@@ -124,7 +119,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     if not summary["safe"]["safe"]:
         print(
             f"rowsim run: UNSAFE RUN — the safety invariant was broken: {summary['safe']['violations']}; "
-            f"first: {summary['safe']['first_violations'][:3]}",
+            f"first: {summary['safe']['first_violations'][:3]}"
+            + (" (a finding about SUMO's junction model: docs/sumo.md)" if "sumo" in summary else ""),
             file=sys.stderr,
         )
         return EXIT_UNSAFE
@@ -157,6 +153,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     print(f"rowsim sweep: {result.cells} runs in {out}; {out / 'runs.csv'} (rowsim report {out} plots them)")
     for cell, error in result.failed:
         print(f"rowsim sweep: FAILED run {cell.label()}: {error}", file=sys.stderr)
+    for cell in result.findings:
+        print(
+            f"rowsim sweep: finding: rowsim's checker found violations in the SUMO baseline run {cell.label()} "
+            "(SUMO's junction model; kept in the report, see docs/sumo.md)",
+            file=sys.stderr,
+        )
     if result.unsafe:
         print(
             f"rowsim sweep: UNSAFE RUNS — the safety invariant was broken in {len(result.unsafe)}: "
@@ -198,7 +200,7 @@ def cmd_metrics_api(args: argparse.Namespace) -> int:
 
 
 def cmd_up(args: argparse.Namespace) -> int:
-    from shared.runtime.settings import check_run_id, settings_from_env
+    from shared.runtime.settings import check_run_id, check_stack_strategy, settings_from_env
 
     try:
         env = settings_from_env()  # the ROWSIM_* defaults, each overridden by its option
@@ -217,6 +219,7 @@ def cmd_up(args: argparse.Namespace) -> int:
                 if v is not None
             },
         ).validate()
+        check_stack_strategy("--strategy", config)
         run_id = check_run_id(
             "--run-id", args.run_id or os.environ.get("ROWSIM_RUN_ID") or f"demo-{uuid.uuid4().hex[:8]}"
         )
@@ -272,8 +275,9 @@ def build_parser() -> argparse.ArgumentParser:
     sweep = sub.add_parser("sweep", help="every strategy × rate × seed of a grid, in-process in parallel; resumable")
     sweep.add_argument(
         "--strategies",
-        default=",".join(REGISTRY.names),
-        help=f"comma-separated, from: {', '.join(REGISTRY.names)} (default all)",
+        default=",".join(REGISTRY.played_by("agents")),
+        help=f"comma-separated, from: {', '.join(REGISTRY.names)} (default: every one rowsim's agents play, "
+        f"{', '.join(REGISTRY.played_by('agents'))}; the sumo_* baselines need the sumo extra)",
     )
     sweep.add_argument(
         "--rates",

@@ -52,7 +52,7 @@ def _curve(ax, cells: list[CellFigures], spread, column: str | None, **style) ->
     xs, ss = [x for x, _ in pts], [s for _, s in pts]
     ax.errorbar(xs, [s.mean for s in ss], yerr=[s.sd or 0.0 for s in ss], capsize=3, **style)
     if column:
-        seeds = [(c.rate_veh_per_lane_h, r[column]) for c in cells for r in c.safe_runs if r[column] is not None]
+        seeds = [(c.rate_veh_per_lane_h, r[column]) for c in cells for r in c.averaged_runs if r[column] is not None]
         ax.plot([x for x, _ in seeds], [y for _, y in seeds], ".", color=style.get("color"), alpha=0.3, ms=4)
 
 

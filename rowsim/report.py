@@ -102,6 +102,18 @@ def markdown(sweep_dir: Path, rows: list[dict]) -> str:
         "",
         tables.onset_table(cs),
     ]
+    findings = tables.finding_lines(cs)
+    if findings:
+        out += [
+            "",
+            "## What rowsim's checker found in the SUMO baselines",
+            "",
+            "SUMO's stock junction models do not keep SPEC bodies apart (docs/sumo.md: opposing left turners turn "
+            "together); these runs are kept in every table and figure, as a bound on what SUMO's rules achieve on "
+            "this demand rather than a collision-free baseline.",
+            "",
+            *findings,
+        ]
     floor = tables.floor_table(cs)
     if floor:
         out += [
@@ -139,7 +151,8 @@ def write_report(sweep_dir: Path, out_dir: Path | None = None) -> Written:
     rows = load_runs(sweep_dir)
     out_dir = out_dir or sweep_dir
     out_dir.mkdir(parents=True, exist_ok=True)
-    files = figures.draw_all(tables.cells(rows), out_dir)
+    cs = tables.cells(rows)
+    files = figures.draw_all(cs, out_dir)
     report = out_dir / REPORT_FILE
     report.write_text(markdown(sweep_dir, rows))
-    return Written((*files, report), sum(not r["safe"] for r in rows))
+    return Written((*files, report), sum(len(c.unsafe_runs) for c in cs if not c.baseline))

@@ -21,7 +21,6 @@ import multiprocessing
 import os
 import shutil
 import sys
-import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
@@ -29,11 +28,10 @@ from pathlib import Path
 
 from shared.config import RunConfig
 from shared.model.params import ConfigError
-from shared.results.outputs import build_summary, write_outputs
 from shared.strategies import REGISTRY
 
 from . import runs_csv
-from .inprocess import run_inprocess
+from .play import play
 from .progress import SweepProgress
 
 SETTINGS_FILE = "sweep.json"
@@ -155,13 +153,11 @@ def run_cell(job: tuple[dict, str, bool]) -> dict:
     final = Path(folder)
     partial = final.with_name(final.name + ".partial")
     try:
-        t0 = time.monotonic()
-        result = run_inprocess(RunConfig.from_dict(config_dict), keep_trace=keep_trace, run_id="sweep")
-        summary = build_summary(result, wall_s=time.monotonic() - t0, transport="inprocess")
+        played = play(RunConfig.from_dict(config_dict), "inprocess", keep_trace=keep_trace, run_id="sweep")
         shutil.rmtree(partial, ignore_errors=True)
-        write_outputs(partial, result, summary)
+        played.write(partial)
         os.replace(partial, final)
-        return {"summary": summary}
+        return {"summary": played.summary}
     except Exception as exc:  # reported by the parent, which goes on with the other cells
         return {"error": f"{type(exc).__name__}: {exc}"}
 
@@ -176,6 +172,8 @@ class SweepResult:
     failed: tuple[tuple[Cell, str], ...]
     unsafe: tuple[Cell, ...]
     interrupted: bool = False
+    #: baseline runs (SUMO's) in which rowsim's checker found violations: findings, not failures
+    findings: tuple[Cell, ...] = ()
 
 
 def _differences(asked: dict, found: dict, prefix: str = "") -> list[str]:
@@ -250,6 +248,8 @@ def run_sweep(sweep: Sweep, out_dir: Path, jobs: int | None = None, stream=sys.s
     todo = sorted((c for c in sweep.cells() if c not in done), key=lambda c: -c.rate_veh_per_lane_h)
     bar = SweepProgress(total=len(sweep.cells()), skipped=len(done), workers=min(jobs, len(todo)), stream=stream)
     failed, unsafe, interrupted = [], [c for c in done if not _safe(out_dir / c.folder)], False
+    findings = [c for c in unsafe if _is_baseline(c)]
+    unsafe = [c for c in unsafe if not _is_baseline(c)]
     if todo:
         for c in todo:
             (out_dir / c.folder).parent.mkdir(parents=True, exist_ok=True)
@@ -271,7 +271,7 @@ def run_sweep(sweep: Sweep, out_dir: Path, jobs: int | None = None, stream=sys.s
                     bar.failed(cell.label(), res["error"])
                     return
                 if not res["summary"]["safe"]["safe"]:
-                    unsafe.append(cell)
+                    (findings if _is_baseline(cell) else unsafe).append(cell)
                 bar.finished(cell.label(), res["summary"])
 
             try:
@@ -282,7 +282,7 @@ def run_sweep(sweep: Sweep, out_dir: Path, jobs: int | None = None, stream=sys.s
                 bar.note("interrupted: stopping the worker processes")
                 _terminate_workers(pool)
     write_runs_csv(out_dir, sweep)
-    return SweepResult(len(sweep.cells()), len(done), tuple(failed), tuple(unsafe), interrupted)
+    return SweepResult(len(sweep.cells()), len(done), tuple(failed), tuple(unsafe), interrupted, tuple(findings))
 
 
 def _terminate_workers(pool: ProcessPoolExecutor) -> None:
@@ -295,6 +295,11 @@ def _terminate_workers(pool: ProcessPoolExecutor) -> None:
     pool.shutdown(wait=False, cancel_futures=True)
     for proc in workers:
         proc.terminate()
+
+
+def _is_baseline(cell: Cell) -> bool:
+    """A run that SUMO plays: what rowsim's checker finds in it is a finding about SUMO."""
+    return REGISTRY[cell.strategy].engine != "agents"
 
 
 def _safe(folder: Path) -> bool:

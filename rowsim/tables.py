@@ -2,7 +2,9 @@
 
 Input is rows of ``runs.csv`` (:mod:`rowsim.runs_csv`). Every average is the mean over the seeds
 of a cell with the sample standard deviation between seeds, over the *safe* runs only: a run that
-broke the safety invariant is a failed run (SPEC §8), listed, and never averaged in.
+broke the safety invariant is a failed run (SPEC §8), listed, and never averaged in. A baseline
+that SUMO plays is the exception: what rowsim's checker finds in SUMO's trace is a finding about
+SUMO's junction model, listed as such, and its runs are averaged whatever the checker found.
 """
 
 from __future__ import annotations
@@ -48,6 +50,12 @@ class CellFigures:
     v2x_messages_per_vehicle: Spread
     v2x_bytes_per_vehicle: Spread
     v2x_messages_per_vehicle_by_kind: tuple[tuple[str, float | None], ...]
+    baseline: bool = False  # played by SUMO: averaged over every run, violations are findings
+
+    @property
+    def averaged_runs(self) -> tuple[dict, ...]:
+        """The runs its figures are means over: the safe ones, or every one of a baseline."""
+        return self.runs if self.baseline else self.safe_runs
 
     @property
     def reference(self) -> bool:
@@ -79,7 +87,8 @@ def cells(rows: list[dict]) -> list[CellFigures]:
     out = []
     for (strategy, rate), runs in sorted(groups.items(), key=lambda kv: (order[kv[0][0]], kv[0][1])):
         runs = sorted(runs, key=lambda r: r["seed"])
-        ok = [r for r in runs if r["safe"]]
+        baseline = strategy in REGISTRY and REGISTRY[strategy].engine != "agents"
+        ok = runs if baseline else [r for r in runs if r["safe"]]
 
         def spread(column: str, ok: list[dict] = ok) -> Spread:
             return Spread.of(r[column] for r in ok)
@@ -100,6 +109,7 @@ def cells(rows: list[dict]) -> list[CellFigures]:
                 v2x_messages_per_vehicle_by_kind=tuple(
                     (k, Spread.of(r.get(f"v2x.{k}.messages_per_vehicle", 0.0) for r in ok).mean) for k in ks
                 ),
+                baseline=baseline,
             )
         )
     return out
@@ -178,7 +188,7 @@ def main_table(cs: list[CellFigures]) -> str:
         lb = " (lower bound)" if c.delay_all_is_lower_bound else ""
         ratio = _num(c.throughput_ratio.mean, ".0%")
         lines.append(
-            f"| {c.strategy} | {c.rate_veh_per_lane_h:g} | {len(c.safe_runs)} | {mean_sd(c.delay_exited_s)} | "
+            f"| {c.strategy} | {c.rate_veh_per_lane_h:g} | {len(c.averaged_runs)} | {mean_sd(c.delay_exited_s)} | "
             f"{mean_sd(c.delay_all_s)}{lb} | {_num(c.throughput.mean, '.0f')} / {_num(c.ideal_throughput.mean, '.0f')} "
             f"({ratio}) | {_num(c.v2x_messages_per_vehicle.mean, '.1f')} "
             f"| {_num(c.v2x_bytes_per_vehicle.mean, '.0f')} | "
@@ -269,6 +279,18 @@ def unsafe_lines(cs: list[CellFigures]) -> list[str]:
         f"- {r['strategy']} λ = {r['rate_veh_per_lane_h']:g} seed {r['seed']}: {r['safety_violations']} violations "
         f"(`{r['run_dir']}/summary.json`)"
         for c in cs
+        if not c.baseline
+        for r in c.unsafe_runs
+    ]
+
+
+def finding_lines(cs: list[CellFigures]) -> list[str]:
+    """One line per baseline run (SUMO's) in which rowsim's checker found violations."""
+    return [
+        f"- {r['strategy']} λ = {r['rate_veh_per_lane_h']:g} seed {r['seed']}: {r['safety_violations']} violations "
+        f"(`{r['run_dir']}/summary.json`, `sumo.overlap_pairs` there)"
+        for c in cs
+        if c.baseline
         for r in c.unsafe_runs
     ]
 

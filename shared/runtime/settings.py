@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 from shared.config import RunConfig
 from shared.model.params import ConfigError
+from shared.strategies import REGISTRY
 
 RUN_ID_PATTERN = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")  # a key-expression chunk, and the REST path's pattern
 ENDPOINT_PATTERN = re.compile(r"^(tcp|udp|tls|quic)/[^\s/:]+:\d{1,5}$")
@@ -85,9 +86,21 @@ def run_config_from_env(env: Mapping[str, str] | None = None) -> RunConfig:
         max_drain_s=_parse(env, "ROWSIM_MAX_DRAIN", float, "a number of seconds"),
     )
     try:
-        return cfg.validate()
+        return check_stack_strategy("ROWSIM_STRATEGY", cfg.validate())
     except ConfigError as exc:
         raise ConfigError(f"ROWSIM_* settings: {exc}") from None
+
+
+def check_stack_strategy(name: str, cfg: RunConfig) -> RunConfig:
+    """``cfg``, if the stack (clock and vehicle agents) can play its strategy: SUMO's baselines
+    run with ``rowsim run`` and ``rowsim sweep`` only."""
+    if REGISTRY[cfg.strategy].engine != "agents":
+        agents = ", ".join(REGISTRY.played_by("agents"))
+        raise ConfigError(
+            f"{name}={cfg.strategy!r}: SUMO plays it, not the stack; run it with rowsim run or rowsim sweep "
+            f"(the stack plays {agents})"
+        )
+    return cfg
 
 
 def settings_from_env(env: Mapping[str, str] | None = None) -> Settings:

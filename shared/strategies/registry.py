@@ -52,6 +52,9 @@ class StrategySpec:
     #: overlap by design, so the safety checker reports those apart and the run is never unsafe
     #: for them; everything else it checks still fails the run
     reference: bool = False
+    #: who plays it: "agents" (rowsim's vehicle agents) or "sumo" (SUMO on the same demand,
+    #: ``rowsim.sumo``: an external baseline, whose safety verdict is a finding about it)
+    engine: str = "agents"
     #: V2X kind → its body class (``shared.protocol.bodies.kinds``): what the agent decodes an
     #: inbox with before ``decide``; a message of any other kind is dropped. Empty: no V2X.
     bodies: Mapping[str, type[Body]] = field(default_factory=dict)
@@ -93,6 +96,10 @@ class Registry(MutableMapping[str, StrategySpec]):
     @property
     def names(self) -> tuple[str, ...]:
         return tuple(self._specs)
+
+    def played_by(self, engine: str) -> tuple[str, ...]:
+        """The names of the strategies ``engine`` plays ("agents" or "sumo"), in order."""
+        return tuple(n for n, s in self._specs.items() if s.engine == engine)
 
     def counts(self) -> dict[str, str]:
         """Every summary count of every strategy (summary key → note), in registry order, so that

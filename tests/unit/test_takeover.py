@@ -134,7 +134,7 @@ def test_checkpoints_change_nothing(reference, tmp_path):
     assert summary["transport_messages"] == reference[2]["transport_messages"]  # checkpoints are not counted
 
 
-@pytest.mark.parametrize("strategy", sorted(REGISTRY))
+@pytest.mark.parametrize("strategy", sorted(REGISTRY.played_by("agents")))
 def test_every_strategy_can_be_taken_over(tmp_path, strategy):
     """Every strategy's memory goes into checkpoints (its types registered with
     shared.protocol.statecodec, or the first checkpoint raises) and a takeover changes nothing."""

@@ -1,0 +1,53 @@
+"""One run of any registered strategy, whoever plays it: rowsim's vehicle agents (in-process or
+over Zenoh) or SUMO (a baseline on the same demand). ``rowsim run`` and ``rowsim sweep`` both go
+through :func:`play`, so a run's files and stored figures are the same whichever command made it.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from shared.config import RunConfig
+from shared.results.outputs import build_summary, write_outputs
+from shared.results.result import RunResult
+from shared.strategies import REGISTRY
+
+
+@dataclass(frozen=True)
+class Played:
+    """A finished run: its result, its ``summary.json``, and how to write its folder."""
+
+    result: RunResult
+    summary: dict
+    write: Callable[[Path], None]
+
+
+def play(
+    config: RunConfig,
+    transport: str = "inprocess",
+    keep_trace: bool = False,
+    progress: bool = False,
+    run_id: str = "local",
+) -> Played:
+    """Play ``config``: ``transport`` is "inprocess" or "zenoh" for rowsim's agents (a SUMO baseline
+    ignores it and reports "sumo"). Raises what the run raises (``RunFailed``, ``SumoMissing``, …)."""
+    t0 = time.monotonic()
+    if REGISTRY[config.strategy].engine == "sumo":
+        from .sumo import baseline
+
+        result, run = baseline.play(config, keep_trace=keep_trace, run_id=run_id)
+        summary = baseline.summary(result, run, wall_s=time.monotonic() - t0)
+        return Played(result, summary, lambda out: baseline.write(out, result, run, summary))
+    if transport == "inprocess":
+        from .inprocess import run_inprocess
+
+        result = run_inprocess(config, keep_trace=keep_trace, progress=progress, run_id=run_id)
+    else:
+        from .launcher import run_distributed
+
+        result = run_distributed(config, keep_trace=keep_trace, progress=progress)
+    summary = build_summary(result, wall_s=time.monotonic() - t0, transport=transport)
+    return Played(result, summary, lambda out: write_outputs(out, result, summary))
