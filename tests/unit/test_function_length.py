@@ -1,11 +1,11 @@
-"""No function of the services and of shared's results, runtime, bus and protocol layers is over
+"""No function of the services and of the shared package is over
 60 lines, unless a comment on its ``def`` line (or the line above) says why."""
 
 import ast
 from pathlib import Path
 
 ROOT = Path(__file__).parents[2]
-PACKAGES = ("services", "shared/results", "shared/runtime", "shared/bus", "shared/protocol")
+PACKAGES = ("services", "shared")
 MAX_LINES = 60
 
 
