@@ -165,6 +165,7 @@ class ClockCore:
         return part in self.frames and (not self.checkpoints or part in self.ckpts)
 
     def _complete(self) -> bool:
+        assert self.tick is not None  # only asked once the first tick is out
         return all(self._part_done(h) for h in self.tick.hosts)
 
     def poll(self) -> None:
@@ -196,6 +197,7 @@ class ClockCore:
             return
         self.members.discard(host)
         self.failed.append(host)
+        assert self.tick is not None  # members exist only once the first tick is out
         k = self.tick.tick
         log.error("agent process %s failed during tick %d: %s", host, k, why)
         survivors = sorted(self.members)
@@ -223,6 +225,7 @@ class ClockCore:
 
     def _finish_tick(self) -> None:
         tick = self.tick
+        assert tick is not None  # a tick is finished only once it is out
         frames = self.frames
         records = [r for h in tick.hosts for r in frames[h].records]
         v2x_sent = sum(frames[h].v2x_sent for h in tick.hosts)

@@ -26,6 +26,7 @@ from shared.bus import Bus, Delivery
 from shared.config import RunConfig
 from shared.model.geometry import World
 from shared.model.perception import Perception
+from shared.model.records import VehicleEvent, VehicleRecord
 from shared.protocol.messages import V2X, Checkpoint, End, Frame, Takeover, Tick, decode_or_log, encode
 from shared.protocol.sequence import InSequence
 from shared.protocol.statecodec import StateError, pack_states, unpack_states
@@ -173,7 +174,9 @@ class AgentHost:
             for r in m.receivers:
                 if r in agents:
                     inboxes[r].append(m)
-        records, events, outbox = [], [], []
+        records: list[VehicleRecord] = []
+        events: list[VehicleEvent] = []
+        outbox: list[V2X] = []
         decoded: DecodeCache = {}  # each message's body decoded once, whoever receives it
         for vid in sorted(agents):
             inbox = sorted(inboxes.get(vid, ()), key=lambda m: (m.sender, m.seq))

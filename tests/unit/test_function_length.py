@@ -17,6 +17,7 @@ def long_functions() -> list[str]:
             for node in ast.walk(ast.parse("\n".join(lines))):
                 if not isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
                     continue
+                assert node.end_lineno is not None  # set by ast.parse
                 length = node.end_lineno - node.lineno + 1
                 said_why = "#" in lines[node.lineno - 1] or lines[node.lineno - 2].strip().startswith("#")
                 if length > MAX_LINES and not said_why:

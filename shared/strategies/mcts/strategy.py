@@ -266,7 +266,7 @@ class MctsStrategy:
             return None
         path = ego.path
         mine = (path.lane_in, path.movement)
-        ahead = []
+        ahead: list[tuple[int, int, str]] = []
         for slot in plan.slots:
             if slot.vehicle_id == ego.vehicle_id:
                 return MyPart(slot.entry_s, tuple(ahead))

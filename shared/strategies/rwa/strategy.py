@@ -289,6 +289,7 @@ class RwaStrategy:
                 del relations[x]
             elif rel.first == me and not rel.cleared:
                 c = self.conflict(path.lane_in, path.movement, view.records[x].lane_in, t.intents[x])
+                assert c is not None  # decide_pair names a first vehicle only for a conflicting pair
                 if t.ego.s_m >= c.a_interval[1]:
                     t.send(x, Release())
                     relations[x] = replace(rel, cleared=True)
