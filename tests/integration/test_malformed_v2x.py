@@ -39,7 +39,7 @@ HUGE = (1 << 63, (1 << 64) - 1)
 
 SLOT = (3, 3, "L", 12.5)
 #: per kind: a good wire body and the type of each of its fields
-KINDS = {
+KINDS: dict[str, tuple[tuple, tuple[str, ...]]] = {
     "intent_query": (("L",), ("movement",)),
     "intent_reply": (("S",), ("movement",)),
     "row_assign": ((0, "negotiation"), ("int", "how")),
@@ -51,7 +51,7 @@ KINDS = {
     "state_share": ((40, 3, "R", 150.25, 4.5), ("int", "lane", "movement", "float", "speed")),
     "plan": ((39, (SLOT,)), ("int", "slots")),
 }
-BAD = {
+BAD: dict[str, list[object]] = {
     "int": [True, 1.5, "1", math.inf, None, *HUGE],
     "float": [math.nan, math.inf, "1.0", True],
     "speed": [-1.0, 100.0, math.nan],
@@ -76,7 +76,7 @@ BAD = {
 def malformed(kind: str) -> list[tuple]:
     """Every malformed body of a kind: empty, too short, too long, each field of a wrong value."""
     good, types = KINDS[kind]
-    out = [(), good[:-1], (*good, 0)] if good else [(0,), (None,), ("x", 1)]
+    out: list[tuple] = [(), good[:-1], (*good, 0)] if good else [(0,), (None,), ("x", 1)]
     for i, t in enumerate(types):
         out += [good[:i] + (v,) + good[i + 1 :] for v in BAD[t]]
     return list(dict.fromkeys(out)) if good else out

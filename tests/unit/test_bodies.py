@@ -79,7 +79,7 @@ def shapes(good: tuple, types: tuple[str, ...]):
     yield "empty", ()
     yield "too short", good[:-1]
     yield "too long", (*good, 0)
-    bad = {
+    bad: dict[str, list[object]] = {
         "int": [True, 1.5, "1", math.inf, None, (1,), *HUGE],
         "float": [math.nan, math.inf, -math.inf, "1.0", True, None],
         "speed": [-1.0, 100.0, math.nan, math.inf],
@@ -119,7 +119,9 @@ CASES = [
 ]
 
 
-@pytest.mark.parametrize("cls, good, types", CASES, ids=lambda x: x.kind if isinstance(x, type) else "")
+@pytest.mark.parametrize(
+    "cls, good, types", CASES, ids=lambda x: x.kind if isinstance(x, type) and issubclass(x, Body) else ""
+)
 def test_every_malformed_shape_is_a_message_error(cls, good, types):
     cases = list(shapes(good, types))
     if cls is PlanBody:
