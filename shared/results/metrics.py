@@ -30,6 +30,11 @@ class VehicleRow:
             return None
         return (self.exit_s - self.arrival_s) - self.free_flow_s
 
+    def delay_until(self, end_s: float) -> float:
+        """The delay, counting a vehicle that has not exited as exiting at ``end_s``."""
+        exit_s = end_s if self.exit_s is None else self.exit_s
+        return (exit_s - self.arrival_s) - self.free_flow_s
+
 
 def summarize_vehicles(rows: list[VehicleRow], duration_s: float, end_s: float, drained: bool) -> dict:
     """The traffic figures of SPEC §7 for the vehicles that arrived in the demand window.
@@ -40,13 +45,13 @@ def summarize_vehicles(rows: list[VehicleRow], duration_s: float, end_s: float, 
     arrived = [r for r in rows if r.arrival_s < duration_s]
     exited_in_window = [r for r in arrived if r.exit_s is not None and r.exit_s <= duration_s]
     ideal = [r for r in arrived if r.arrival_s + r.free_flow_s <= duration_s]
-    all_delays = [r.delay_s if r.exit_s is not None else (end_s - r.arrival_s) - r.free_flow_s for r in arrived]
+    all_delays = [r.delay_until(end_s) for r in arrived]
     return {
         "generated": len(arrived),
         "ideal_throughput": len(ideal),
         "throughput": len(exited_in_window),
         "throughput_ratio": (len(exited_in_window) / len(ideal)) if ideal else None,
-        "avg_delay_exited_s": fmean(r.delay_s for r in exited_in_window) if exited_in_window else None,
+        "avg_delay_exited_s": fmean(r.delay_until(duration_s) for r in exited_in_window) if exited_in_window else None,
         "avg_delay_all_s": fmean(all_delays) if all_delays else None,
         "avg_delay_all_is_lower_bound": not drained,
         "exited_total": sum(1 for r in arrived if r.exit_s is not None),
@@ -69,19 +74,24 @@ def breakdown(rows: list[VehicleRow], duration_s: float, end_s: float, drained: 
 def timeline(rows: list[VehicleRow], end_s: float, step_s: float = 60.0) -> list[dict]:
     """Per simulated minute: arrivals, exits, and the mean delay of the vehicles that exited in it."""
     n = int(end_s // step_s) + 1
-    out = [
-        {"minute": i, "start_s": i * step_s, "arrived": 0, "exited": 0, "avg_delay_exited_s": None} for i in range(n)
-    ]
+    arrived = [0] * n
+    exited = [0] * n
     delays: list[list[float]] = [[] for _ in range(n)]
     for r in rows:
         i = int(r.arrival_s // step_s)
         if i < n:
-            out[i]["arrived"] += 1
+            arrived[i] += 1
         if r.exit_s is not None:
             j = min(int(r.exit_s // step_s), n - 1)
-            out[j]["exited"] += 1
-            delays[j].append(r.delay_s)
-    for i, ds in enumerate(delays):
-        if ds:
-            out[i]["avg_delay_exited_s"] = fmean(ds)
-    return out
+            exited[j] += 1
+            delays[j].append(r.delay_until(r.exit_s))
+    return [
+        {
+            "minute": i,
+            "start_s": i * step_s,
+            "arrived": arrived[i],
+            "exited": exited[i],
+            "avg_delay_exited_s": fmean(delays[i]) if delays[i] else None,
+        }
+        for i in range(n)
+    ]

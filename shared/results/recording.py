@@ -27,7 +27,7 @@ import msgpack
 from shared.bus import Delivery, Liveliness
 from shared.config import RunConfig
 from shared.model.geometry import World
-from shared.model.records import V2X_DROPPED
+from shared.model.records import V2X_DROPPED, VehicleRecord
 from shared.protocol.messages import V2X, End, Frame, RunInfo, Takeover, Tick, decode_or_log
 from shared.protocol.sequence import InSequence
 from shared.protocol.topics import Topics
@@ -214,7 +214,7 @@ class Recorder:
             row = self.vehicles.get(sp.vehicle_id)
             if row is not None:
                 row.insert_s = tick.t_s
-        records = []
+        records: list[VehicleRecord] = []
         self._v2x_expected[tick.tick] = sum(frame.v2x_sent for frame, _ in frames)
         self._close_v2x(tick.tick)
         for frame, size in frames:
@@ -232,8 +232,9 @@ class Recorder:
                     continue
                 if ev.kind == "exit":
                     row.exit_s = ev.t_s
-                    if abs(row.delay_s - ev.value) > 1e-6 and len(self.delay_mismatches) < 1000:
-                        self.delay_mismatches.append((ev.vehicle_id, ev.value, row.delay_s))
+                    delay = row.delay_until(ev.t_s)
+                    if abs(delay - ev.value) > 1e-6 and len(self.delay_mismatches) < 1000:
+                        self.delay_mismatches.append((ev.vehicle_id, ev.value, delay))
                 elif ev.kind == "enter_junction":
                     row.enter_junction_s = ev.t_s
                     row.note = ev.detail
