@@ -50,9 +50,8 @@ def main() -> None:
     budgets = [int(x) for x in args.budgets.split(",")]
     rows = []
     for n in sizes:
-        acc: dict[str, list[float]] = (
-            {"exact_s": [], "greedy_gap": []} | {f"gap_{b}": [] for b in budgets} | {f"time_{b}": [] for b in budgets}
-        )
+        keys = ["exact_s", "greedy_gap", *(f"gap_{b}" for b in budgets), *(f"time_{b}" for b in budgets)]
+        acc: dict[str, list[float]] = {key: [] for key in keys}
         for k in range(args.snapshots):
             problem = random_problem(p, n, np.random.default_rng([n, k]))
             found = {}

@@ -19,6 +19,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import TypedDict
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -44,6 +45,16 @@ def machine() -> str:
     )
 
 
+class Row(TypedDict):
+    """One measured run, as it goes into the table and the JSON."""
+
+    transport: str
+    agents: int
+    wall_s: float
+    ticks: int
+    vehicles_sha256: str
+
+
 def timed(cfg: RunConfig, transport: str) -> tuple[float, str, int]:
     t0 = time.perf_counter()
     rec = (run_inprocess if transport == "inprocess" else run_distributed)(cfg)
@@ -53,6 +64,7 @@ def timed(cfg: RunConfig, transport: str) -> tuple[float, str, int]:
         write_vehicles(p, rec)
         digest = hashlib.sha256(p.read_bytes()).hexdigest()[:16]
     assert rec.safe, rec.safety
+    assert rec.end is not None, "the run did not end"
     return wall, digest, rec.end.last_tick
 
 
@@ -75,7 +87,7 @@ def main() -> None:
     ap.add_argument("--json", type=Path, help="also write the figures here")
     args = ap.parse_args()
     counts = [int(x) for x in args.agents.split(",")]
-    rows = []
+    rows: list[Row] = []
     base = dict(strategy="rss", rate_veh_per_lane_h=args.rate, duration_s=args.duration, seed=args.seed, max_drain_s=0)
     wall, ref, ticks = timed(RunConfig(**base, agents=1), "inprocess")
     rows.append({"transport": "inprocess", "agents": 1, "wall_s": wall, "ticks": ticks, "vehicles_sha256": ref})

@@ -90,8 +90,10 @@ class Perception:
                         committed=r.speed_mps**2 / (2 * p.brake_max_mps2) > dist + 1e-9,
                         in_control_zone=s >= cz_start,
                     )
-        for lst in (*by_lane.values(), *outbound.values()):
-            lst.sort()
+        for inbound in by_lane.values():
+            inbound.sort()
+        for leaving in outbound.values():
+            leaving.sort()
         self._by_lane = by_lane
         self._outbound = outbound
         self.junction_occupants: tuple[int, ...] = tuple(occupants)
