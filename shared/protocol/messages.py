@@ -128,8 +128,8 @@ class Takeover:
     agents: tuple[bytes, ...]  # Checkpoint.agents blobs of tick-1 behind ``host``'s part
 
 
-_CODES = {Tick: 1, Frame: 2, V2X: 3, End: 4, RunInfo: 5, Checkpoint: 6, Takeover: 7}
-_TYPES = {v: k for k, v in _CODES.items()}
+_CODES: dict[type[Message], int] = {Tick: 1, Frame: 2, V2X: 3, End: 4, RunInfo: 5, Checkpoint: 6, Takeover: 7}
+_TYPES: dict[int, type[Message]] = {v: k for k, v in _CODES.items()}
 _MOVEMENTS = MOVEMENTS
 _LANES = INBOUND_LANES
 
@@ -216,7 +216,7 @@ def decode(payload: bytes) -> Message:
     return _DECODERS[cls](*fields)
 
 
-def _envelope(payload: bytes) -> tuple[type, list]:
+def _envelope(payload: bytes) -> tuple[type[Message], list]:
     """The message type and its raw fields, as many as the type has."""
     try:
         obj = msgpack.unpackb(payload, raw=False, use_list=False, strict_map_key=True)

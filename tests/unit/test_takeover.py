@@ -4,12 +4,14 @@ over Zenoh with real SIGKILL/SIGSTOP is in tests/integration/test_fault_toleranc
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import pytest
 
 from rowsim.inprocess import host_ids, run_inprocess
 from services.clock.core import ClockCore, RunAborted
 from services.vehicle_agent.host import AgentHost
-from shared.bus import MemoryNetwork
+from shared.bus import Delivery, MemoryBus, MemoryNetwork
 from shared.config import RunConfig
 from shared.results.outputs import build_summary, write_outputs
 from shared.results.recording import Recorder
@@ -46,9 +48,12 @@ class Harness:
             cfg, clock_bus, "local", expect_hosts=cfg.agents, host_timeout_s=host_timeout_s, now=self.time
         )
         self.clock.start()
-        self.handlers = {clock_bus: self.clock.handle, rec_bus: self.rec.handle}
+        self.handlers: dict[MemoryBus, Callable[[Delivery], None]] = {
+            clock_bus: self.clock.handle,
+            rec_bus: self.rec.handle,
+        }
         self.hosts: dict[str, AgentHost] = {}
-        self.buses = {}
+        self.buses: dict[str, MemoryBus] = {}
         self.held: dict[str, list] = {}
         for hid in host_ids(cfg.agents):
             bus = self.net.bus()
