@@ -135,8 +135,8 @@ def run_of(r: dict) -> Run:
     return Run(**{k: r[k] for k in Run.model_fields})
 
 
-def traffic_of(d: dict | None) -> dict | None:
-    return None if d is None else {k: d[k] for k in TRAFFIC_KEYS}
+def traffic_of(d: dict) -> Traffic:
+    return Traffic.model_validate({k: d[k] for k in TRAFFIC_KEYS})
 
 
 def metrics_of(r: dict) -> Metrics:
@@ -146,7 +146,7 @@ def metrics_of(r: dict) -> Metrics:
         run_id=r["run_id"],
         status=r["status"],
         t_s=m["t_s"],
-        overall=traffic_of(r["summary"]),
+        overall=None if r["summary"] is None else traffic_of(r["summary"]),
         by_lane={k: traffic_of(v) for k, v in m["by_lane"].items()},
         by_movement={k: traffic_of(v) for k, v in m["by_movement"].items()},
         per_minute=m["per_minute"],

@@ -7,7 +7,7 @@ from typing import Annotated
 from fastapi import APIRouter, Query
 
 from ..deps import UNKNOWN_RUN, RunId, StoreDep, load_run
-from ..models import Messages, Metrics, Run, RunList, VehiclePage, metrics_of, run_of
+from ..models import ChannelCount, Messages, Metrics, Run, RunList, Vehicle, VehiclePage, metrics_of, run_of
 
 router = APIRouter(prefix="/api/v1/runs")
 
@@ -41,7 +41,8 @@ def run_metrics(run_id: RunId, store: StoreDep) -> Metrics:
 def run_vehicles(run_id: RunId, store: StoreDep, limit: Limit = 100, offset: Offset = 0) -> VehiclePage:
     load_run(store, run_id)
     total, rows = store.vehicles(run_id, limit, offset)
-    return VehiclePage(run_id=run_id, total=total, limit=limit, offset=offset, vehicles=rows)
+    vehicles = [Vehicle.model_validate(row) for row in rows]
+    return VehiclePage(run_id=run_id, total=total, limit=limit, offset=offset, vehicles=vehicles)
 
 
 @router.get("/{run_id}/messages", response_model=Messages, responses=UNKNOWN_RUN)
@@ -51,5 +52,5 @@ def run_messages(run_id: RunId, store: StoreDep) -> Messages:
         run_id=run_id,
         v2x_messages_per_vehicle=s.get("v2x_messages_per_vehicle"),
         v2x_bytes_per_vehicle=s.get("v2x_bytes_per_vehicle"),
-        counts=store.messages(run_id),
+        counts=[ChannelCount.model_validate(c) for c in store.messages(run_id)],
     )
