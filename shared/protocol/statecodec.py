@@ -67,13 +67,13 @@ def register(
         if isinstance(cls, type) and issubclass(cls, enum.Enum):
             to_wire, from_wire = (lambda o: (o.value,)), (lambda f: cls(*f))
         elif dataclasses.is_dataclass(cls):
-            if not cls.__dataclass_params__.frozen:
+            if not cls.__dataclass_params__.frozen:  # type: ignore[attr-defined]  # set by @dataclass, not in typeshed
                 raise TypeError(f"{cls.__name__}: only frozen dataclasses can be registered without functions")
             names = [f.name for f in dataclasses.fields(cls)]
             get = operator.attrgetter(*names)
             to_wire = get if len(names) > 1 else (lambda o: (get(o),))  # noqa: E731
             from_wire = lambda f: cls(*f)  # noqa: E731
-        elif isinstance(cls, type) and issubclass(cls, tuple) and hasattr(cls, "_fields"):
+        elif isinstance(cls, type) and issubclass(cls, tuple) and hasattr(cls, "_fields") and hasattr(cls, "_make"):
             to_wire, from_wire = tuple, (lambda f: cls._make(f))
         else:
             raise TypeError(f"{cls.__name__}: give to_wire and from_wire to register this type")
