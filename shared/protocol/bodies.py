@@ -36,7 +36,7 @@ _CHECKS: dict[type, tuple[tuple[str, Checker], ...]] = {}
 def _checks(cls: type) -> tuple[tuple[str, Checker], ...]:
     got = _CHECKS.get(cls)
     if got is None:
-        if not dataclasses.is_dataclass(cls) or not cls.__dataclass_params__.frozen:  # type: ignore[attr-defined]
+        if not dataclasses.is_dataclass(cls) or not cls.__dataclass_params__.frozen:  # type: ignore[attr-defined]  # set by @dataclass, not in typeshed
             raise TypeError(f"{cls.__name__}: a V2X body must be a frozen dataclass")
         fs = dataclasses.fields(cls)
         missing = [f.name for f in fs if "check" not in f.metadata]

@@ -83,7 +83,7 @@ class Harness:
                     state["v2x"] += 1
             publish(topic, payload)
 
-        bus.publish = faulty  # type: ignore[method-assign]
+        bus.publish = faulty  # type: ignore[method-assign]  # the test wraps this bus's publish
 
     def kill(self, hid: str) -> None:
         self.handlers[self.buses[hid]] = lambda d: None
