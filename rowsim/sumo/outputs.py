@@ -140,5 +140,5 @@ def count_log_warnings(log_text: str) -> dict[str, int]:
 
 def simulation_end_s(log_text: str) -> float | None:
     """The time SUMO says it ended at (``Simulation ended at time: X``), s."""
-    m = re.search(r"Simulation ended at time:\s*([0-9.]+)", log_text)
+    m = re.search(r"Simulation ended at time:\s*([0-9]+(?:\.[0-9]+)?)", log_text)  # "… 1800.000." ends a sentence
     return float(m.group(1)) if m else None

@@ -188,3 +188,12 @@ def test_log_warnings_are_counted_by_kind():
         "other": 1,
         "error": 0,
     }
+
+
+def test_the_end_time_is_read_from_sumos_log_whichever_way_its_sentence_ends():
+    from rowsim.sumo.outputs import simulation_end_s
+
+    # a run cut at its time limit ends the sentence with a full stop right after the number
+    assert simulation_end_s("Simulation ended at time: 1800.000.\nReason: The final simulation step\n") == 1800.0
+    assert simulation_end_s("Simulation ended at time: 1234.50\n") == 1234.5
+    assert simulation_end_s("no such line") is None
