@@ -166,7 +166,7 @@ def assert_dropped_and_nothing_else(rec, attacker: Attacker, clean) -> dict:
 CFG = dict(rate_veh_per_lane_h=500, duration_s=60, seed=5, max_drain_s=60)
 
 
-@pytest.mark.parametrize("strategy", ["rss", "rwa", "mcts"])
+@pytest.mark.parametrize("strategy", ["rss", "rwa", "mcts", "overpass"])
 def test_malformed_v2x_in_a_live_run_is_dropped_and_counted(strategy):
     cfg = RunConfig(strategy=strategy, agents=2, **CFG)
     clean = run_inprocess(cfg, run_id="forged")
