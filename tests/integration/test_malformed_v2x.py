@@ -28,6 +28,7 @@ from shared.config import RunConfig
 from shared.protocol.messages import V2X, Frame, Tick, decode, encode
 from shared.protocol.topics import Topics
 from shared.results.outputs import build_summary
+from shared.strategies import REGISTRY
 
 pytestmark = [pytest.mark.integration]
 
@@ -88,9 +89,9 @@ def forgeries(strategy: str) -> list[tuple[str, tuple, bool]]:
     Its own kinds in every malformed shape; every other strategy's kinds (well formed: unknown to
     it) and a kind nobody has; for RWA, well-formed messages of a pair from a vehicle whose
     intention the receiver never heard (made-up senders: a real one might have been heard)."""
-    own = {"rss": (), "rwa": [k for k in KINDS if k not in ("state_share", "plan")], "mcts": ("state_share", "plan")}
-    out = [(kind, body, False) for kind in own[strategy] for body in malformed(kind)]
-    out += [(kind, KINDS[kind][0], False) for kind in KINDS if kind not in own[strategy]]
+    own = [k for k in KINDS if k in REGISTRY[strategy].bodies]  # the kinds it reads, as its spec lists them
+    out = [(kind, body, False) for kind in own for body in malformed(kind)]
+    out += [(kind, KINDS[kind][0], False) for kind in KINDS if kind not in own]
     out.append(("no_such_kind", ("L",), False))
     if strategy == "rwa":
         for kind in ("row_assign", "row_request", "row_reply", "release", "row_override", "row_override_refused"):
