@@ -114,7 +114,7 @@ class Attacker:
         bus.subscribe(self.topics.frames)
 
     def handle(self, d) -> None:
-        if d.alive is not None:
+        if d.kind != "sample":
             return
         msg = decode(d.payload)
         if isinstance(msg, Frame):
