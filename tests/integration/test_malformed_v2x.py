@@ -209,5 +209,5 @@ def test_malformed_v2x_over_zenoh_with_a_takeover(router):
         finally:
             stop.set()
             thread.join(timeout=5)
-    assert killed and rec.failed_hosts == ["agent-1"] and rec.end.last_tick > killed[0] + 100
+    assert killed and rec.failed_hosts == ("agent-1",) and rec.end.last_tick > killed[0] + 100
     assert_dropped_and_nothing_else(rec, attacker, clean)
