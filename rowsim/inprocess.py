@@ -5,12 +5,14 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 
 from services.clock.core import ClockCore
+from services.intersection_manager.core import ManagerNode
 from services.vehicle_agent.host import AgentHost
 from shared.bus import Delivery, MemoryBus, MemoryNetwork
 from shared.config import RunConfig
 from shared.model.demand import Arrival
 from shared.results.recording import Recorder
 from shared.results.result import RunResult
+from shared.strategies import REGISTRY
 
 from .progress import Progress
 
@@ -27,13 +29,16 @@ def run_inprocess(
     arrivals: list[Arrival] | None = None,
     tap: Callable[[Delivery], None] | None = None,
     nodes: Sequence[Callable[[MemoryBus], Callable[[Delivery], None]]] = (),
+    manager: Callable[[MemoryBus], ManagerNode] | None = None,
 ) -> RunResult:
     """Play a run with ``config.agents`` agent hosts, all in this process; what it produced.
 
     ``arrivals`` replaces the Poisson demand with a hand-built scene; ``tap`` sees every payload
     the recorder receives, in delivery order (used by golden-trace tests to list the messages);
     each of ``nodes`` is given a bus endpoint of its own on the run's network, subscribes with it
-    and returns its handler (tests use one to inject forged messages).
+    and returns its handler (tests use one to inject forged messages). A strategy with an
+    intersection manager (``StrategySpec.manager``) gets a :class:`ManagerNode` on a bus of its own;
+    ``manager`` builds it instead (tests: a manager that loses replies, or fails).
     """
     config.validate()
     net = MemoryNetwork()
@@ -56,6 +61,11 @@ def run_inprocess(
         host = AgentHost(config, bus, run_id, hid, checkpoints=False)
         host.start()
         handlers[bus] = host.handle
+    if REGISTRY[config.strategy].manager is not None:
+        bus = net.bus()
+        node = manager(bus) if manager is not None else ManagerNode(config, bus, run_id, checkpoints=False)
+        node.start()
+        handlers[bus] = node.handle
     for make in nodes:
         bus = net.bus()
         handlers[bus] = make(bus)

@@ -19,7 +19,7 @@ from shared.runtime.cli_args import common_arguments, log_level, resolve_common,
 from shared.runtime.loop import Stopped, serve, stop_on_signals
 from shared.runtime.readiness import wait_for_endpoint, wait_for_ready
 
-from .core import DEFAULT_HOST_TIMEOUT_S, ClockCore
+from .core import DEFAULT_HOST_TIMEOUT_S, ClockCore, RunAborted
 
 
 def main(
@@ -82,6 +82,6 @@ if __name__ == "__main__":
         main(config, connect, run_id, hosts, host_timeout_s=args.host_timeout_s)
     except Stopped as why:
         log.warning("stopped by %s", why)
-    except TimeoutError as exc:
+    except (TimeoutError, RunAborted) as exc:
         log.error("%s", exc)
         sys.exit(1)

@@ -15,6 +15,13 @@ token), is declared failed: the tick is held, each part it was responsible for g
 (by position over the sorted survivors) in a :class:`~shared.protocol.messages.Takeover` carrying the
 agents' states after tick k-1, and the survivor redoes that part. The failed process is never
 listed again.
+
+A strategy with infrastructure (``StrategySpec.manager``: AIM) has an intersection manager in its
+run, under the fixed name :data:`~shared.protocol.topics.MANAGER_HOST`: the clock waits for its
+liveliness too before tick 1, lists it in every tick after the agent processes (so that everyone
+waits for its frame and its V2X messages), and waits for its frame and (empty) checkpoint like
+any part's. It never assigns it vehicles and never hands it to a takeover: if its token vanishes,
+or it alone is late past ``host_timeout_s``, the run fails (:class:`RunAborted`).
 """
 
 from __future__ import annotations
@@ -41,7 +48,8 @@ from shared.protocol.messages import (
     decode_or_log,
     encode,
 )
-from shared.protocol.topics import Topics
+from shared.protocol.topics import MANAGER_HOST, Topics
+from shared.strategies import REGISTRY
 
 log = logging.getLogger("rowsim.clock")
 
@@ -57,7 +65,7 @@ def assign_host(vehicle_id: int, hosts: tuple[str, ...]) -> str:
 
 
 class RunAborted(RuntimeError):
-    """No agent process is left to host the vehicles."""
+    """No agent process is left to host the vehicles, or the run's intersection manager failed."""
 
 
 class ClockCore:
@@ -91,6 +99,8 @@ class ClockCore:
         self.host_timeout_s = host_timeout_s
         self.now = now
         self.world = World(config.model)
+        #: the intersection manager's process name, when the strategy has one
+        self.manager: str | None = MANAGER_HOST if REGISTRY[config.strategy].manager is not None else None
         demand = generate(config.seed, config.rate_veh_per_lane_h, config.duration_s) if arrivals is None else arrivals
         self.queues = PointQueues(demand, self.world)
         self.alive: set[str] = set()
@@ -150,15 +160,19 @@ class ClockCore:
         host = Topics.leaf(d.topic)
         if host in self.failed:
             return
+        if host == MANAGER_HOST and self.manager is None:
+            log.warning("ignored the liveliness of an intersection manager: %s has none", self.config.strategy)
+            return
         (self.alive.add if d.alive else self.alive.discard)(host)
+        agents = self.alive - {MANAGER_HOST}
         if self.tick is None:
-            if len(self.alive) >= self.expect_hosts:
-                self.members = set(self.alive)
+            if len(agents) >= self.expect_hosts and (self.manager is None or self.manager in self.alive):
+                self.members = agents
                 self.bus.publish(
                     self.topics.info, encode(RunInfo(json.dumps(self.config.to_dict()), self.expect_hosts))
                 )
                 self._send_tick(1, [], 0)
-        elif not d.alive and not self.done and host in self.members:
+        elif not d.alive and not self.done and (host in self.members or host == self.manager):
             self._fail(host, "its liveliness token vanished")
 
     def _part_done(self, part: str) -> bool:
@@ -192,6 +206,14 @@ class ClockCore:
             self._arm(h)
 
     def _fail(self, host: str, why: str) -> None:
+        if host == self.manager:
+            self.done = True
+            at = self.tick.tick if self.tick is not None else 0
+            log.error("the intersection manager failed during tick %d: %s", at, why)
+            raise RunAborted(
+                f"the intersection manager failed during tick {at} ({why}); a {self.config.strategy} run cannot go on "
+                "without it (it is never taken over)"
+            )
         if host not in self.members:
             return
         self.members.discard(host)
@@ -243,10 +265,11 @@ class ClockCore:
     def _send_tick(self, k: int, records, v2x_sent: int, expect_frames: int = 0) -> None:
         dt = self.config.model.dt_s
         t_end = k * dt
-        hosts = tuple(sorted(self.members))
+        agents = tuple(sorted(self.members))
+        hosts = agents + ((self.manager,) if self.manager is not None else ())  # the manager last, no vehicles
         arrivals = self.queues.arrive_until(t_end)
         spawns = tuple(
-            Spawn(a.vehicle_id, assign_host(a.vehicle_id, hosts), a.lane_in, a.movement, a.arrival_s, v)
+            Spawn(a.vehicle_id, assign_host(a.vehicle_id, agents), a.lane_in, a.movement, a.arrival_s, v)
             for a, v in self.queues.admit(records)
         )
         self.tick = Tick(

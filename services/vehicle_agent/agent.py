@@ -186,11 +186,8 @@ class VehicleAgent:
         messages, drops = self.read(inbox, cache)
         decision = self.decide(ego, view, messages, drops)
         self.memory = decision.memory
-        a = kin.apply_limits(decision.accel_mps2, self.v, v_lim, p)
-        if 0.0 < self.v + a * dt < p.creep_speed_mps and a < 0.0 and self.v <= p.brake_max_mps2 * dt:
-            a = -self.v / dt  # settle instead of creeping: stops sooner, so every bound still holds
         s0, v0 = self.s, self.v
-        s1, v1 = kin.advance(s0, v0, a, dt, v_lim)
+        s1, v1 = kin.tick_update(s0, v0, decision.accel_mps2, v_lim, p)
         self.s, self.v, self.a = s1, v1, (v1 - v0) / dt
         events = []
         for d in drops:

@@ -29,7 +29,7 @@ from shared.model.perception import Perception
 from shared.protocol.messages import V2X, Checkpoint, End, Frame, Takeover, Tick, decode_or_log, encode
 from shared.protocol.sequence import InSequence
 from shared.protocol.statecodec import StateError, pack_states, unpack_states
-from shared.protocol.topics import Topics
+from shared.protocol.topics import MANAGER_HOST, Topics
 from shared.strategies import REGISTRY, make_strategy
 
 from .agent import DecodeCache, VehicleAgent
@@ -43,6 +43,8 @@ class AgentHost:
         them over if this one fails (the clock must be told the same)."""
         if not host_id or "/" in host_id:
             raise ValueError(f"host id must be a non-empty key chunk, got {host_id!r}")
+        if host_id == MANAGER_HOST:
+            raise ValueError(f"{MANAGER_HOST!r} is the intersection manager's name, not an agent process's")
         self.config = config
         self.bus = bus
         self.topics = Topics(run_id)

@@ -146,6 +146,19 @@ def apply_limits(a: float, v: float, v_lim: float, p: ModelParams) -> float:
     return max(a, -p.brake_max_mps2)
 
 
+def tick_update(s: float, v: float, a: float, v_lim: float, p: ModelParams) -> tuple[float, float]:
+    """A vehicle's state (m, m/s) after one tick of asking for acceleration ``a`` (m/s²): the model's
+    own tick update, as the agent applies it — clipped by :func:`apply_limits`, a speed that would
+    end the tick below ``creep_speed_mps`` settled to a stop, then :func:`advance`. A strategy that
+    predicts its own state (AIM's proposals) calls this, so that prediction and reality agree bit
+    for bit."""
+    dt = p.dt_s
+    a = apply_limits(a, v, v_lim, p)
+    if 0.0 < v + a * dt < p.creep_speed_mps and a < 0.0 and v <= p.brake_max_mps2 * dt:
+        a = -v / dt  # settle instead of creeping: stops sooner, so every bound still holds
+    return advance(s, v, a, dt, v_lim)
+
+
 def earliest_arrival_s(distance_m: float, v: float, v_lim: float, a_max: float) -> float:
     """Time to cover ``distance_m`` from speed ``v`` accelerating at ``a_max`` up to ``v_lim`` (s)."""
     if distance_m <= 0.0:

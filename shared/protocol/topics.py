@@ -13,6 +13,10 @@ from typing import NamedTuple
 #: The first chunk of every key; a subscription to it covers every run.
 ROOT = "rowsim"
 
+#: The process name of a run's intersection manager (frames, checkpoints, liveliness), for the
+#: strategies that have one (``StrategySpec.manager``); no agent process may take it.
+MANAGER_HOST = "intersection-manager"
+
 INFO, TICK, END, FRAME, V2X, ALIVE, CKPT, TAKEOVER = "info", "tick", "end", "frame", "v2x", "alive", "ckpt", "takeover"
 
 

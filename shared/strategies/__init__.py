@@ -5,12 +5,12 @@ from __future__ import annotations
 from typing import Any
 
 from shared.model.geometry import World
-from shared.strategies import mcts, overpass, rss, rwa
+from shared.strategies import aim, mcts, overpass, rss, rwa
 from shared.strategies.base import Decision, Ego, Outgoing, Strategy
 from shared.strategies.registry import Registry, StrategySpec
 
 #: every strategy rowsim knows, in the order of tables and figures
-REGISTRY = Registry(rss.SPEC, rwa.SPEC, mcts.SPEC, overpass.SPEC)
+REGISTRY = Registry(rss.SPEC, rwa.SPEC, mcts.SPEC, aim.SPEC, overpass.SPEC)
 
 
 def make_strategy(name: str, world: World, params: Any = None) -> Strategy:

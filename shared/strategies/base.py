@@ -11,6 +11,10 @@ from shared.model.geometry import Path
 from shared.model.perception import Perception
 from shared.protocol.bodies import Body
 
+#: The vehicle id an intersection manager sends and receives V2X messages under (no vehicle has a
+#: negative id): a strategy with a manager (``StrategySpec.manager``) addresses it by this id.
+MANAGER_ID = -1
+
 
 class Ego(NamedTuple):
     """A vehicle's knowledge of itself at the start of a tick."""
@@ -77,3 +81,23 @@ class Strategy(Protocol):
         ``memory`` in place and must draw from ``rng`` only as a function of its inputs. An
         exception with an empty inbox is a bug of the strategy and ends the process.
         """
+
+
+class ManagerStep(NamedTuple):
+    """What an intersection manager does in one tick: the messages it sends, and the kinds of the
+    messages of its inbox it could not take (each dropped and counted, as a vehicle's)."""
+
+    messages: tuple[Outgoing, ...]
+    dropped: tuple[str, ...] = ()
+
+
+class Manager(Protocol):
+    """The infrastructure side of a strategy (AIM's intersection manager): pure logic fed, once a
+    tick, with the V2X messages addressed to :data:`MANAGER_ID`; hosted by a service of its own
+    (``services/intersection_manager``), never by a vehicle's agent."""
+
+    def serve(self, tick: int, t_s: float, inbox: Sequence[Message]) -> ManagerStep:
+        """The replies to ``inbox`` (the messages of tick ``tick`` − 1, typed bodies, in (sender,
+        sequence) order), served at ``t_s`` = the start of tick ``tick`` (s). Deterministic; it
+        must not raise on any inbox (a message it cannot take is reported in ``dropped``)."""
+        ...

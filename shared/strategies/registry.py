@@ -18,7 +18,7 @@ from typing import Any, ClassVar, Protocol
 from shared.model.geometry import World
 from shared.model.params import ModelParams
 from shared.protocol.bodies import Body
-from shared.strategies.base import Strategy
+from shared.strategies.base import Manager, Strategy
 
 
 class StrategyParams(Protocol):
@@ -55,6 +55,11 @@ class StrategySpec:
     #: V2X kind → its body class (``shared.protocol.bodies.kinds``): what the agent decodes an
     #: inbox with before ``decide``; a message of any other kind is dropped. Empty: no V2X.
     bodies: Mapping[str, type[Body]] = field(default_factory=dict)
+    #: builds the strategy's intersection manager (``base.Manager``) for a world and the strategy's
+    #: own parameters, or None: no infrastructure. With one, every run of the strategy has an
+    #: intersection-manager process (``services/intersection_manager``) as a lockstep participant:
+    #: the clock lists it in every tick and waits for its frame, the run fails if it fails.
+    manager: Callable[[World, Any], Manager] | None = None
 
 
 class Registry(MutableMapping[str, StrategySpec]):

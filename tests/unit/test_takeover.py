@@ -8,6 +8,7 @@ import pytest
 
 from rowsim.inprocess import host_ids, run_inprocess
 from services.clock.core import ClockCore, RunAborted
+from services.intersection_manager.core import ManagerNode
 from services.vehicle_agent.host import AgentHost
 from shared.bus import MemoryNetwork
 from shared.config import RunConfig
@@ -56,6 +57,11 @@ class Harness:
             host.start()
             self.hosts[hid], self.buses[hid] = host, bus
             self.handlers[bus] = host.handle
+        if REGISTRY[cfg.strategy].manager is not None:  # a lockstep participant, never taken over
+            bus = self.net.bus()
+            self.manager = ManagerNode(cfg, bus, "local")
+            self.manager.start()
+            self.handlers[bus] = self.manager.handle
 
     def die_when(self, hid: str, tick: int, after: int = 0, on_topic: str | None = None) -> None:
         """Kill ``hid`` (its bus closes) inside its step of the first tick from ``tick`` on in which

@@ -1,0 +1,1 @@
+"""The intersection manager: a lockstep participant that serves a strategy's infrastructure (AIM)."""

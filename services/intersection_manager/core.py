@@ -1,0 +1,159 @@
+"""The intersection manager's node: a lockstep participant that hosts no vehicle.
+
+For a strategy with infrastructure (``StrategySpec.manager``: AIM's reservation manager). The
+clock lists it in every ``Tick`` under :data:`~shared.protocol.topics.MANAGER_HOST`, after the
+agent processes, and never gives it vehicles nor hands it to a takeover. On ``Tick k`` it waits,
+as an agent host does, until it holds every frame and every V2X message of tick k-1 (the tick
+says how many: the barrier counts, it never sleeps); it decodes the messages addressed to
+:data:`~shared.strategies.base.MANAGER_ID` by the strategy's table of bodies, in (sender,
+sequence) order, has the manager logic serve them, and publishes its replies as V2X messages of
+tick k, then its ``Frame k`` — no records; a ``v2x_dropped`` event per message it could not take;
+how many V2X messages it sent — so that the clock's, the agents' and the recorder's barriers
+count its messages like any process's. Then, when the run keeps checkpoints, an empty
+``Checkpoint k`` (the clock waits for one from every part; the manager's state is never taken
+over: its failure fails the run). Bad input never stops it: a malformed payload is counted
+(``malformed``), a body that does not decode is a counted drop.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections import defaultdict
+from collections.abc import Collection
+
+from shared.bus import Bus, Delivery
+from shared.config import RunConfig
+from shared.model.geometry import World
+from shared.model.records import V2X_DROPPED, VehicleEvent
+from shared.protocol.bodies import decode_body
+from shared.protocol.fields import MessageError
+from shared.protocol.messages import V2X, Checkpoint, End, Frame, Tick, decode_or_log, encode
+from shared.protocol.sequence import InSequence
+from shared.protocol.statecodec import pack_states
+from shared.protocol.topics import MANAGER_HOST, Topics
+from shared.strategies import REGISTRY
+from shared.strategies.base import MANAGER_ID, Message
+
+log = logging.getLogger("rowsim.intersection_manager")
+
+
+class ManagerNode:
+    def __init__(
+        self,
+        config: RunConfig,
+        bus: Bus,
+        run_id: str,
+        checkpoints: bool = True,
+        silent_to: Collection[int] = (),
+    ):
+        """``checkpoints``: publish an (empty) checkpoint every tick, as the clock then expects from
+        every part. ``silent_to``: vehicle ids whose replies are never sent (tests: a channel that
+        loses every answer to them)."""
+        spec = REGISTRY[config.strategy]
+        if spec.manager is None:
+            raise ValueError(f"strategy {config.strategy!r} has no intersection manager")
+        self.config = config
+        self.bus = bus
+        self.topics = Topics(run_id)
+        self.checkpoints = checkpoints
+        self.silent_to = frozenset(silent_to)
+        self.world = World(config.model)
+        self.logic = spec.manager(self.world, config.params)
+        self.bodies = spec.bodies
+        self.ticks: dict[int, Tick] = {}  # received, not yet served
+        self.listed: tuple[str, ...] = ()  # the hosts of the last tick served: whose frames count
+        self.frames: dict[int, set[str]] = defaultdict(set)
+        self.v2x_counted: dict[int, InSequence] = defaultdict(InSequence)
+        self.inbox: dict[int, dict[tuple[int, int], V2X]] = defaultdict(dict)  # addressed to the manager
+        self.next_tick = 1
+        self.done = False
+        self.malformed = 0
+        self.dropped = 0
+
+    def start(self) -> None:
+        for prefix in (self.topics.tick, self.topics.end, self.topics.frames, self.topics.v2x):
+            self.bus.subscribe(prefix)
+        self.bus.declare_alive(self.topics.alive_of(MANAGER_HOST))
+
+    def handle(self, d: Delivery) -> None:
+        if d.kind != "sample" or self.done:
+            return
+        msg = decode_or_log(d.payload, d.topic, log)
+        if msg is None:
+            self.malformed += 1
+            return
+        keep_from = self.next_tick - 1
+        if isinstance(msg, Tick):
+            if msg.tick >= self.next_tick:
+                self.ticks.setdefault(msg.tick, msg)
+        elif isinstance(msg, Frame):
+            if msg.tick >= keep_from:
+                self.frames[msg.tick].add(msg.host)
+        elif isinstance(msg, V2X):
+            if msg.tick >= keep_from and self.v2x_counted[msg.tick].add(msg.sender, msg.seq):
+                if MANAGER_ID in msg.receivers:
+                    self.inbox[msg.tick][(msg.sender, msg.seq)] = msg
+        elif isinstance(msg, End):
+            self.done = True
+            return
+        self._advance()
+
+    def _ready(self, tick: Tick) -> bool:
+        frames = self.frames.get(tick.tick - 1, set())
+        v2x = self.v2x_counted.get(tick.tick - 1)
+        return (
+            sum(1 for h in self.listed if h in frames) >= tick.expect_frames
+            and (v2x.count if v2x is not None else 0) >= tick.expect_v2x
+        )
+
+    def _advance(self) -> None:
+        while True:
+            tick = self.ticks.get(self.next_tick)
+            if tick is None:
+                return
+            if MANAGER_HOST not in tick.hosts:
+                log.error("tick %d does not list the intersection manager: it leaves the run", tick.tick)
+                self.done = True
+                return
+            if not self._ready(tick):
+                return
+            self._serve(tick)
+            del self.ticks[tick.tick]
+            self.listed = tick.hosts
+            for table in (self.frames, self.v2x_counted, self.inbox):
+                table.pop(tick.tick - 1, None)
+            self.next_tick += 1
+
+    def _read(self, k: int) -> tuple[list[Message], list[VehicleEvent]]:
+        """The messages of tick ``k`` − 1 to the manager, typed, in (sender, seq) order; and a
+        ``v2x_dropped`` event for each that does not decode."""
+        t_s = (k - 1) * self.config.model.dt_s
+        messages, drops = [], []
+        for (sender, seq), m in sorted(self.inbox.get(k - 1, {}).items()):
+            try:
+                messages.append(Message(sender, seq, decode_body(m.kind, m.body, self.bodies)))
+            except MessageError as exc:
+                log.warning("the manager drops a %s message from %d (tick %d): %s", m.kind, sender, k - 1, exc)
+                drops.append(VehicleEvent(MANAGER_ID, V2X_DROPPED, t_s, m.kind, 0.0))
+        return messages, drops
+
+    def _serve(self, tick: Tick) -> None:
+        """Serve tick ``tick``: replies, then the frame, then (if kept) the checkpoint."""
+        k = tick.tick
+        t_s = (k - 1) * self.config.model.dt_s
+        messages, events = self._read(k)
+        step = self.logic.serve(k, t_s, messages)
+        events += [VehicleEvent(MANAGER_ID, V2X_DROPPED, t_s, kind, 0.0) for kind in step.dropped]
+        self.dropped += len(events)
+        seq = 0
+        for out in step.messages:
+            if self.silent_to.intersection(out.receivers):
+                continue
+            m = V2X(out.kind, k, MANAGER_ID, out.receivers, seq, out.body.to_wire())
+            self.bus.publish(self.topics.v2x_of(m.kind, MANAGER_ID), encode(m))
+            seq += 1
+        frame = Frame(k, MANAGER_HOST, (), tuple(events), seq)
+        self.bus.publish(self.topics.frame(MANAGER_HOST), encode(frame))
+        if self.checkpoints:
+            ckpt = Checkpoint(k, MANAGER_HOST, MANAGER_HOST, pack_states(()))
+            self.bus.publish(self.topics.checkpoint(MANAGER_HOST), encode(ckpt))
