@@ -1,6 +1,8 @@
-# The rowsim stack: a Zenoh router, the metrics API, the clock and N vehicle agents, one image.
+# The rowsim stack: a Zenoh router, the metrics API, the clock, N vehicle agents and (for AIM) the
+# intersection manager, one image.
 #
 #   docker compose up                                   # a demo run with 2 vehicle agents
+#   ROWSIM_STRATEGY=aim docker compose up               # AIM: the intersection manager takes part
 #   ROWSIM_AGENTS=4 docker compose up                   # 4 agents (the clock waits for ROWSIM_AGENTS)
 #   ROWSIM_AGENTS=4 docker compose up --scale vehicle_agent=4
 #   curl -s localhost:8000/api/v1/runs/demo
@@ -65,6 +67,15 @@ services:
       <<: *router-healthy
       metrics_api:
         condition: service_healthy
+
+  # A strategy with infrastructure (AIM) has an intersection manager in its run, which the clock
+  # waits for before tick 1; for any other strategy this container has nothing to do and exits 0
+  # at once (python -m services.intersection_manager reads ROWSIM_STRATEGY).
+  intersection_manager:
+    <<: *rowsim
+    command: ["python", "-m", "services.intersection_manager"]
+    depends_on:
+      <<: *router-healthy
 
   vehicle_agent:
     <<: *rowsim

@@ -1,5 +1,7 @@
-"""The distributed run: a Zenoh router, the clock service and ``config.agents`` vehicle-agent
-processes, each a fresh interpreter talking over loopback TCP; this process is the recorder.
+"""The distributed run: a Zenoh router, the clock service, ``config.agents`` vehicle-agent
+processes and, for a strategy with one (``StrategySpec.manager``: AIM), the intersection manager
+(``python -m services.intersection_manager``), each a fresh interpreter talking over loopback TCP;
+this process is the recorder.
 
 The router is a process of its own because a router session that also runs Python callbacks
 would hold up forwarding whenever the interpreter is busy (a callback needs the GIL).
@@ -7,7 +9,8 @@ would hold up forwarding whenever the interpreter is busy (a callback needs the 
 An agent process that dies or freezes does not fail the run: the clock has its vehicles taken over
 by the others (docs/architecture.md, "Failure handling"), and this process, their parent, kills a
 process declared failed that is still there ``fence_after_s`` later (a frozen subscriber would
-hold up the router). The run fails if the router or the clock dies, if no agent process is left,
+hold up the router). The run fails if the router, the clock or the intersection manager dies, if
+no agent process is left,
 or if no tick completes for ``stall_timeout_s``.
 """
 
@@ -29,6 +32,7 @@ from shared.config import RunConfig
 from shared.results.recording import Recorder
 from shared.results.result import RunResult
 from shared.runtime.readiness import wait_for_ready
+from shared.strategies import REGISTRY
 
 from .inprocess import host_ids
 from .progress import Progress
@@ -72,6 +76,8 @@ def service_commands(
     ]
     for hid in host_ids(config.agents):
         cmds.append([sys.executable, "-m", "services.vehicle_agent", *common, "--host-id", hid])
+    if REGISTRY[config.strategy].manager is not None:  # last: procs[1 : 1 + agents] are the agents
+        cmds.append([sys.executable, "-m", "services.intersection_manager", *common])
     return cmds
 
 
@@ -106,8 +112,17 @@ def run_distributed(
             rec.subscribe(bus)
             cmds = service_commands(config, endpoint, run_id, host_timeout_s=host_timeout_s)
             procs = spawn(cmds, env)
-            agents = dict(zip(host_ids(config.agents), procs[1:]))
-            _record(bus, rec, procs[0], agents, progress, stall_timeout_s, watch, fence_after_s)
+            agents = dict(zip(host_ids(config.agents), procs[1 : 1 + config.agents]))
+            _record(
+                bus,
+                rec,
+                [procs[0], *procs[1 + config.agents :]],
+                agents,
+                progress,
+                stall_timeout_s,
+                watch,
+                fence_after_s,
+            )
     finally:
         stop_processes(procs)
         stop_processes(router)  # the router last, once its clients have left
@@ -180,14 +195,15 @@ def process_name(p: subprocess.Popen) -> str:
 def _record(
     bus,
     rec: Recorder,
-    clock: subprocess.Popen,
+    vital: list[subprocess.Popen],
     agents: dict[str, subprocess.Popen],
     progress: bool,
     stall_timeout_s: float,
     watch: Watch | None,
     fence_after_s: float,
 ) -> None:
-    """Feed the recorder until the run ends; fail loudly if the clock dies or the run stalls."""
+    """Feed the recorder until the run ends; fail loudly if a ``vital`` process (the clock, the
+    intersection manager) dies or the run stalls."""
     bar = Progress(rec, enabled=progress)
     last_tick, last_change = -1, time.monotonic()
     reported: set[str] = set()
@@ -217,8 +233,9 @@ def _record(
                     fence()
             continue
         fence()
-        if clock.poll() not in (None, 0):
-            raise RunFailed(f"service {process_name(clock)} exited with code {clock.returncode}")
+        for p in vital:
+            if p.poll() not in (None, 0):
+                raise RunFailed(f"service {process_name(p)} exited with code {p.returncode}")
         for hid, p in agents.items():  # the clock has the others take over its vehicles
             if p.poll() not in (None, 0) and hid not in reported:
                 reported.add(hid)
@@ -237,7 +254,7 @@ def _record(
         proc = agents.get(hid)
         if proc is not None and proc.poll() is None:
             proc.kill()
-    for p in [clock, *(p for hid, p in agents.items() if hid not in failed)]:
+    for p in [*vital, *(p for hid, p in agents.items() if hid not in failed)]:
         try:
             p.wait(timeout=15)
         except subprocess.TimeoutExpired:

@@ -1,7 +1,8 @@
 """``rowsim up``: the services of ``compose.yaml`` as local processes, wired the same way.
 
-A Zenoh router, the metrics service watching it, then a demo run (the clock and the vehicle
-agents, started as ``rowsim run`` starts them); the metrics service keeps serving after the run
+A Zenoh router, the metrics service watching it, then a demo run (the clock, the vehicle agents
+and, for a strategy with one — AIM —, the intersection manager, started as ``rowsim run`` starts
+them: ``launcher.service_commands``); the metrics service keeps serving after the run
 until SIGINT (Ctrl-C) or SIGTERM, which stop every process and wait for it. The services run in
 process groups of their own, so that a terminal's Ctrl-C reaches only ``rowsim up``, which stops them
 in order: the clients of the router first, the router last.

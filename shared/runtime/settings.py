@@ -25,7 +25,7 @@ VARIABLES: dict[str, tuple[str, str]] = {
     "ROWSIM_ROUTER": ("tcp/127.0.0.1:7447", "Zenoh endpoint of the router every service connects to"),
     "ROWSIM_RUN_ID": ("demo", "the demo run's id (letters, digits, _ . -)"),
     "ROWSIM_AGENTS": ("2", "vehicle-agent processes the clock waits for before tick 1; equal to --scale"),
-    "ROWSIM_STRATEGY": ("rss", "a strategy of shared.strategies.REGISTRY: rss, rwa or mcts"),
+    "ROWSIM_STRATEGY": ("rss", "a strategy of shared.strategies.REGISTRY: rss, rwa, mcts, aim or overpass"),
     "ROWSIM_RATE": ("400", "arrival rate λ per inbound lane, veh/(lane·h)"),
     "ROWSIM_DURATION": ("120", "demand window, s"),
     "ROWSIM_SEED": ("1", "run seed"),

@@ -54,11 +54,12 @@ def test_compose_file_passes_the_compose_spec_schema():
 
 
 @pytest.mark.skipif(MISSING is not None and not REQUIRED, reason=str(MISSING))
-def test_compose_stack_runs_a_demo_whose_rest_metrics_equal_an_inprocess_run():
+@pytest.mark.parametrize("strategy", ["rwa", "aim"])  # aim: the intersection manager's container takes part
+def test_compose_stack_runs_a_demo_whose_rest_metrics_equal_an_inprocess_run(strategy):
     assert MISSING is None, MISSING
-    project = f"rowsime2e{os.getpid()}"
+    project = f"rowsime2e{strategy}{os.getpid()}"
     port = free_port()
-    cfg = RunConfig(strategy="rwa", rate_veh_per_lane_h=500, duration_s=60, seed=7, agents=3, max_drain_s=60)
+    cfg = RunConfig(strategy=strategy, rate_veh_per_lane_h=500, duration_s=60, seed=7, agents=3, max_drain_s=60)
     env = {k: v for k, v in os.environ.items() if not k.startswith("ROWSIM_")}
     env.update(
         ROWSIM_IMAGE=IMAGE,
@@ -101,7 +102,8 @@ def test_compose_stack_runs_a_demo_whose_rest_metrics_equal_an_inprocess_run():
         for c in containers():
             by_service.setdefault(c["Labels"]["com.docker.compose.service"], []).append(c)
         assert len(by_service["vehicle_agent"]) == 3
-        for c in [*by_service["clock"], *by_service["vehicle_agent"]]:  # the run's services end when it ends
+        # the run's services end when it ends; the manager at once when the strategy has none
+        for c in [*by_service["clock"], *by_service["vehicle_agent"], *by_service["intersection_manager"]]:
             name = c["Names"][0]
             for _ in range(40):
                 state = json.loads(run("podman", "inspect", name))[0]["State"]

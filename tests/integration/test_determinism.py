@@ -21,7 +21,7 @@ def run_to(tmp_path, name, cfg, transport):
     return out, summary
 
 
-@pytest.mark.parametrize("strategy, rate", [("rss", 400), ("rwa", 600), ("mcts", 600)])
+@pytest.mark.parametrize("strategy, rate", [("rss", 400), ("rwa", 600), ("mcts", 600), ("aim", 600)])
 def test_identical_across_agent_processes_and_transports(tmp_path, strategy, rate):
     base = RunConfig(strategy=strategy, rate_veh_per_lane_h=rate, duration_s=120, seed=11, max_drain_s=30)
     runs = {
@@ -37,6 +37,8 @@ def test_identical_across_agent_processes_and_transports(tmp_path, strategy, rat
         assert ref_summary["v2x_messages"] > 100 and set(ref_summary["v2x"]) >= {"intent_query", "row_assign"}
     if strategy == "mcts":
         assert set(ref_summary["v2x"]) == {"state_share", "plan"}
+    if strategy == "aim":  # V2I with the intersection manager, a process of its own over Zenoh
+        assert set(ref_summary["v2x"]) == {"aim_request", "aim_confirm", "aim_reject", "aim_done"}
     for name, (out, summary) in runs.items():
         assert (out / "vehicles.csv").read_bytes() == (ref_dir / "vehicles.csv").read_bytes(), name
         assert (out / "trace.csv").read_bytes() == (ref_dir / "trace.csv").read_bytes(), name

@@ -50,7 +50,12 @@ KINDS = {
     "row_override_refused": ((), ()),
     "state_share": ((40, 3, "R", 150.25, 4.5), ("int", "lane", "movement", "float", "speed")),
     "plan": ((39, (SLOT,)), ("int", "slots")),
+    "aim_request": ((12.5, 4.5, 3, "L"), ("float", "speed", "lane", "movement")),
+    "aim_confirm": ((12.5, 4.5), ("float", "speed")),
+    "aim_reject": (("tile_conflict",), ("reason",)),
+    "aim_done": (("exit",), ("done",)),
 }
+AIM_KINDS = ("aim_request", "aim_confirm", "aim_reject", "aim_done")
 BAD = {
     "int": [True, 1.5, "1", math.inf, None, *HUGE],
     "float": [math.nan, math.inf, "1.0", True],
@@ -59,6 +64,8 @@ BAD = {
     "movement": ["U", "", 1],
     "bool": [1, "yes", None],
     "how": ["bogus", 1],
+    "reason": ["bogus", "confirmed", 1, None],
+    "done": ["later", True, None],
     "slots": [
         "slots",
         ((math.inf, 3, "L", 12.5),),  # a vehicle id of inf (int(inf) would overflow)
@@ -87,14 +94,22 @@ def forgeries(strategy: str) -> list[tuple[str, tuple, bool]]:
 
     Its own kinds in every malformed shape; every other strategy's kinds (well formed: unknown to
     it) and a kind nobody has; for RWA, well-formed messages of a pair from a vehicle whose
-    intention the receiver never heard (made-up senders: a real one might have been heard)."""
-    own = {"rss": (), "rwa": [k for k in KINDS if k not in ("state_share", "plan")], "mcts": ("state_share", "plan")}
+    intention the receiver never heard (made-up senders: a real one might have been heard); for
+    AIM, well-formed answers from a sender that is not the intersection manager."""
+    own = {
+        "rss": (),
+        "rwa": [k for k in KINDS if k not in ("state_share", "plan", *AIM_KINDS)],
+        "mcts": ("state_share", "plan"),
+        "aim": AIM_KINDS,
+    }
     out = [(kind, body, False) for kind in own[strategy] for body in malformed(kind)]
     out += [(kind, KINDS[kind][0], False) for kind in KINDS if kind not in own[strategy]]
     out.append(("no_such_kind", ("L",), False))
     if strategy == "rwa":
         for kind in ("row_assign", "row_request", "row_reply", "release", "row_override", "row_override_refused"):
             out.append((kind, KINDS[kind][0], True))
+    if strategy == "aim":  # well formed, but not from the manager (real or made-up senders)
+        out += [(kind, KINDS[kind][0], False) for kind in AIM_KINDS]
     return out
 
 
@@ -113,7 +128,7 @@ class Attacker:
         bus.subscribe(self.topics.frames)
 
     def handle(self, d) -> None:
-        if d.alive is not None:
+        if d.kind != "sample":  # a Liveliness delivery has no payload
             return
         msg = decode(d.payload)
         if isinstance(msg, Frame):
@@ -166,7 +181,7 @@ def assert_dropped_and_nothing_else(rec, attacker: Attacker, clean) -> dict:
 CFG = dict(rate_veh_per_lane_h=500, duration_s=60, seed=5, max_drain_s=60)
 
 
-@pytest.mark.parametrize("strategy", ["rss", "rwa", "mcts"])
+@pytest.mark.parametrize("strategy", ["rss", "rwa", "mcts", "aim"])
 def test_malformed_v2x_in_a_live_run_is_dropped_and_counted(strategy):
     cfg = RunConfig(strategy=strategy, agents=2, **CFG)
     clean = run_inprocess(cfg, run_id="forged")

@@ -1,4 +1,4 @@
-"""RSS, RWA and MCTS are collision-free across the demand range and several seeds (SPEC §8).
+"""RSS, RWA, MCTS and AIM are collision-free across the demand range and several seeds (SPEC §8).
 
 Each run is checked at every tick by the independent safety checker. The in-process path runs
 the same node code as the distributed stack (proved in test_determinism); one rate is also run
@@ -43,8 +43,23 @@ def test_mcts_is_safe(rate, seed):
     assert rec.v2x["plan"].messages > 0 and rec.v2x["state_share"].messages > 0
 
 
+@pytest.mark.parametrize("seed", SEEDS[:2])
+@pytest.mark.parametrize("rate", RATES)
+def test_aim_is_safe(rate, seed):
+    """120 s like MCTS's (the independent checker at every tick); every vehicle drives a
+    reservation, so each one that entered asked, was confirmed and released."""
+    cfg = RunConfig(strategy="aim", rate_veh_per_lane_h=rate, duration_s=120, seed=seed, agents=1, max_drain_s=60)
+    rec = run_inprocess(cfg)
+    verdict = rec.safety
+    assert verdict["safe"], verdict
+    assert verdict["ticks_checked"] == rec.end.last_tick
+    entered = sum(1 for r in rec.vehicles.values() if r.enter_junction_s is not None)
+    assert sum(1 for r in rec.vehicles.values() if r.exit_s is not None) > 0
+    assert rec.v2x["aim_confirm"].messages >= entered and rec.v2x["aim_done"].messages >= entered
+
+
 @pytest.mark.integration
-@pytest.mark.parametrize("strategy", ["rss", "rwa", "mcts"])
+@pytest.mark.parametrize("strategy", ["rss", "rwa", "mcts", "aim"])
 def test_safe_over_zenoh_at_high_demand(strategy):
     cfg = RunConfig(strategy=strategy, rate_veh_per_lane_h=800, duration_s=180, seed=4, agents=2, max_drain_s=0)
     rec = run_distributed(cfg)

@@ -48,9 +48,10 @@ def port_open(port: int) -> bool:
         return s.connect_ex(("127.0.0.1", port)) == 0
 
 
-def test_rowsim_up_serves_its_demo_run_and_stops_cleanly_on_sigint(tmp_path):
+@pytest.mark.parametrize("strategy", ["rwa", "aim"])  # aim: with its intersection manager
+def test_rowsim_up_serves_its_demo_run_and_stops_cleanly_on_sigint(tmp_path, strategy):
     api_port, router_port = free_port(), free_port()
-    cfg = RunConfig(strategy="rwa", rate_veh_per_lane_h=500, duration_s=60, seed=4, agents=3, max_drain_s=60)
+    cfg = RunConfig(strategy=strategy, rate_veh_per_lane_h=500, duration_s=60, seed=4, agents=3, max_drain_s=60)
     env = {k: v for k, v in os.environ.items() if not k.startswith("ROWSIM_")}
     proc = subprocess.Popen(
         [
@@ -100,7 +101,7 @@ def test_rowsim_up_serves_its_demo_run_and_stops_cleanly_on_sigint(tmp_path):
             assert proc.poll() is None, proc.stdout.read()
             assert time.monotonic() < deadline, "the demo run did not finish"
             time.sleep(0.2)
-        assert len(pids) >= 2 + 1 + 3  # router, metrics API, clock, three agents
+        assert len(pids) >= 2 + 1 + 3 + (strategy == "aim")  # router, metrics API, clock, three agents, manager
         seen = rest_views(lambda path: get_json(base + path), "up1")
         assert seen["summary"]["safe"]["safe"] and seen["summary"]["generated"] > 20
         assert seen == inprocess_views(cfg, "up1")
