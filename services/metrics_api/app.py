@@ -12,15 +12,21 @@ Routes (all JSON unless said otherwise; the OpenAPI document at /openapi.json is
     GET /api/v1/runs/{run_id}/messages     messages, bytes and receivers by channel and kind
     GET /api/v1/runs/{run_id}/stream       Server-Sent Events: the run's figures as it plays
     GET /api/v1/compare?run=A&run=B…       runs side by side, with ratios to the first
+    GET /api/v1/runs/{run_id}/view         what the web page draws: the junction, replay span, charts' series
+    GET /api/v1/runs/{run_id}/replay?from_s&to_s   frames of a stored run in a window of time
+    GET /api/v1/runs/{run_id}/live         Server-Sent Events: every tick's frame while the run plays
     GET /metrics                           Prometheus text exposition
+    GET /                                  the web page (static files under /web/)
 """
 
 from __future__ import annotations
 
 from fastapi import FastAPI
+from fastapi.staticfiles import StaticFiles
 
 from .deps import LiveRuns
 from .routes import ROUTERS
+from .routes.web import WEB_DIR
 from .store import Store
 
 __all__ = ["LiveRuns", "create_app"]
@@ -36,4 +42,5 @@ def create_app(store: Store, live: LiveRuns | None = None, stream_interval_s: fl
     app.state.stream_interval_s = stream_interval_s
     for router in ROUTERS:
         app.include_router(router)
+    app.mount("/web", StaticFiles(directory=WEB_DIR), name="web")
     return app

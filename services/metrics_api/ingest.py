@@ -6,6 +6,7 @@ from shared.results.metrics import breakdown, timeline
 from shared.results.outputs import build_summary
 from shared.results.result import RunResult
 
+from .replay import FORMAT, encode
 from .store import Store
 
 MessageRow = tuple[str, str, int, int, int | None]  # channel, kind, messages, bytes, receivers
@@ -57,8 +58,10 @@ def save_result(
     transport: str = "",
     summary: dict | None = None,
 ) -> None:
-    """Store a run under its run id: finished (with its summary) once it has ended, else live."""
+    """Store a run under its run id: finished (with its summary) once it has ended, else live; a
+    finished run whose recorder kept its trace also with its replay."""
     finished = result.done
+    blob = encode(result) if finished else None
     if finished and summary is None:
         summary = build_summary(result, wall_s=wall_s, transport=transport)
     store.save(
@@ -70,4 +73,5 @@ def save_result(
         detailed_metrics(result),
         message_rows(result),
         vehicle_rows(result),
+        None if blob is None else (FORMAT, blob),
     )

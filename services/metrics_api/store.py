@@ -2,8 +2,10 @@
 
 A run is stored as its summary (the very dictionary ``rowsim run`` writes to summary.json), its
 detailed metrics (per lane, per movement, per simulated minute, cross-checks), its message counts
-by channel and kind, and its vehicle table. A finished run is written in one transaction and is
-never changed afterwards; a live run is updated in place until it finishes.
+by channel and kind, its vehicle table and, if its recorder kept them, what a replay needs (every
+vehicle's state at every tick and every V2X message: ``replay.py``, a compressed blob). A finished
+run is written in one transaction and is never changed afterwards; a live run is updated in place
+until it finishes.
 """
 
 from __future__ import annotations
@@ -35,6 +37,9 @@ CREATE TABLE IF NOT EXISTS messages (
     run_id TEXT NOT NULL, channel TEXT NOT NULL, kind TEXT NOT NULL,
     messages INTEGER NOT NULL, bytes INTEGER NOT NULL, receivers INTEGER,
     PRIMARY KEY (run_id, channel, kind)
+);
+CREATE TABLE IF NOT EXISTS replays (   -- what a replay needs (services/metrics_api/replay.py), once finished
+    run_id TEXT PRIMARY KEY, format TEXT NOT NULL, data BLOB NOT NULL
 );
 """
 
@@ -69,6 +74,7 @@ class Store:
         metrics: dict | None,
         messages: list[tuple[str, str, int, int, int | None]],
         vehicles: list[tuple] | None,
+        replay: tuple[str, bytes] | None = None,
     ) -> None:
         """Insert or update a run; a finished run is not overwritten."""
         now = time.time()
@@ -98,6 +104,8 @@ class Store:
                 self._db.executemany(
                     "INSERT INTO vehicles VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)", [(run_id, *v) for v in vehicles]
                 )
+            if replay is not None:
+                self._db.execute("INSERT OR REPLACE INTO replays VALUES (?, ?, ?)", (run_id, *replay))
 
     # --- reading ---------------------------------------------------------------------------
     def _run_row(self, run_id: str) -> sqlite3.Row:
@@ -137,6 +145,13 @@ class Store:
                 (run_id,),
             ).fetchall()
         return [dict(r) for r in rows]
+
+    def replay(self, run_id: str) -> tuple[str, bytes] | None:
+        """The run's replay blob with its format, or None if it was stored without one."""
+        with self._lock:
+            self._run_row(run_id)
+            row = self._db.execute("SELECT format, data FROM replays WHERE run_id = ?", (run_id,)).fetchone()
+        return None if row is None else (row["format"], bytes(row["data"]))
 
     def vehicles(self, run_id: str, limit: int, offset: int) -> tuple[int, list[dict]]:
         with self._lock:

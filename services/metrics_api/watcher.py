@@ -3,7 +3,9 @@
 The inbound side stays thin: each delivery is routed by run id to that run's
 :class:`~shared.results.recording.Recorder` — the same code that produces ``summary.json`` for
 ``rowsim run`` — which counts what crossed the wire. A run becomes known from its ``RunInfo``;
-until then (at most ``max_early`` messages) its traffic is held back, and then replayed.
+until then (at most ``max_early`` messages) its traffic is held back, and then replayed. Each
+recorder keeps its run's trace and V2X messages, so that the stored run can be replayed, and
+feeds the page's live streams (:class:`~services.metrics_api.live.LiveHub`) as ticks complete.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from shared.protocol.messages import RunInfo, decode_or_log
 from shared.results.recording import Recorder
 
 from .ingest import detailed_metrics, save_result
+from .live import LiveHub
 from .store import Store
 
 log = logging.getLogger("rowsim.metrics_api")
@@ -39,6 +42,7 @@ class Watcher:
         self._lock = threading.Lock()
         self.connected = False
         self.stopped = threading.Event()
+        self.hub = LiveHub()
 
     def start(self) -> None:
         self.bus.subscribe(topics.ROOT)  # every run
@@ -64,7 +68,10 @@ class Watcher:
                     return
                 for e in self._early.pop(run_id, []):
                     rec.handle(e)
+            before = rec.last_tick
             rec.handle(d)
+            if rec.last_tick != before:
+                self.hub.publish(run_id, rec)
             self._maybe_save(run_id, rec)
 
     def _begin(self, run_id: str, d: Sample) -> Recorder | None:
@@ -78,7 +85,7 @@ class Watcher:
             log.warning("run %s announced a configuration that is not valid: %s", run_id, exc)
             self._counts["malformed"] += 1
             return None
-        rec = Recorder(config, run_id)
+        rec = Recorder(config, run_id, keep_trace=True, keep_v2x=True)
         self.recorders[run_id] = rec
         log.info("watching run %s (%s, λ = %g)", run_id, config.strategy, config.rate_veh_per_lane_h)
         return rec
@@ -90,6 +97,7 @@ class Watcher:
                 save_result(self.store, rec.result(), source="watched", transport="zenoh")
                 del self.recorders[run_id]
                 self._saved.pop(run_id, None)
+                self.hub.finish(run_id)
             return
         if now - self._saved.get(run_id, 0.0) >= self.save_every_s:
             self._saved[run_id] = now
@@ -113,6 +121,11 @@ class Watcher:
             if rec is None:
                 return None
             return {"run_id": run_id, "status": "running", **detailed_metrics(rec.result())}
+
+    def watching(self, run_id: str) -> bool:
+        """The run is being played now, on the bus."""
+        with self._lock:
+            return run_id in self.recorders
 
     def counters(self) -> dict[str, int]:
         with self._lock:

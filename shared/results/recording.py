@@ -5,8 +5,9 @@ order, and processes tick k once it holds ``Tick k`` and the frame of every proc
 lists. It counts every message by channel and kind with its encoded bytes (V2X also with the
 receivers it reached; sensing per vehicle state, in the bytes that state takes on the wire),
 feeds every tick to the independent safety checker, builds the vehicle table and, optionally,
-the trace of body poses. It also counts, by kind, the V2X messages their receivers dropped (the
-agents report each in their frame as a ``v2x_dropped`` event).
+the trace of body poses and the list of V2X messages (what a replay needs). It also counts, by
+kind, the V2X messages their receivers dropped (the agents report each in their frame as a
+``v2x_dropped`` event).
 
 After a takeover (an agent process failed and another redid its part of a tick) some V2X messages
 and frames arrive twice, identical: a V2X message is counted once per (tick, sender, sequence)
@@ -32,7 +33,7 @@ from shared.protocol.messages import V2X, End, Frame, RunInfo, Takeover, Tick, d
 from shared.protocol.sequence import InSequence
 from shared.protocol.topics import Topics
 from shared.results.metrics import VehicleRow
-from shared.results.result import Count, RunProgress, RunResult, TraceRow
+from shared.results.result import Count, RunProgress, RunResult, TraceRow, V2XRow
 from shared.results.safety import SafetyChecker
 from shared.strategies import REGISTRY
 
@@ -41,13 +42,16 @@ packb = msgpack.Packer(use_bin_type=True).pack
 
 
 class Recorder:
-    def __init__(self, config: RunConfig, run_id: str, keep_trace: bool = False):
+    def __init__(self, config: RunConfig, run_id: str, keep_trace: bool = False, keep_v2x: bool | None = None):
         self.config = config
         self.topics = Topics(run_id)
         self.world = World(config.model)
         self.safety = SafetyChecker(self.world, cross_lane_expected=REGISTRY[config.strategy].reference)
         self.keep_trace = keep_trace
         self.trace: list[TraceRow] = []
+        #: every V2X message counted, with its tick (a replay's arrows); default: as ``keep_trace``
+        self.keep_v2x = keep_trace if keep_v2x is None else keep_v2x
+        self.v2x_log: list[V2XRow] = []
         self.vehicles: dict[int, VehicleRow] = {}
         self.v2x: dict[str, Count] = defaultdict(Count)
         self.sensing = Count()  # per vehicle state published: the same whatever the process layout
@@ -93,6 +97,7 @@ class Recorder:
             on_road=self.on_road,
             failed_hosts=tuple(self.failed_hosts),
             trace=tuple(self.trace) if self.keep_trace else None,
+            v2x_log=tuple(self.v2x_log) if self.keep_v2x else None,
         )
 
     def progress(self) -> RunProgress:
@@ -157,6 +162,8 @@ class Recorder:
             return
         self.v2x_in_sequence += seen.count - before
         self.v2x[msg.kind].add(size, len(msg.receivers))
+        if self.keep_v2x:
+            self.v2x_log.append(V2XRow(k, msg.kind, msg.sender, msg.receivers, size))
         self._close_v2x(k)
 
     def _close_v2x(self, k: int) -> None:

@@ -48,6 +48,16 @@ class TraceRow:
     accel_mps2: float
 
 
+class V2XRow(NamedTuple):
+    """One V2X message as counted: the tick it was sent in, its kind, sender, receivers, encoded bytes."""
+
+    tick: int
+    kind: str
+    sender: int
+    receivers: tuple[int, ...]
+    bytes: int
+
+
 class RunProgress(NamedTuple):
     """The few figures a progress line shows, cheap to take after every tick."""
 
@@ -77,6 +87,7 @@ class RunResult:
     on_road: int  # vehicles in the last processed tick's frames
     failed_hosts: tuple[str, ...]  # agent processes the clock declared failed, in order
     trace: tuple[TraceRow, ...] | None  # every vehicle's state at every tick; None unless kept
+    v2x_log: tuple[V2XRow, ...] | None = None  # every V2X message counted, in arrival order; None unless kept
 
     @property
     def done(self) -> bool:
