@@ -91,6 +91,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"rowsim run: error: {exc}", file=sys.stderr)
         return 2
     trace = args.trace if args.trace is not None else config.duration_s < 600
+    keep_trace = trace or bool(args.db)  # the store keeps the run's replay, even without trace.csv
     out_dir = Path(args.out)
     progress = not args.quiet
     t0 = time.monotonic()
@@ -98,11 +99,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         if args.transport == "inprocess":
             from .inprocess import run_inprocess
 
-            result = run_inprocess(config, keep_trace=trace, progress=progress, run_id=uuid.uuid4().hex[:12])
+            result = run_inprocess(config, keep_trace=keep_trace, progress=progress, run_id=uuid.uuid4().hex[:12])
         else:
             from .launcher import run_distributed
 
-            result = run_distributed(config, keep_trace=trace, progress=progress)
+            result = run_distributed(config, keep_trace=keep_trace, progress=progress)
     except KeyboardInterrupt:
         print("rowsim run: interrupted", file=sys.stderr)
         return 130
@@ -110,7 +111,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"rowsim run: FAILED: {exc}", file=sys.stderr)
         return 1
     summary = build_summary(result, wall_s=time.monotonic() - t0, transport=args.transport)
-    write_outputs(out_dir, result, summary)
+    write_outputs(out_dir, result if trace else dataclasses.replace(result, trace=None), summary)
     if args.db:
         from services.metrics_api.ingest import save_result
         from services.metrics_api.store import Store
@@ -192,7 +193,6 @@ def cmd_metrics_api(args: argparse.Namespace) -> int:
         return 2
     from services.metrics_api.__main__ import main as serve
 
-    print(f"rowsim metrics API on http://{args.host}:{args.port}/api/v1/runs (store {args.db})", file=sys.stderr)
     serve(args.port, args.db, args.connect, args.host, args.log_level)
     return 0
 

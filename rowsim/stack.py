@@ -56,12 +56,13 @@ def up(
         router.append(start_router(endpoint, env, own_group=True))
         api = start_metrics_service(api_port, db, endpoint, host=host, log_level=log_level, env=env, own_group=True)
         procs.append(api)
-        say(f"rowsim up: router {endpoint}, metrics API {base}/runs (store {db})")
+        say(f"rowsim up: router {endpoint}, metrics API {base}/runs, web view http://{host}:{api_port}/ (store {db})")
         demo = spawn(service_commands(config, endpoint, run_id, log_level), env, own_group=True)
         procs.extend(demo)
         say(
             f"rowsim up: demo run {run_id} started ({config.strategy}, λ = {config.rate_veh_per_lane_h:g}, "
-            f"{config.duration_s:g} s, {config.agents} agent processes): {base}/runs/{run_id}"
+            f"{config.duration_s:g} s, {config.agents} agent processes): {base}/runs/{run_id}, "
+            f"watch it at http://{host}:{api_port}/?run={run_id}"
         )
         while True:
             for p in (*router, api):

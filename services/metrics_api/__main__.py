@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import threading
 
 from shared.model.params import ConfigError
@@ -35,6 +36,7 @@ def main(port: int, db: str, connect: str | None, host: str = "127.0.0.1", log_l
             thread = threading.Thread(target=watcher.serve, name="watcher", daemon=True)
             thread.start()
         app = create_app(store, watcher)
+        print(page_line(host, port, db, connect), file=sys.stderr, flush=True)
         # uvicorn shuts down gracefully on SIGTERM/SIGINT, then raises the signal again to the
         # handler it found: make that one unwind through the finally below and exit 0
         stop_on_signals()
@@ -49,6 +51,14 @@ def main(port: int, db: str, connect: str | None, host: str = "127.0.0.1", log_l
         if bus is not None:
             bus.close()
         store.close()
+
+
+def page_line(host: str, port: int, db: str, connect: str | None) -> str:
+    """What the service says when it starts: where its web page and its API are."""
+    shown = "127.0.0.1" if host in ("0.0.0.0", "::", "") else host
+    base = f"http://{shown}:{port}"
+    watching = f", watching {connect}" if connect else ""
+    return f"rowsim metrics service: web view {base}/ · API {base}/api/v1/runs (store {db}{watching})"
 
 
 def build_parser() -> argparse.ArgumentParser:

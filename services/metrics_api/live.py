@@ -47,6 +47,7 @@ class Subscriber:
 @dataclass
 class _Cursor:
     trace: int = 0  # rows of the recorder's trace already published
+    tick: int = -1  # the last tick published; -1: none yet (or nobody watched)
     v2x: int = 0
     stats_tick: int = -1_000_000
     worlds: World | None = None
@@ -115,11 +116,9 @@ class LiveHub:
         """After a delivery to ``rec``: frames of the ticks it completed, if anyone watches."""
         cur = self._cursors.setdefault(run_id, _Cursor())
         if not self._subs.get(run_id):  # nobody watches: skip ahead, build nothing
-            cur.trace, cur.v2x = len(rec.trace), len(rec.v2x_log)
+            cur.trace, cur.v2x, cur.tick = len(rec.trace), len(rec.v2x_log), -1
             return
         trace = rec.trace
-        if cur.trace >= len(trace):
-            return
         if cur.worlds is None:
             cur.worlds = World(rec.config.model)
         world = cur.worlds
@@ -129,16 +128,20 @@ class LiveHub:
         cur.trace = len(trace)
         v2x = [[m.tick, m.kind, m.sender, list(m.receivers), m.bytes] for m in rec.v2x_log[cur.v2x :]]
         cur.v2x = len(rec.v2x_log)
-        frames: list[dict] = []
+        first = rec.last_tick if cur.tick < 0 else cur.tick + 1  # a client that joins sees ticks from now
+        frames = {
+            k: {"tick": k, "t_s": round(k * dt, 6), "vehicles": [], "v2x": []} for k in range(first, rec.last_tick + 1)
+        }
+        cur.tick = rec.last_tick
         for r in rows:
-            tick = round(r.t_s / dt)
-            if not frames or frames[-1]["tick"] != tick:
-                frames.append({"tick": tick, "t_s": round(r.t_s, 6), "vehicles": [], "v2x": []})
+            frame = frames.get(round(r.t_s / dt))
+            if frame is None:
+                continue
             path = world.path(r.lane_in, r.movement)
             x, y, h = path.pose_at(r.s_m - half_len)
             veh = rec.vehicles.get(r.vehicle_id)
             delay = r.t_s - veh.arrival_s - r.s_m / path.speed_limit_mps if veh is not None else 0.0
-            frames[-1]["vehicles"].append(
+            frame["vehicles"].append(
                 [
                     r.vehicle_id,
                     round(x, 3),
@@ -151,8 +154,10 @@ class LiveHub:
                     round(r.s_m, 3),
                 ]
             )
-        frames[-1]["v2x"] = v2x
-        for f in frames:
+        if not frames:
+            return
+        frames[rec.last_tick]["v2x"] = v2x
+        for f in frames.values():
             self._send(run_id, f"event: frame\ndata: {json.dumps(f, separators=(',', ':'))}\n\n")
         self.frames_built += len(frames)
         if rec.last_tick - cur.stats_tick >= round(1.0 / dt):
