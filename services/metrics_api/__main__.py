@@ -36,6 +36,8 @@ def main(port: int, db: str, connect: str | None, host: str = "127.0.0.1", log_l
             thread = threading.Thread(target=watcher.serve, name="watcher", daemon=True)
             thread.start()
         app = create_app(store, watcher)
+        # the junction the page draws takes a second to derive: do it now, not on the first visit
+        threading.Thread(target=warm_geometry, name="geometry", daemon=True).start()
         print(page_line(host, port, db, connect), file=sys.stderr, flush=True)
         # uvicorn shuts down gracefully on SIGTERM/SIGINT, then raises the signal again to the
         # handler it found: make that one unwind through the finally below and exit 0
@@ -51,6 +53,14 @@ def main(port: int, db: str, connect: str | None, host: str = "127.0.0.1", log_l
         if bus is not None:
             bus.close()
         store.close()
+
+
+def warm_geometry() -> None:
+    from shared.model.params import ModelParams
+
+    from .replay import geometry
+
+    geometry(ModelParams())
 
 
 def page_line(host: str, port: int, db: str, connect: str | None) -> str:

@@ -14,6 +14,7 @@ import json
 import threading
 from collections import deque
 from dataclasses import dataclass, field
+from typing import Any
 
 from shared.model.geometry import World
 from shared.results.recording import Recorder
@@ -129,7 +130,7 @@ class LiveHub:
         v2x = [[m.tick, m.kind, m.sender, list(m.receivers), m.bytes] for m in rec.v2x_log[cur.v2x :]]
         cur.v2x = len(rec.v2x_log)
         first = rec.last_tick if cur.tick < 0 else cur.tick + 1  # a client that joins sees ticks from now
-        frames = {
+        frames: dict[int, dict[str, Any]] = {
             k: {"tick": k, "t_s": round(k * dt, 6), "vehicles": [], "v2x": []} for k in range(first, rec.last_tick + 1)
         }
         cur.tick = rec.last_tick

@@ -105,24 +105,17 @@ def test_live_run_in_the_browser(browser, router, tmp_path):
     port = free_port()
     service = start_metrics_service(port, str(tmp_path / "web.sqlite"), router)
     base = f"http://127.0.0.1:{port}/api/v1"
-    cfg = RunConfig(strategy="rwa", rate_veh_per_lane_h=700, duration_s=60, seed=3, agents=2, max_drain_s=60)
+    cfg = RunConfig(strategy="rwa", rate_veh_per_lane_h=700, duration_s=150, seed=3, agents=2, max_drain_s=60)
     out: dict = {}
     runner = threading.Thread(
         target=lambda: out.update(rec=run_distributed(cfg, router_endpoint=router, run_id="live1")), daemon=True
     )
-    runner.start()
     try:
-        deadline = time.monotonic() + 60
-        while True:
-            assert time.monotonic() < deadline, "the service never saw the run start"
-            try:
-                if get(f"{base}/runs/live1")["status"] == "running":
-                    break
-            except OSError:
-                pass
-            time.sleep(0.1)
+        # the page of a run not yet on the bus waits for it
         page, errors = open_page(browser, f"http://127.0.0.1:{port}/?run=live1")
-        assert state(page)["mode"] == "live"
+        assert state(page)["mode"] == "waiting"
+        runner.start()
+        page.wait_for_function("window.rowsimView.state().mode === 'live'", timeout=60000)
         snapshots, arrows = [], []
         while runner.is_alive() and len(snapshots) < 200:
             st = state(page)
@@ -263,7 +256,7 @@ def test_a_stalled_live_client_never_holds_up_the_watcher(stored_runs):
     watcher's figures and stored replay are those of the run."""
     _, results = stored_runs
     store = Store(":memory:")
-    watcher = Watcher(bus=None, store=store)  # type: ignore[arg-type]  # fed by hand, no bus
+    watcher = Watcher(bus=None, store=store)  # fed by hand, no bus
     watcher.hub.max_queue = 50
     stalled = watcher.hub.subscribe("stalled")
     assert stalled is not None

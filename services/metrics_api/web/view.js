@@ -81,9 +81,16 @@ export class RunView {
 
   async init() {
     const r = await fetch(`/api/v1/runs/${encodeURIComponent(this.runId)}/view`);
+    if (r.status === 404) {
+      // not (yet) known: a run about to start on the bus, or a wrong id; ask again each second
+      this.mode = "waiting";
+      this.say(`no run ${this.runId} (yet): waiting for it to start…`);
+      setTimeout(() => this.init().catch((e) => this.fail(e)), 1000);
+      return;
+    }
     if (!r.ok) {
       const d = await r.json().catch(() => ({}));
-      throw new Error(r.status === 404 ? "no such run" : d.detail || r.statusText);
+      throw new Error(d.detail || r.statusText);
     }
     this.info = await r.json();
     this.geo = this.info.geometry;
@@ -214,6 +221,7 @@ export class RunView {
     const byId = new Map();
     for (const v of this.frame ? this.frame.vehicles : []) byId.set(v[COL.id], v);
     this.byId = byId;
+    this.drawnFrame = this.frame; // a live frame may arrive before the next draw: state() tells what is drawn
     // arrows: sender to each receiver, at the positions drawn now, fading with their age
     const arrows = [];
     const tick = this.frame ? this.frame.tick : 0;
@@ -489,8 +497,8 @@ export class RunView {
     return {
       run_id: this.runId,
       mode: this.mode,
-      tick: this.frame ? this.frame.tick : null,
-      t_s: this.frame ? this.frame.t_s : null,
+      tick: this.drawnFrame ? this.drawnFrame.tick : null,
+      t_s: this.drawnFrame ? this.drawnFrame.t_s : null,
       loading: !!this.loading,
       vehicles,
       arrows: this.arrows.map(({ kind, from, to, tick, alpha }) => ({ kind, from, to, tick, alpha })),
