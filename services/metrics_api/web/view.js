@@ -239,7 +239,10 @@ export class RunView {
     this.render();
     const series = this.mode === "live" ? this.liveSeries : this.info && this.info.series;
     const cursor = this.mode === "live" ? null : this.shared.t;
-    for (const ch of this.charts) ch.draw(series, cursor, this.mode === "live" ? Math.max(this.info.config.duration_s, this.liveT) : this.endS);
+    if (this.drawn % 8 === 0 || cursor !== this.chartCursor) {  // charts: a few times a second, or on a seek
+      this.chartCursor = cursor;
+      for (const ch of this.charts) ch.draw(series, cursor, this.mode === "live" ? Math.max(this.info.config.duration_s, this.liveT) : this.endS);
+    }
     this.updateInfo();
     this.drawn++;
   }
@@ -247,7 +250,8 @@ export class RunView {
   fit(which) {
     const w = this.canvas.clientWidth || 500;
     const extent = which === "junction" ? 25 : Math.max(this.geo.spawn_distance_m, this.geo.exit_distance_m) + 5;
-    this.view = { cx: 0, cy: 0, scale: w / (2 * extent) };
+    const h = this.canvas.clientHeight || w;
+    this.view = { cx: 0, cy: 0, scale: Math.min(w, h) / (2 * extent) };
   }
 
   render() {
@@ -271,8 +275,20 @@ export class RunView {
     g.fillStyle = "#243024";
     g.fillRect(0, 0, w, h);
     // world -> screen: x east, y north (up)
+    // the junction is drawn once per view (an offscreen layer), the traffic over it every frame
+    const key = `${c.width}x${c.height}:${cx}:${cy}:${scale}`;
+    if (this.layerKey !== key) {
+      this.layer = this.layer || document.createElement("canvas");
+      this.layer.width = c.width;
+      this.layer.height = c.height;
+      const lg = this.layer.getContext("2d");
+      lg.setTransform(dpr * scale, 0, 0, -dpr * scale, dpr * (w / 2 - cx * scale), dpr * (h / 2 + cy * scale));
+      this.drawJunction(lg, 1 / scale);
+      this.layerKey = key;
+    }
+    g.setTransform(1, 0, 0, 1, 0, 0);
+    g.drawImage(this.layer, 0, 0);
     g.setTransform(dpr * scale, 0, 0, -dpr * scale, dpr * (w / 2 - cx * scale), dpr * (h / 2 + cy * scale));
-    this.drawJunction(g, 1 / scale);
     this.drawVehicles(g, 1 / scale);
     this.drawArrows(g, 1 / scale);
     g.setTransform(dpr, 0, 0, dpr, 0, 0);
