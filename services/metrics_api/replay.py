@@ -222,6 +222,19 @@ class Replay:
         }
 
 
+def _poses(world: World, s: np.ndarray, lane: np.ndarray, mv: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Body centres and headings of fronts at ``s`` on each row's path, and each path's speed limit."""
+    x, y, h, limit = (np.empty(len(s)) for _ in range(4))
+    for la in INBOUND_LANES:
+        for mi, m in enumerate(MOVEMENTS):
+            idx = np.flatnonzero((lane == la) & (mv == mi))
+            if len(idx):
+                path = world.path(la, m)
+                x[idx], y[idx], h[idx] = path.body_pose(s[idx])
+                limit[idx] = path.speed_limit_mps
+    return x, y, h, limit
+
+
 @lru_cache(maxsize=4)
 def _world(params: ModelParams) -> World:
     return World(params)
@@ -244,21 +257,11 @@ def decode(blob: bytes, config: RunConfig) -> Replay:
     veh_mv = doc["veh_mv"]
     arrival = _arr(doc["veh_arrival_s"], "f8")
     veh_ff = np.array([world.path(int(la), m).free_flow_s for la, m in zip(veh_lane, veh_mv)], dtype=float)
-    pos = np.searchsorted(veh_id, vid)
-    pos = np.clip(pos, 0, max(len(veh_id) - 1, 0))
+    pos = np.clip(np.searchsorted(veh_id, vid), 0, max(len(veh_id) - 1, 0))  # each row's vehicle
     lane = veh_lane[pos] if len(veh_id) else np.zeros(len(vid), dtype=np.int64)
     mv = np.array([MOVEMENTS.index(m) for m in veh_mv], dtype=np.int64)[pos] if len(veh_id) else lane * 0
-    x, y, h = np.empty(len(s)), np.empty(len(s)), np.empty(len(s))
-    limit = np.empty(len(s))
-    for la in INBOUND_LANES:
-        for mi, m in enumerate(MOVEMENTS):
-            idx = np.flatnonzero((lane == la) & (mv == mi))
-            if len(idx):
-                path = world.path(la, m)
-                x[idx], y[idx], h[idx] = path.body_pose(s[idx])
-                limit[idx] = path.speed_limit_mps
-    t = tick * config.model.dt_s
-    delay = t - arrival[pos] - s / limit if len(veh_id) else np.zeros(len(s))
+    x, y, h, limit = _poses(world, s, lane, mv)
+    delay = tick * config.model.dt_s - arrival[pos] - s / limit if len(veh_id) else np.zeros(len(s))
     nrecv = _arr(doc["v2x_nrecv"], "i4")
     v_tick = np.cumsum(_arr(doc["v2x_tick"], "i4"))
     v_order = np.argsort(v_tick, kind="stable")
