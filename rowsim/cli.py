@@ -89,12 +89,15 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"rowsim run: error: {exc}", file=sys.stderr)
         return 2
     trace = args.trace if args.trace is not None else config.duration_s < 600
+    keep_trace = trace or bool(args.db)  # the store keeps the run's replay, even without trace.csv
     out_dir = Path(args.out)
     from .play import play
     from .sumo import SumoMissing
 
     try:
-        played = play(config, args.transport, keep_trace=trace, progress=not args.quiet, run_id=uuid.uuid4().hex[:12])
+        played = play(
+            config, args.transport, keep_trace=keep_trace, progress=not args.quiet, run_id=uuid.uuid4().hex[:12]
+        )
     except KeyboardInterrupt:
         print("rowsim run: interrupted", file=sys.stderr)
         return 130
@@ -105,7 +108,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"rowsim run: FAILED: {exc}", file=sys.stderr)
         return 1
     result, summary = played.result, played.summary
-    played.write(out_dir)
+    played.write(out_dir, trace)  # trace.csv only if asked: the replay is for the store
     if args.db:
         from services.metrics_api.ingest import save_result
         from services.metrics_api.store import Store
@@ -194,7 +197,6 @@ def cmd_metrics_api(args: argparse.Namespace) -> int:
         return 2
     from services.metrics_api.__main__ import main as serve
 
-    print(f"rowsim metrics API on http://{args.host}:{args.port}/api/v1/runs (store {args.db})", file=sys.stderr)
     serve(args.port, args.db, args.connect, args.host, args.log_level)
     return 0
 

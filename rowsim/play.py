@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from shared.config import RunConfig
@@ -22,7 +22,8 @@ class Played:
 
     result: RunResult
     summary: dict
-    write: Callable[[Path], None]
+    #: writes the run's folder; ``trace.csv`` too if the second argument is true (and it was kept)
+    write: Callable[[Path, bool], None]
 
 
 def play(
@@ -40,7 +41,11 @@ def play(
 
         result, run = baseline.play(config, keep_trace=keep_trace, run_id=run_id)
         summary = baseline.summary(result, run, wall_s=time.monotonic() - t0)
-        return Played(result, summary, lambda out: baseline.write(out, result, run, summary))
+
+        def write_sumo(out: Path, trace: bool = True) -> None:
+            baseline.write(out, result, run, summary, trace)
+
+        return Played(result, summary, write_sumo)
     if transport == "inprocess":
         from .inprocess import run_inprocess
 
@@ -50,4 +55,8 @@ def play(
 
         result = run_distributed(config, keep_trace=keep_trace, progress=progress)
     summary = build_summary(result, wall_s=time.monotonic() - t0, transport=transport)
-    return Played(result, summary, lambda out: write_outputs(out, result, summary))
+
+    def write(out: Path, trace: bool = True) -> None:
+        write_outputs(out, result if trace else replace(result, trace=None), summary)
+
+    return Played(result, summary, write)

@@ -155,7 +155,7 @@ def run_cell(job: tuple[dict, str, bool]) -> dict:
     try:
         played = play(RunConfig.from_dict(config_dict), "inprocess", keep_trace=keep_trace, run_id="sweep")
         shutil.rmtree(partial, ignore_errors=True)
-        played.write(partial)
+        played.write(partial, keep_trace)
         os.replace(partial, final)
         return {"summary": played.summary}
     except Exception as exc:  # reported by the parent, which goes on with the other cells

@@ -94,8 +94,8 @@ def summary(result: RunResult, run: SumoRun, wall_s: float | None = None) -> dic
     return s
 
 
-def write(out_dir: Path, result: RunResult, run: SumoRun, summary_: dict) -> None:
-    """``summary.json``, ``vehicles.csv`` and, if kept, ``trace.csv`` (SUMO's trace on rowsim's paths)."""
+def write(out_dir: Path, result: RunResult, run: SumoRun, summary_: dict, trace: bool = True) -> None:
+    """``summary.json``, ``vehicles.csv`` and, if kept and wanted, ``trace.csv`` (SUMO's trace on rowsim's paths)."""
     write_outputs(out_dir, result, summary_)
-    if run.trace:
+    if trace and run.trace:
         write_trace_csv(Path(out_dir) / "trace.csv", run)
