@@ -188,13 +188,21 @@ def _differences(asked: dict, found: dict, prefix: str = "") -> list[str]:
     return out
 
 
+def _with_new_defaults(config: dict) -> dict:
+    """A configuration written by an older rowsim, with the parameters added since (new strategies'
+    own, for one) at their defaults: the same configuration that rowsim ran."""
+    model = dict(RunConfig().to_dict()["model"])
+    model.update(config.get("model") or {})
+    return {**config, "model": model}
+
+
 def check_folder(out_dir: Path, sweep: Sweep) -> list[Cell]:
     """The cells already done; raises :class:`SweepConflict` if anything there differs."""
     settings = out_dir / SETTINGS_FILE
     if settings.exists():
         try:
             theirs = json.loads(settings.read_text())
-            theirs = {"config": theirs["config"], "trace": theirs["trace"]}
+            theirs = {"config": _with_new_defaults(theirs["config"]), "trace": theirs["trace"]}
         except (ValueError, KeyError, TypeError):
             raise SweepConflict(f"{settings} is not a rowsim sweep's settings file") from None
         diff = _differences(sweep.shared_settings(), theirs)
@@ -209,7 +217,7 @@ def check_folder(out_dir: Path, sweep: Sweep) -> list[Cell]:
         summary = folder / "summary.json"
         if summary.exists():
             try:
-                theirs = json.loads(summary.read_text())["config"]
+                theirs = _with_new_defaults(json.loads(summary.read_text())["config"])
             except (ValueError, KeyError, TypeError):
                 raise SweepConflict(f"{summary} is not a run's summary; remove {folder} to run it again") from None
             diff = _differences(sweep.config(cell).to_dict(), theirs)

@@ -109,3 +109,23 @@ def test_a_folder_without_its_summary_or_with_other_settings_is_refused(tmp_path
     (tmp_path / "sweep.json").write_text(json.dumps(sweep.to_dict()))
     wider = Sweep(("rss",), (200.0, 400.0), (1, 2, 3), sweep.base)
     assert check_folder(tmp_path, wider) == []
+
+
+def test_a_folder_from_before_a_strategy_was_added_resumes_but_not_one_with_other_values(tmp_path):
+    """A parameter this version added (a new strategy's own, for one) is absent from an older
+    folder's configurations: at its default it is the configuration that rowsim ran."""
+    sweep = small_sweep()
+    cell = Cell("rss", 200.0, 1)
+    older = sweep.config(cell).to_dict()
+    del older["model"]["aim_tile_m"], older["model"]["mcts_iterations"]
+    (tmp_path / cell.folder).mkdir(parents=True)
+    (tmp_path / cell.folder / "summary.json").write_text(json.dumps({"config": older}))
+    settings = sweep.to_dict()
+    del settings["config"]["model"]["aim_tile_m"]
+    (tmp_path / "sweep.json").write_text(json.dumps(settings))
+    assert check_folder(tmp_path, sweep) == [cell]
+    changed = Sweep(
+        sweep.strategies, sweep.rates_veh_per_lane_h, sweep.seeds, sweep.base.with_params({"aim_tile_m": 0.5})
+    )
+    with pytest.raises(SweepConflict, match="aim_tile_m is 0.5 now, 1.0 there"):
+        check_folder(tmp_path, changed)
