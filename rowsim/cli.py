@@ -177,7 +177,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     from .report import ReportError, write_report
 
     try:
-        written = write_report(Path(args.dir), Path(args.out) if args.out else None)
+        written = write_report([Path(d) for d in args.dir], Path(args.out) if args.out else None)
     except ReportError as exc:
         print(f"rowsim report: error: {exc}", file=sys.stderr)
         return 2
@@ -294,8 +294,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--trace", dest="trace", action="store_true", default=False, help="write every run's trace.csv (default off)"
     )
     sweep.set_defaults(func=cmd_sweep)
-    report = sub.add_parser("report", help="figures (PNG) and report.md of a sweep folder")
-    report.add_argument("dir", help="a folder written by rowsim sweep")
+    report = sub.add_parser("report", help="figures (PNG) and report.md of a sweep folder (or of several together)")
+    report.add_argument("dir", nargs="+", help="a folder written by rowsim sweep; several are reported together")
     report.add_argument(
         "--out", default=None, help="where to write the figures and report.md (default: the sweep folder)"
     )

@@ -29,6 +29,23 @@ class Written:
     unsafe: int  # runs left out for breaking the safety invariant
 
 
+def load_many(sweep_dirs: list[Path]) -> list[dict]:
+    """The runs of several sweep folders, in order; with more than one, each run's folder is
+    given relative to the first one's parent (``runs/paper/rss/rate100/seed1``)."""
+    if len(sweep_dirs) == 1:
+        return load_runs(sweep_dirs[0])
+    rows = []
+    for d in sweep_dirs:
+        rows += [{**r, "run_dir": f"{d}/{r['run_dir']}"} for r in load_runs(d)]
+    seen: dict[tuple, str] = {}
+    for r in rows:
+        key = (r["strategy"], r["rate_veh_per_lane_h"], r["seed"])
+        if key in seen:
+            raise ReportError(f"{key[0]} λ = {key[1]:g} seed {key[2]} is in two sweeps: {seen[key]} and {r['run_dir']}")
+        seen[key] = r["run_dir"]
+    return rows
+
+
 def load_runs(sweep_dir: Path) -> list[dict]:
     path = sweep_dir / RUNS_FILE
     if not path.exists():
@@ -146,9 +163,12 @@ def markdown(sweep_dir: Path, rows: list[dict]) -> str:
     return "\n".join(out) + "\n"
 
 
-def write_report(sweep_dir: Path, out_dir: Path | None = None) -> Written:
-    """Write the figures and ``report.md`` of ``sweep_dir`` into ``out_dir`` (default: the same)."""
-    rows = load_runs(sweep_dir)
+def write_report(sweep_dir: Path | list[Path], out_dir: Path | None = None) -> Written:
+    """Write the figures and ``report.md`` of ``sweep_dir`` (or of several sweep folders together)
+    into ``out_dir`` (default: the first folder)."""
+    dirs = [sweep_dir] if isinstance(sweep_dir, Path) else list(sweep_dir)
+    rows = load_many(dirs)
+    sweep_dir = dirs[0]
     out_dir = out_dir or sweep_dir
     out_dir.mkdir(parents=True, exist_ok=True)
     cs = tables.cells(rows)

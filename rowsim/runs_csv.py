@@ -48,6 +48,9 @@ COLUMNS: tuple[tuple[str, type], ...] = (
     ("sensing_state_bytes", int),
     ("wall_s", float),
 )
+#: Columns added to :data:`COLUMNS` since the first runs.csv, with the value a run written before
+#: had: an older runs.csv reads with them filled in (rss, rwa and mcts had no reference run).
+ADDED_SINCE: dict[str, object] = {"reference": False}
 KIND_COLUMNS: tuple[tuple[str, type], ...] = (
     ("messages", int),
     ("bytes", int),
@@ -131,9 +134,16 @@ def read(path: Path) -> list[dict]:
     with open(path, newline="") as f:
         reader = csv.reader(f)
         header = next(reader, None)
-        if header is None or header[: len(COLUMNS)] != [name for name, _ in COLUMNS]:
+        fixed = [name for name, _ in COLUMNS]
+        missing = {}
+        if header is not None and header[: len(fixed)] != fixed:  # an older runs.csv?
+            older = [c for c in fixed if c not in ADDED_SINCE]
+            if header[: len(older)] == older:
+                missing = {c: ADDED_SINCE[c] for c in fixed if c in ADDED_SINCE}
+                fixed = older
+        if header is None or header[: len(fixed)] != fixed:
             raise RunsCsvError(f"{path}: not a runs.csv of rowsim sweep (unexpected header)")
-        for c in header[len(COLUMNS) :]:
+        for c in header[len(fixed) :]:
             parts = c.split(".")
             if len(parts) != 3 or parts[0] != "v2x" or parts[2] not in dict(KIND_COLUMNS):
                 raise RunsCsvError(f"{path}: unexpected column {c!r}")
@@ -142,5 +152,5 @@ def read(path: Path) -> list[dict]:
         for line_no, fields in enumerate(reader, start=2):
             if len(fields) != len(header):
                 raise RunsCsvError(f"{path}, line {line_no}: {len(fields)} fields, the header has {len(header)}")
-            rows.append({c: _value(t, types[c], c) for c, t in zip(header, fields)})
+            rows.append({**missing, **{c: _value(t, types[c], c) for c, t in zip(header, fields)}})
     return rows

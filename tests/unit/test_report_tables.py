@@ -159,3 +159,26 @@ def test_delay_above_the_floor_is_each_strategy_less_the_reference_at_the_same_r
     assert tables.floor_table(tables.cells(rows_of(*rwa))) is None
     runs_csv.write(tmp_path / "runs.csv", rows_of(*floor, *rwa))
     assert [r["reference"] for r in runs_csv.read(tmp_path / "runs.csv")] == [True, True, None, None]
+
+
+def test_a_runs_csv_from_before_the_reference_column_reads_and_reports_with_a_newer_one(tmp_path):
+    old, new = tmp_path / "paper", tmp_path / "baselines"
+    old.mkdir()
+    new.mkdir()
+    rows = rows_of(summary("rwa", 400, 1, delay=10.0), summary("rwa", 400, 2, delay=12.0))
+    runs_csv.write(old / "runs.csv", rows)
+    # as the issue-6 sweep wrote it: the same columns without "reference"
+    lines = (old / "runs.csv").read_text().splitlines()
+    at = lines[0].split(",").index("reference")
+    (old / "runs.csv").write_text(
+        "\n".join(",".join(x for i, x in enumerate(ln.split(",")) if i != at) for ln in lines)
+    )
+    assert [r["reference"] for r in runs_csv.read(old / "runs.csv")] == [False, False]
+    runs_csv.write(new / "runs.csv", rows_of({**summary("overpass", 400, 1, delay=4.0), "reference": True}))
+    written = write_report([old, new], tmp_path / "all")
+    report = (tmp_path / "all" / "report.md").read_text()
+    assert "| rwa | 400 | 7.00 | 10.50 |" in report  # exited 11 − 4; all arrived 16.5 − 6
+    assert written.unsafe == 0
+    runs_csv.write(new / "runs.csv", rows_of(summary("rwa", 400, 2)))
+    with pytest.raises(Exception, match="in two sweeps"):
+        write_report([old, new], tmp_path / "all")
