@@ -10,34 +10,9 @@ import csv
 import json
 from pathlib import Path
 
-from shared.results.outputs import TRACE_COLUMNS, VEHICLE_COLUMNS
+from shared.results.outputs import TRACE_COLUMNS, write_vehicle_rows
 
 from .run import SumoRun
-
-
-def _fmt(x: float | None, digits: int = 6) -> str:
-    return "" if x is None else f"{x:.{digits}f}"
-
-
-def write_vehicles_csv(path: Path, run: SumoRun) -> None:
-    """One row per arrival, rowsim's ``vehicles.csv`` columns (times s, lengths m)."""
-    with open(path, "w", newline="") as f:
-        w = csv.writer(f, lineterminator="\n")
-        w.writerow(VEHICLE_COLUMNS)
-        for r in run.vehicles:
-            w.writerow(
-                [
-                    r.vehicle_id,
-                    r.lane_in,
-                    r.movement,
-                    _fmt(r.arrival_s),
-                    _fmt(r.insert_s),
-                    _fmt(r.exit_s),
-                    _fmt(r.path_length_m, 4),
-                    _fmt(r.free_flow_s),
-                    _fmt(r.delay_s),
-                ]
-            )
 
 
 def write_trace_csv(path: Path, run: SumoRun) -> None:
@@ -66,6 +41,6 @@ def write_outputs(out_dir: Path, run: SumoRun) -> None:
     with open(out_dir / "summary.json", "w") as f:
         json.dump(run.summary(), f, indent=2)
         f.write("\n")
-    write_vehicles_csv(out_dir / "vehicles.csv", run)
+    write_vehicle_rows(out_dir / "vehicles.csv", run.vehicles)
     if run.trace:
         write_trace_csv(out_dir / "trace.csv", run)

@@ -6,12 +6,13 @@ from __future__ import annotations
 import csv
 import json
 from collections import defaultdict
+from collections.abc import Iterable
 from pathlib import Path as FsPath
 
 import numpy as np
 
 from shared.model.geometry import World
-from shared.results.metrics import per_vehicle, summarize_vehicles
+from shared.results.metrics import VehicleRow, per_vehicle, summarize_vehicles
 from shared.results.result import RunResult
 from shared.strategies import REGISTRY
 
@@ -78,10 +79,15 @@ def build_summary(rec: RunResult, wall_s: float | None = None, transport: str = 
 
 
 def write_vehicles(path: FsPath, rec: RunResult) -> None:
+    write_vehicle_rows(path, rec.vehicles.values())
+
+
+def write_vehicle_rows(path: FsPath, vehicles: Iterable[VehicleRow]) -> None:
+    """``vehicles.csv``: one row per vehicle, by id (times s, lengths m)."""
     with open(path, "w", newline="") as f:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(VEHICLE_COLUMNS)
-        for r in sorted(rec.vehicles.values(), key=lambda r: r.vehicle_id):
+        for r in sorted(vehicles, key=lambda r: r.vehicle_id):
             w.writerow(
                 [
                     r.vehicle_id,
