@@ -33,8 +33,8 @@ def _by_strategy(cs: list[CellFigures]) -> dict[str, list[CellFigures]]:
     return out
 
 
-def _new(ncols: int = 1) -> tuple[Figure, list]:
-    fig = Figure(figsize=(6.4 * ncols, 4.6), layout="constrained")
+def _new(ncols: int = 1, width_in: float = 6.4) -> tuple[Figure, list]:
+    fig = Figure(figsize=(width_in * ncols, 4.6), layout="constrained")
     FigureCanvasAgg(fig)
     return fig, [fig.add_subplot(1, ncols, i + 1) for i in range(ncols)]
 
@@ -80,7 +80,7 @@ def _floor(ax, cells: list[CellFigures], name: str) -> None:
 
 def delay(cs: list[CellFigures], path: Path) -> Path:
     """Fig. 6: average delay against λ, both definitions, with the paper's RSS point."""
-    fig, (ax,) = _new()
+    fig, (ax,) = _new(width_in=6.4 if len(_by_strategy(cs)) <= 3 else 9.6)
     for s, cells in _by_strategy(cs).items():
         if cells[0].reference:  # the floor: a grey band from its all-arrived to its exited delay
             _floor(ax, cells, s)
@@ -124,7 +124,10 @@ def delay(cs: list[CellFigures], path: Path) -> Path:
     _log_if_wide(ax, [v for c in cs for v in (c.delay_exited_s.mean, c.delay_all_s.mean)])
     ax.set(xlabel=RATE_LABEL, ylabel="average delay, s", title="Average delay (Fig. 6)")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="small")
+    if len(_by_strategy(cs)) > 3:  # many curves: the legend beside the axes, not over them
+        ax.legend(fontsize="x-small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    else:
+        ax.legend(fontsize="small")
     return _save(fig, path)
 
 

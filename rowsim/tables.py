@@ -285,14 +285,25 @@ def unsafe_lines(cs: list[CellFigures]) -> list[str]:
 
 
 def finding_lines(cs: list[CellFigures]) -> list[str]:
-    """One line per baseline run (SUMO's) in which rowsim's checker found violations."""
-    return [
-        f"- {r['strategy']} λ = {r['rate_veh_per_lane_h']:g} seed {r['seed']}: {r['safety_violations']} violations "
-        f"(`{r['run_dir']}/summary.json`, `sumo.overlap_pairs` there)"
-        for c in cs
-        if c.baseline
-        for r in c.unsafe_runs
-    ]
+    """One line per baseline (SUMO's) whose runs rowsim's checker found violations in: how many
+    runs, at which λ, and how many violations a run had (each run's summary.json lists them)."""
+    found: dict[str, list[dict]] = {}
+    for c in cs:
+        if c.baseline:
+            found.setdefault(c.strategy, []).extend(c.unsafe_runs)
+    lines = []
+    for strategy, runs in found.items():
+        if not runs:
+            continue
+        total = sum(len(c.runs) for c in cs if c.strategy == strategy)
+        rates = sorted({r["rate_veh_per_lane_h"] for r in runs})
+        counts = sorted(r["safety_violations"] for r in runs)
+        lines.append(
+            f"- {strategy}: {len(runs)} of {total} runs, at λ = {', '.join(f'{x:g}' for x in rates)}; "
+            f"{counts[0]}–{counts[-1]} violations per run (median {statistics.median(counts):g}); "
+            f"`sumo.overlap_pairs` in each run's summary.json says which movements overlapped"
+        )
+    return lines
 
 
 def notes_line(cs: list[CellFigures]) -> str:
