@@ -1,5 +1,16 @@
 // Small line charts on a <canvas>: no library. A chart has series of [t, value] and a cursor.
 
+/** Size a canvas's backing store to its CSS size at the device's pixel ratio; its CSS size (px) and the ratio. */
+export function fitCanvas(c) {
+  const dpr = window.devicePixelRatio || 1;
+  const w = c.clientWidth, h = c.clientHeight;
+  if (c.width !== Math.round(w * dpr) || c.height !== Math.round(h * dpr)) {
+    c.width = Math.round(w * dpr);
+    c.height = Math.round(h * dpr);
+  }
+  return { dpr, w, h };
+}
+
 export class Chart {
   constructor(canvas, title, lines) {
     this.canvas = canvas;
@@ -9,12 +20,7 @@ export class Chart {
 
   draw(series, cursorT, tMax) {
     const c = this.canvas;
-    const dpr = window.devicePixelRatio || 1;
-    const w = c.clientWidth, h = c.clientHeight;
-    if (c.width !== Math.round(w * dpr) || c.height !== Math.round(h * dpr)) {
-      c.width = Math.round(w * dpr);
-      c.height = Math.round(h * dpr);
-    }
+    const { dpr, w, h } = fitCanvas(c);
     const g = c.getContext("2d");
     g.setTransform(dpr, 0, 0, dpr, 0, 0);
     g.clearRect(0, 0, w, h);

@@ -1,6 +1,6 @@
 // One run's view: the junction to scale on a <canvas>, its vehicles and V2X arrows at the shared
 // time (a replay) or at the latest tick (live), the charts beside it, and what the mouse points at.
-import { Chart } from "./charts.js";
+import { Chart, fitCanvas } from "./charts.js";
 
 const MOVEMENT_COLOUR = { S: "#4f8ff7", L: "#f5a623", R: "#4cc38a" };
 const KIND_PALETTE = ["#ff5c8a", "#ffd166", "#06d6a0", "#7aa2ff", "#c77dff", "#ff9f1c", "#2ec4b6", "#e71d36", "#b8f2e6", "#f4a261"];
@@ -256,12 +256,7 @@ export class RunView {
 
   render() {
     const c = this.canvas;
-    const dpr = window.devicePixelRatio || 1;
-    const w = c.clientWidth, h = c.clientHeight;
-    if (c.width !== Math.round(w * dpr) || c.height !== Math.round(h * dpr)) {
-      c.width = Math.round(w * dpr);
-      c.height = Math.round(h * dpr);
-    }
+    const { dpr, w, h } = fitCanvas(c);
     if (!this.view) this.fit("junction");
     if (this.shared.follow && this.selected != null && this.byId.has(this.selected)) {
       const v = this.byId.get(this.selected);
