@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import json
 import logging
+import secrets
 import time
 from collections.abc import Callable
 
@@ -169,7 +170,8 @@ class ClockCore:
             if len(agents) >= self.expect_hosts and (self.manager is None or self.manager in self.alive):
                 self.members = agents
                 self.bus.publish(
-                    self.topics.info, encode(RunInfo(json.dumps(self.config.to_dict()), self.expect_hosts))
+                    self.topics.info,
+                    encode(RunInfo(json.dumps(self.config.to_dict()), self.expect_hosts, secrets.token_hex(8))),
                 )
                 self._send_tick(1, [], 0)
         elif not d.alive and not self.done and (host in self.members or host == self.manager):

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Protocol
 
-from fastapi import Depends, HTTPException, Path, Request
+from fastapi import Depends, HTTPException, Path, Query, Request
 
-from .store import RunNotFound, Store
+from .store import AmbiguousRun, RunNotFound, Store
 
 
 class LiveRuns(Protocol):
@@ -15,9 +15,11 @@ class LiveRuns(Protocol):
 
     connected: bool
 
-    def live_figures(self, run_id: str) -> dict | None: ...
+    def live_figures(self, run_id: str, origin: str | None = None) -> dict | None: ...
 
     def counters(self) -> dict[str, int]: ...
+
+    def guards(self) -> dict[str, int]: ...
 
 
 def get_store(request: Request) -> Store:
@@ -41,13 +43,35 @@ StreamIntervalDep = Annotated[float, Depends(get_stream_interval)]
 #: A run id in a path: a key-expression chunk (``shared.runtime.settings.RUN_ID_PATTERN``).
 RunId = Annotated[str, Path(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.-]+$")]
 
-#: The 404 of every route that names a run.
-UNKNOWN_RUN: dict[int | str, dict[str, Any]] = {404: {"description": "unknown run"}}
+#: Which of the runs stored under one run id (``Run.origin``); needed only when several have it.
+Origin = Annotated[
+    str | None,
+    Query(
+        min_length=1,
+        max_length=40,
+        pattern=r"^[A-Za-z0-9_-]+$",
+        description="who announced the run (its `origin` in the list): needed only when a run id was "
+        "announced from more than one origin (else a 409 lists them)",
+    ),
+]
+
+#: The 404 and 409 of every route that names a run.
+UNKNOWN_RUN: dict[int | str, dict[str, Any]] = {
+    404: {"description": "unknown run"},
+    409: {"description": "the run id was announced from several origins: say which with `origin`"},
+}
 
 
-def load_run(store: Store, run_id: str) -> dict:
-    """The stored run, or a 404."""
+def load_run(store: Store, run_id: str, origin: str | None = None) -> dict:
+    """The stored run, a 404, or a 409 naming the origins when ``run_id`` alone is ambiguous."""
     try:
-        return store.run(run_id)
+        return store.run(run_id, origin)
     except RunNotFound:
-        raise HTTPException(status_code=404, detail=f"unknown run {run_id!r}") from None
+        shown = run_id if origin is None else f"{run_id} of origin {origin}"
+        raise HTTPException(status_code=404, detail=f"unknown run {shown!r}") from None
+    except AmbiguousRun as exc:
+        raise HTTPException(
+            status_code=409,
+            detail=f"run id {run_id!r} was announced from {len(exc.origins)} origins: "
+            f"{', '.join(exc.origins)}; say which with ?origin=",
+        ) from None

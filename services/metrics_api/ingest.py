@@ -7,7 +7,7 @@ from shared.results.outputs import build_summary
 from shared.results.result import RunResult
 
 from .replay import FORMAT, encode
-from .store import Store
+from .store import LOCAL, Store
 
 MessageRow = tuple[str, str, int, int, int | None]  # channel, kind, messages, bytes, receivers
 
@@ -57,9 +57,11 @@ def save_result(
     wall_s: float | None = None,
     transport: str = "",
     summary: dict | None = None,
+    origin: str = LOCAL,
 ) -> None:
-    """Store a run under its run id: finished (with its summary) once it has ended, else live; a
-    finished run whose recorder kept its trace also with its replay."""
+    """Store a run under its run id and ``origin`` (who announced it: ``store.LOCAL`` for
+    ``rowsim run``'s own, ``bus-<token>`` for a watched one): finished (with its summary) once it
+    has ended, else live; a finished run whose recorder kept its trace also with its replay."""
     finished = result.done
     blob = encode(result) if finished else None
     if finished and summary is None:
@@ -74,4 +76,5 @@ def save_result(
         message_rows(result),
         vehicle_rows(result),
         None if blob is None else (FORMAT, blob),
+        origin=origin,
     )

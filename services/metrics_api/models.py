@@ -27,6 +27,10 @@ class Traffic(BaseModel):
 
 class Run(BaseModel):
     run_id: str
+    origin: str = Field(
+        description="who announced it: bus-<the clock's per-run token> (watched) | local (rowsim run --db) | "
+        "bus (stored before origins); a run is (run_id, origin)"
+    )
     status: str = Field(description="running | finished")
     source: str = Field(description="watched (over the bus) | rowsim-run")
     created_unix: float

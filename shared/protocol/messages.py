@@ -93,6 +93,10 @@ class RunInfo:
 
     config_json: str  # RunConfig.to_dict() as JSON
     expect_hosts: int
+    #: who announced the run: a random token the clock draws per run (hex), so that a watcher
+    #: tells apart two announcements of one run id (services/metrics_api keys a run by both);
+    #: "" when the sender is older than this field (then decoded from two fields)
+    origin: str = ""
 
 
 @dataclass(frozen=True)
@@ -130,6 +134,8 @@ class Takeover:
 
 _CODES: dict[type[Message], int] = {Tick: 1, Frame: 2, V2X: 3, End: 4, RunInfo: 5, Checkpoint: 6, Takeover: 7}
 _TYPES: dict[int, type[Message]] = {v: k for k, v in _CODES.items()}
+#: trailing fields added later, with defaults: a message without them still decodes
+_OPTIONAL: dict[type[Message], int] = {RunInfo: 1}
 _MOVEMENTS = MOVEMENTS
 _LANES = INBOUND_LANES
 
@@ -230,8 +236,9 @@ def _envelope(payload: bytes) -> tuple[type[Message], list]:
     cls = _TYPES.get(code) if isinstance(code, int) else None
     if cls is None:
         raise MessageError(f"unknown message type code {code!r}")
-    if len(fields) != len(cls.__dataclass_fields__):
-        raise MessageError(f"{cls.__name__} needs {len(cls.__dataclass_fields__)} fields, got {len(fields)}")
+    n = len(cls.__dataclass_fields__)
+    if not n - _OPTIONAL.get(cls, 0) <= len(fields) <= n:
+        raise MessageError(f"{cls.__name__} needs {n} fields, got {len(fields)}")
     return cls, fields
 
 
@@ -284,8 +291,8 @@ def _takeover(tick, host, failed, adopter, agents) -> Takeover:
     )
 
 
-def _run_info(cfg, n) -> RunInfo:
-    return RunInfo(f.string(cfg, "config_json"), f.integer(n, "expect_hosts"))
+def _run_info(cfg, n, origin="") -> RunInfo:
+    return RunInfo(f.string(cfg, "config_json"), f.integer(n, "expect_hosts"), f.string(origin, "origin"))
 
 
 def _end(last, drained, queued) -> End:

@@ -13,6 +13,7 @@ from services.metrics_api.store import RunNotFound, Store
 
 RUNNING = {
     "run_id": "r1",
+    "origin": "bus-0123abcd",
     "status": "running",
     "source": "watched",
     "created_unix": 1.0,
@@ -29,7 +30,7 @@ class FakeStore:
     def __init__(self):
         self.calls = 0
 
-    def run(self, run_id):
+    def run(self, run_id, origin=None):
         self.calls += 1
         if run_id != "r1":
             raise RunNotFound(run_id)
@@ -44,11 +45,14 @@ class FakeLive:
     def __init__(self, connected=True):
         self.connected = connected
 
-    def live_figures(self, run_id):
+    def live_figures(self, run_id, origin=None):
         return {"run_id": run_id, "status": "running", "t_s": 42.0, "from": "fake live source"}
 
     def counters(self):
         return {"tick": 7, "frame": 14}
+
+    def guards(self):
+        return {"early_dropped_messages": 3, "live_runs": 1}
 
 
 @pytest.fixture

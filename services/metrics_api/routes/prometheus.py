@@ -49,4 +49,22 @@ def exposition(store: Store, live: LiveRuns | None) -> str:
         )
         for ch, n in live.counters().items():
             seen.labels(ch).set(n)
+        guards(reg, live.guards())
     return generate_latest(reg).decode()
+
+
+def guards(reg, held: dict[str, int]) -> None:
+    """What the watcher's limits hold back (``Watcher.guards``): the early-message buffer, the live
+    runs, the announcements refused by reason."""
+    from prometheus_client import Gauge
+
+    early = Gauge("rowsim_watcher_early", "The early-message buffer (before a run's RunInfo)", ["what"], registry=reg)
+    refused = Gauge(
+        "rowsim_watcher_refused_announcements", "Announcements not followed, by reason", ["reason"], registry=reg
+    )
+    for k, n in held.items():
+        if k.startswith("early_"):
+            early.labels(k.removeprefix("early_")).set(n)
+        elif k.startswith("refused_"):
+            refused.labels(k.removeprefix("refused_")).set(n)
+    Gauge("rowsim_watcher_live_runs", "Runs followed live now", registry=reg).set(held.get("live_runs", 0))

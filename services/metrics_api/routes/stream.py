@@ -9,7 +9,7 @@ from typing import Annotated
 from fastapi import APIRouter, Query, Request
 from fastapi.responses import StreamingResponse
 
-from ..deps import UNKNOWN_RUN, LiveDep, RunId, StoreDep, StreamIntervalDep, load_run
+from ..deps import UNKNOWN_RUN, LiveDep, Origin, RunId, StoreDep, StreamIntervalDep, load_run
 from ..models import metrics_of
 
 router = APIRouter(prefix="/api/v1/runs")
@@ -23,13 +23,14 @@ async def stream(
     live: LiveDep,
     interval_s: StreamIntervalDep,
     max_events: Annotated[int, Query(ge=1, le=100000)] = 100000,
+    origin: Origin = None,
 ):
-    load_run(store, run_id)
+    origin = load_run(store, run_id, origin)["origin"]
 
     async def events():
         for _ in range(max_events):
-            r = load_run(store, run_id)
-            fig = (live.live_figures(run_id) if live is not None else None) or metrics_of(r).model_dump()
+            r = load_run(store, run_id, origin)
+            fig = (live.live_figures(run_id, origin) if live is not None else None) or metrics_of(r).model_dump()
             yield f"event: figures\ndata: {json.dumps(fig)}\n\n"
             if r["status"] == "finished" or await request.is_disconnected():
                 yield "event: end\ndata: {}\n\n"

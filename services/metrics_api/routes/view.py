@@ -14,35 +14,44 @@ from fastapi.responses import StreamingResponse
 
 from shared.config import RunConfig
 
-from ..deps import UNKNOWN_RUN, LiveDep, RunId, StoreDep, load_run
+from ..deps import UNKNOWN_RUN, LiveDep, Origin, RunId, StoreDep, load_run
 from ..replay import FORMAT, MAX_WINDOW_S, NoReplay, Replay, decode, geometry
 from ..store import Store
 
 router = APIRouter(prefix="/api/v1/runs")
 
+#: the latest time a replay window may name, s (a run is at most days long; a bound keeps every
+#: number of a query finite)
+MAX_TIME_S = 1e9
+
 #: decoded replays of finished runs (they never change), most recently used last
-_CACHE: OrderedDict[str, Replay] = OrderedDict()
+_CACHE: OrderedDict[tuple[str, str], Replay] = OrderedDict()  # by (run id, origin)
 _CACHE_SIZE = 4
 _CACHE_LOCK = threading.Lock()
 
 NO_REPLAY: dict[int | str, dict[str, Any]] = {
     **UNKNOWN_RUN,
-    409: {"description": "the run has no replay data (stored without its trace) or is still playing"},
+    409: {
+        "description": "the run has no replay data (stored without its trace) or is still playing; or the run "
+        "id was announced from several origins: say which with `origin`"
+    },
+    400: {"description": "the window ends before it starts"},
     416: {"description": "the window starts past the run's end"},
 }
 
 
-def load_replay(store: Store, run_id: str) -> tuple[dict, Replay | None, str]:
+def load_replay(store: Store, run_id: str, origin: str | None = None) -> tuple[dict, Replay | None, str]:
     """The stored run, its decoded replay (or None) and, without one, why not."""
-    r = load_run(store, run_id)
+    r = load_run(store, run_id, origin)
     if r["status"] != "finished":
         return r, None, "the run is still playing: its replay is stored once it finishes (watch it live)"
+    key = (run_id, r["origin"])
     with _CACHE_LOCK:
-        hit = _CACHE.get(run_id)
+        hit = _CACHE.get(key)
         if hit is not None:
-            _CACHE.move_to_end(run_id)
+            _CACHE.move_to_end(key)
             return r, hit, ""
-    blob = store.replay(run_id)
+    blob = store.replay(*key)
     if blob is None:
         return r, None, "the run was stored without its trace, so it cannot be replayed (rowsim run --no-trace)"
     fmt, data = blob
@@ -53,21 +62,22 @@ def load_replay(store: Store, run_id: str) -> tuple[dict, Replay | None, str]:
     except (NoReplay, ValueError, KeyError) as exc:
         return r, None, f"the run's replay cannot be read: {exc}"
     with _CACHE_LOCK:
-        _CACHE[run_id] = rp
+        _CACHE[key] = rp
         while len(_CACHE) > _CACHE_SIZE:
             _CACHE.popitem(last=False)
     return r, rp, ""
 
 
 @router.get("/{run_id}/view", responses=UNKNOWN_RUN)
-def view(run_id: RunId, store: StoreDep, live: LiveDep) -> dict:
+def view(run_id: RunId, store: StoreDep, live: LiveDep, origin: Origin = None) -> dict:
     """Everything the page draws of a run that is not frames: the junction to scale, whether a
     replay is stored (and why not), its time span and V2X kinds, the charts' series."""
-    r, rp, reason = load_replay(store, run_id)
+    r, rp, reason = load_replay(store, run_id, origin)
     watching = live is not None and getattr(live, "watching", lambda _: False)(run_id)
     cfg = RunConfig.from_dict(r["config"])
     out: dict[str, Any] = {
         "run_id": run_id,
+        "origin": r["origin"],
         "status": r["status"],
         "live": bool(watching),
         "config": r["config"],
@@ -94,14 +104,23 @@ def view(run_id: RunId, store: StoreDep, live: LiveDep) -> dict:
 def replay(
     run_id: RunId,
     store: StoreDep,
-    from_s: Annotated[float, Query(ge=0, description="first time, s (a tick at or after it)")] = 0.0,
+    from_s: Annotated[
+        float, Query(ge=0, le=MAX_TIME_S, allow_inf_nan=False, description="first time, s (a tick at or after it)")
+    ] = 0.0,
     to_s: Annotated[
-        float | None, Query(ge=0, description=f"last time, s (default from_s + 10; at most from_s + {MAX_WINDOW_S:g})")
+        float | None,
+        Query(
+            ge=0,
+            le=MAX_TIME_S,
+            allow_inf_nan=False,
+            description=f"last time, s (default from_s + 10; at most from_s + {MAX_WINDOW_S:g})",
+        ),
     ] = None,
+    origin: Origin = None,
 ) -> dict:
     """The frames of a stored run in ``[from_s, to_s]``: every vehicle on the road at each tick
     (``columns``) and the V2X messages sent in those ticks (``v2x_columns``)."""
-    _, rp, reason = load_replay(store, run_id)
+    _, rp, reason = load_replay(store, run_id, origin)
     if rp is None:
         raise HTTPException(status_code=409, detail=f"run {run_id!r} has no replay: {reason}")
     to = from_s + 10.0 if to_s is None else to_s
@@ -115,16 +134,16 @@ def replay(
 
 
 @router.get("/{run_id}/live", responses=UNKNOWN_RUN | {429: {"description": "too many clients"}})
-async def live_stream(run_id: RunId, request: Request, store: StoreDep, live: LiveDep):
+async def live_stream(run_id: RunId, request: Request, store: StoreDep, live: LiveDep, origin: Origin = None):
     """Server-Sent Events while the run plays: ``frame`` per tick (``columns`` of ``/replay``,
     with the V2X messages counted since the last frame), ``stats`` per simulated second (the
     charts' figures), ``dropped`` when this client was too slow and lost frames, and ``end`` once
     the run is over and stored (then its ``/replay`` serves it). A run that is not playing gets
-    ``end`` at once."""
+    ``end`` at once. While several origins play one run id, the stream is of the first announced."""
     hub = getattr(live, "hub", None)
     watching = live is not None and hub is not None and getattr(live, "watching", lambda _: False)(run_id)
     if not watching:
-        load_run(store, run_id)  # a 404 if the run is unknown here too
+        load_run(store, run_id, origin)  # a 404 if the run is unknown here too
     sub = hub.subscribe(run_id) if watching and hub is not None else None
     if watching and sub is None:
         raise HTTPException(status_code=429, detail=f"run {run_id!r} has too many live clients")
