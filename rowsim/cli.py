@@ -196,8 +196,14 @@ def cmd_metrics_api(args: argparse.Namespace) -> int:
         print(f"rowsim metrics-api: error: port must be 1–65535, got {args.port}", file=sys.stderr)
         return 2
     from services.metrics_api.__main__ import main as serve
+    from services.metrics_api.access import api_token
 
-    serve(args.port, args.db, args.connect, args.host, args.log_level)
+    try:
+        token = api_token(os.environ)  # ROWSIM_API_TOKEN: the API then needs it
+    except ConfigError as exc:
+        print(f"rowsim metrics-api: error: {exc}", file=sys.stderr)
+        return 2
+    serve(args.port, args.db, args.connect, args.host, args.log_level, token)
     return 0
 
 

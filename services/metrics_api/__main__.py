@@ -13,8 +13,23 @@ from shared.runtime.loop import Stopped, stop_on_signals
 from shared.runtime.readiness import wait_for_endpoint
 from shared.runtime.settings import check_endpoint
 
+from .access import TOKEN_ENV, api_token
+from .early import MAX_EARLY_BYTES, MAX_EARLY_MESSAGES
+from .watcher import WatcherLimits
 
-def main(port: int, db: str, connect: str | None, host: str = "127.0.0.1", log_level: str = "WARNING") -> None:
+
+def main(
+    port: int,
+    db: str,
+    connect: str | None,
+    host: str = "127.0.0.1",
+    log_level: str = "WARNING",
+    token: str | None = None,
+    limits: WatcherLimits | None = None,
+) -> None:
+    """Serve the store on ``host``:``port`` (127.0.0.1 by default: only this machine), watching
+    ``connect``'s bus if given; ``token``: what the API requires (``access``); ``limits``: what the
+    watcher holds at most."""
     import uvicorn
 
     from .app import create_app
@@ -31,11 +46,11 @@ def main(port: int, db: str, connect: str | None, host: str = "127.0.0.1", log_l
 
             wait_for_endpoint(connect, timeout_s=30.0)  # as long as Zenoh's own connect timeout
             bus = ZenohBus(zenoh_config("client", connect=[connect]))
-            watcher = Watcher(bus, store)
+            watcher = Watcher(bus, store, limits=limits)
             watcher.start()
             thread = threading.Thread(target=watcher.serve, name="watcher", daemon=True)
             thread.start()
-        app = create_app(store, watcher)
+        app = create_app(store, watcher, token=token)
         # the junction the page draws takes a second to derive: do it now, not on the first visit
         threading.Thread(target=warm_geometry, name="geometry", daemon=True).start()
         print(page_line(host, port, db, connect), file=sys.stderr, flush=True)
@@ -53,6 +68,10 @@ def main(port: int, db: str, connect: str | None, host: str = "127.0.0.1", log_l
         if bus is not None:
             bus.close()
         store.close()
+
+
+#: where the service listens unless told: this machine only (compose passes --host 0.0.0.0)
+DEFAULT_HOST = "127.0.0.1"
 
 
 def warm_geometry() -> None:
@@ -76,7 +95,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument(
         "--port", type=port_number, default=os.environ.get("ROWSIM_PORT") or "8000", help="(env ROWSIM_PORT)"
     )
-    ap.add_argument("--host", default="127.0.0.1", help="address to listen on (0.0.0.0 in a container)")
+    ap.add_argument(
+        "--host", default=DEFAULT_HOST, help="address to listen on (default: this machine only; 0.0.0.0 in a container)"
+    )
     ap.add_argument(
         "--db", default=os.environ.get("ROWSIM_DB") or "runs/rowsim.sqlite", help="SQLite file (env ROWSIM_DB)"
     )
@@ -88,7 +109,25 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument(
         "--log-level", default=os.environ.get("ROWSIM_LOG_LEVEL") or "WARNING", help="(env ROWSIM_LOG_LEVEL)"
     )
+    ap.add_argument(
+        "--early-messages",
+        type=count,
+        default=MAX_EARLY_MESSAGES,
+        help="messages held, all run ids together, before their run's RunInfo (oldest dropped first)",
+    )
+    ap.add_argument("--early-mib", type=count, default=MAX_EARLY_BYTES // 2**20, help="the same buffer's limit in MiB")
+    ap.epilog = f"env {TOKEN_ENV}: a token every route but health and readiness then requires (Bearer)"
     return ap
+
+
+def count(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if not 0 <= n <= 2**31:
+        raise argparse.ArgumentTypeError(f"a count is 0–{2**31}, got {n}")
+    return n
 
 
 def port_number(text: str) -> int:
@@ -109,5 +148,10 @@ if __name__ == "__main__":
             check_endpoint("--connect", args.connect)
         except ConfigError as exc:
             ap.exit(2, f"{ap.prog}: error: {exc}\n")
+    try:
+        token = api_token(os.environ)
+    except ConfigError as exc:
+        ap.exit(2, f"{ap.prog}: error: {exc}\n")
     setup_logging(args.log_level)
-    main(args.port, args.db, args.connect, args.host, args.log_level)
+    limits = WatcherLimits(max_early_messages=args.early_messages, max_early_bytes=args.early_mib * 2**20)
+    main(args.port, args.db, args.connect, args.host, args.log_level, token, limits)

@@ -4,7 +4,16 @@ import { RunView, kindColour } from "./view.js";
 
 const app = document.getElementById("app");
 const statusEl = document.getElementById("status");
+// a run is "ID", or "ID~ORIGIN" when its id was announced from several origins (the API's ?origin=)
 const runIds = new URLSearchParams(location.search).getAll("run").slice(0, 2);
+
+// an API token given in the page's fragment (/#token=…, never sent to a server) goes into the
+// cookie the API also reads, so that every fetch and EventSource carries it; then out of sight
+const given = location.hash.match(/(?:^#|&)token=([^&]*)/);
+if (given) {
+  document.cookie = `rowsim_token=${decodeURIComponent(given[1])}; path=/; SameSite=Strict`;
+  history.replaceState(null, "", location.pathname + location.search);
+}
 
 async function getJSON(url) {
   const r = await fetch(url);
@@ -36,6 +45,9 @@ async function showList() {
     try {
       const data = await getJSON("/api/v1/runs?limit=1000");
       const rows = data.runs.slice().reverse();
+      const seen = {};
+      for (const r of data.runs) seen[r.run_id] = (seen[r.run_id] || 0) + 1;
+      for (const r of rows) r.ref = seen[r.run_id] > 1 ? `${r.run_id}~${r.origin}` : r.run_id;
       const body = document.getElementById("rows");
       if (!rows.length) {
         body.innerHTML = `<tr><td colspan="11" class="note">no runs yet: <code>rowsim run</code> stores one, or start one on the bus this service watches</td></tr>`;
@@ -44,9 +56,9 @@ async function showList() {
           const s = r.summary || {};
           const c = r.config || {};
           const num = (v, d = 2) => (v == null ? "–" : Number(v).toFixed(d));
-          return `<tr data-run="${r.run_id}">
-            <td><input type="checkbox" ${selected.has(r.run_id) ? "checked" : ""}></td>
-            <td><a href="/?run=${encodeURIComponent(r.run_id)}">${r.run_id}</a></td>
+          return `<tr data-run="${r.ref}">
+            <td><input type="checkbox" ${selected.has(r.ref) ? "checked" : ""}></td>
+            <td><a href="/?run=${encodeURIComponent(r.ref)}">${r.ref}</a></td>
             <td><span class="badge ${r.status}">${r.status}</span></td>
             <td>${c.strategy ?? "?"}</td><td class="num">${c.rate_veh_per_lane_h ?? ""}</td>
             <td class="num">${c.seed ?? ""}</td><td class="num">${c.duration_s ?? ""}</td>

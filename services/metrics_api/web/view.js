@@ -21,8 +21,10 @@ export function kindColour(shared, kind) {
 }
 
 export class RunView {
-  constructor(parent, runId, shared) {
+  constructor(parent, runRef, shared) {
+    const [runId, origin] = runRef.split("~", 2); // "ID~ORIGIN": one of several origins of an id
     this.runId = runId;
+    this.origin = origin || null;
     this.shared = shared;
     this.mode = "loading";
     this.endS = 0;
@@ -69,6 +71,12 @@ export class RunView {
     this.bindMouse();
   }
 
+  // the URL of one of this run's API routes, with its origin when the page names one
+  api(path, query = "") {
+    const q = [this.origin ? `origin=${encodeURIComponent(this.origin)}` : "", query].filter(Boolean).join("&");
+    return `/api/v1/runs/${encodeURIComponent(this.runId)}/${path}${q ? `?${q}` : ""}`;
+  }
+
   say(text) {
     this.msgEl.hidden = !text;
     this.msgEl.textContent = text || "";
@@ -80,7 +88,7 @@ export class RunView {
   }
 
   async init() {
-    const r = await fetch(`/api/v1/runs/${encodeURIComponent(this.runId)}/view`);
+    const r = await fetch(this.api("view"));
     if (r.status === 404) {
       // not (yet) known: a run about to start on the bus, or a wrong id; ask again each second
       this.mode = "waiting";
@@ -116,7 +124,7 @@ export class RunView {
   startLive() {
     this.mode = "live";
     this.say("waiting for the first tick…");
-    const es = new EventSource(`/api/v1/runs/${encodeURIComponent(this.runId)}/live`);
+    const es = new EventSource(this.api("live"));
     this.es = es;
     es.addEventListener("frame", (ev) => {
       const f = JSON.parse(ev.data);
@@ -171,7 +179,7 @@ export class RunView {
     const from = k * CHUNK_S;
     const to = from + CHUNK_S - this.dt / 2;
     try {
-      const r = await fetch(`/api/v1/runs/${encodeURIComponent(this.runId)}/replay?from_s=${from}&to_s=${to}`);
+      const r = await fetch(this.api("replay", `from_s=${from}&to_s=${to}`));
       if (!r.ok) throw new Error((await r.json()).detail);
       const d = await r.json();
       const frames = new Map(d.frames.map((f) => [f.tick, f]));
