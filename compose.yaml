@@ -46,7 +46,7 @@ services:
     <<: *rowsim
     command: ["python", "-m", "services.metrics_api", "--host", "0.0.0.0", "--port", "8000", "--db", "/data/rowsim.sqlite"]
     ports:
-      - "${ROWSIM_PORT:-8000}:8000"
+      - "127.0.0.1:${ROWSIM_PORT:-8000}:8000"  # this machine only; add a token (ROWSIM_API_TOKEN) before publishing wider
     depends_on:
       <<: *router-healthy
     healthcheck:

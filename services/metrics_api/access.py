@@ -56,6 +56,6 @@ def require_token(
     if given is None or not hmac.compare_digest(given.encode(), token.encode()):
         raise HTTPException(
             status_code=401,
-            detail=f"this API needs its token: Authorization: Bearer <{TOKEN_ENV}>",
+            detail=f"this API needs its token: Authorization: Bearer <{TOKEN_ENV}> (the web page: open it as /#token=…)",
             headers={"WWW-Authenticate": "Bearer"},
         )

@@ -21,7 +21,8 @@ from fastapi.testclient import TestClient
 from same_run import get_json as get
 
 from rowsim.inprocess import run_inprocess
-from rowsim.launcher import free_port, run_distributed, start_metrics_service
+from rowsim.launcher import free_port, run_distributed, service_env, start_metrics_service
+from services.metrics_api.access import TOKEN_ENV
 from services.metrics_api.app import create_app
 from services.metrics_api.ingest import save_result
 from services.metrics_api.replay import MAX_WINDOW_S
@@ -195,6 +196,45 @@ def test_seek_a_stored_replay_shows_its_trace(browser, stored_runs, tmp_path):
         page.click("#play")
         page.wait_for_timeout(500)
         assert state(page)["t"] > 61.5 + 5
+        assert not errors, errors
+        page.close()
+    finally:
+        stop(service)
+
+
+def test_the_page_with_a_token_and_two_origins_of_one_run_id(browser, stored_runs, tmp_path):
+    """With ROWSIM_API_TOKEN the page works once opened as /#token=… (it keeps the token in a
+    cookie and drops it from the address bar), and says why not without it; a run id stored from
+    two origins is viewed as ID~ORIGIN, each its own run."""
+    db, results = stored_runs
+    path = tmp_path / "two.sqlite"
+    shutil.copy(db, path)
+    store = Store(path)
+    rss = results["rss"]  # the same id as the RWA run, announced from another origin
+    summary = build_summary(rss, wall_s=0.0, transport="zenoh")
+    other = "bus-0123456789abcdef"
+    save_result(store, dataclasses.replace(rss, run_id="stored-rwa"), source="watched", summary=summary, origin=other)
+    store.close()
+    token = "web-view-token-0123456789"
+    port = free_port()
+    service = start_metrics_service(port, str(path), env=service_env() | {TOKEN_ENV: token})
+    base = f"http://127.0.0.1:{port}"
+    try:
+        page, errors = open_page(browser, f"{base}/?run=stored-rwa~local")  # no token
+        st = state(page)
+        assert st["mode"] == "error" and "#token=" in st["message"], st["message"]
+        page.close()
+        page, errors = open_page(browser, f"{base}/?run=stored-rwa~local&run=stored-rwa~{other}#token={token}")
+        panels = state(page)["panels"]
+        assert [(p["mode"], p["origin"], p["strategy"]) for p in panels] == [
+            ("replay", "local", "rwa"),
+            ("replay", other, "rss"),
+        ]
+        assert "token" not in page.url
+        page.goto(f"{base}/")  # the list, with the cookie the page set
+        page.wait_for_selector("#rows tr[data-run]")
+        refs = page.eval_on_selector_all("#rows tr[data-run]", "trs => trs.map(t => t.dataset.run)")
+        assert sorted(refs) == sorted(["stored-rss", "stored-rwa~local", f"stored-rwa~{other}"])
         assert not errors, errors
         page.close()
     finally:

@@ -515,7 +515,10 @@ export class RunView {
     }));
     return {
       run_id: this.runId,
+      origin: this.info ? this.info.origin : this.origin,
+      strategy: this.info ? this.info.config.strategy : null,
       mode: this.mode,
+      message: this.msgEl.hidden ? "" : this.msgEl.textContent,
       tick: this.drawnFrame ? this.drawnFrame.tick : null,
       t_s: this.drawnFrame ? this.drawnFrame.t_s : null,
       loading: !!this.loading,
