@@ -12,7 +12,7 @@ from __future__ import annotations
 import hmac
 import re
 from collections.abc import Mapping
-from typing import Annotated
+from typing import Annotated, Any
 
 from fastapi import Depends, HTTPException, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
@@ -28,7 +28,7 @@ TOKEN_CHARS = re.compile(r"[A-Za-z0-9._~+/=-]+")
 bearer = HTTPBearer(auto_error=False, description=f"the token of {TOKEN_ENV} (or the cookie {COOKIE})")
 
 #: what a route that needs the token answers without it
-UNAUTHORIZED = {401: {"description": f"no token, or not the one of {TOKEN_ENV}"}}
+UNAUTHORIZED: dict[int | str, dict[str, Any]] = {401: {"description": f"no token, or not the one of {TOKEN_ENV}"}}
 
 
 def api_token(env: Mapping[str, str]) -> str | None:
@@ -56,6 +56,7 @@ def require_token(
     if given is None or not hmac.compare_digest(given.encode(), token.encode()):
         raise HTTPException(
             status_code=401,
-            detail=f"this API needs its token: Authorization: Bearer <{TOKEN_ENV}> (the web page: open it as /#token=…)",
+            detail=f"this API needs its token: Authorization: Bearer <{TOKEN_ENV}> "
+            "(the web page: open it as /#token=…)",
             headers={"WWW-Authenticate": "Bearer"},
         )

@@ -41,7 +41,7 @@ LiveDep = Annotated[LiveRuns | None, Depends(get_live)]
 StreamIntervalDep = Annotated[float, Depends(get_stream_interval)]
 
 #: A run id in a path: a key-expression chunk (``shared.runtime.settings.RUN_ID_PATTERN``).
-RunId = Annotated[str, Path(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.-]+$")]
+RunId = Annotated[str, Path(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.-]+$", examples=["demo"])]
 
 #: Which of the runs stored under one run id (``Run.origin``); needed only when several have it.
 Origin = Annotated[

@@ -8,7 +8,7 @@ import inspect
 from pathlib import Path
 
 import pytest
-import yaml
+import yaml  # type: ignore[import-untyped]  # (PyYAML comes with podman-compose, of the test extra)
 from fastapi.testclient import TestClient
 
 from rowsim import cli, launcher, stack

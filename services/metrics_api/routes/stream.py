@@ -11,11 +11,12 @@ from fastapi.responses import StreamingResponse
 
 from ..deps import UNKNOWN_RUN, LiveDep, Origin, RunId, StoreDep, StreamIntervalDep, load_run
 from ..models import metrics_of
+from .view import EVENT_STREAM
 
 router = APIRouter(prefix="/api/v1/runs")
 
 
-@router.get("/{run_id}/stream", responses=UNKNOWN_RUN, response_class=StreamingResponse)
+@router.get("/{run_id}/stream", responses=EVENT_STREAM | UNKNOWN_RUN, response_class=StreamingResponse)
 async def stream(
     run_id: RunId,
     request: Request,

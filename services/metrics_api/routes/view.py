@@ -133,7 +133,17 @@ def replay(
     return {"run_id": run_id, **rp.window(from_s, to)}
 
 
-@router.get("/{run_id}/live", responses=UNKNOWN_RUN | {429: {"description": "too many clients"}})
+#: the 200 of a Server-Sent Events route, as the OpenAPI document says it
+EVENT_STREAM: dict[int | str, dict[str, Any]] = {
+    200: {"description": "Server-Sent Events", "content": {"text/event-stream": {}}}
+}
+
+
+@router.get(
+    "/{run_id}/live",
+    response_class=StreamingResponse,
+    responses=EVENT_STREAM | UNKNOWN_RUN | {429: {"description": "too many clients"}},
+)
 async def live_stream(run_id: RunId, request: Request, store: StoreDep, live: LiveDep, origin: Origin = None):
     """Server-Sent Events while the run plays: ``frame`` per tick (``columns`` of ``/replay``,
     with the V2X messages counted since the last frame), ``stats`` per simulated second (the
