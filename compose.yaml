@@ -45,6 +45,9 @@ services:
   metrics_api:
     <<: *rowsim
     command: ["python", "-m", "services.metrics_api", "--host", "0.0.0.0", "--port", "8000", "--db", "/data/rowsim.sqlite"]
+    environment:
+      <<: *env
+      ROWSIM_API_TOKEN: ${ROWSIM_API_TOKEN:-}   # given: every route but health/ready needs it (README)
     ports:
       - "127.0.0.1:${ROWSIM_PORT:-8000}:8000"  # this machine only; add a token (ROWSIM_API_TOKEN) before publishing wider
     depends_on:

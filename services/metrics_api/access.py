@@ -32,10 +32,11 @@ UNAUTHORIZED: dict[int | str, dict[str, Any]] = {401: {"description": f"no token
 
 
 def api_token(env: Mapping[str, str]) -> str | None:
-    """The token the API requires, from ``env`` (None: unset, the API is open); a :class:`ConfigError`
-    naming the variable for one that is empty, short, or has characters outside ``TOKEN_CHARS``."""
+    """The token the API requires, from ``env`` (None: unset or empty, the API is open); a
+    :class:`ConfigError` naming the variable for one that is short or has characters outside
+    ``TOKEN_CHARS``."""
     value = env.get(TOKEN_ENV)
-    if value is None:
+    if not value:  # unset, or set empty (compose's ${ROWSIM_API_TOKEN:-} when it is not given)
         return None
     if len(value) < MIN_TOKEN_CHARS or not TOKEN_CHARS.fullmatch(value):
         raise ConfigError(

@@ -76,9 +76,9 @@ def test_with_a_token_every_route_but_health_ready_and_the_page_needs_it(store):
 
 
 def test_the_token_setting():
-    assert api_token({}) is None
+    assert api_token({}) is None and api_token({TOKEN_ENV: ""}) is None  # compose's ${ROWSIM_API_TOKEN:-}
     assert api_token({TOKEN_ENV: TOKEN}) == TOKEN
-    for bad in ("", "short", "has spaces in it, long enough", "semi;colon;0123456789", "ünïcode-0123456789"):
+    for bad in ("short", "has spaces in it, long enough", "semi;colon;0123456789", "ünïcode-0123456789"):
         with pytest.raises(ConfigError, match=TOKEN_ENV):
             api_token({TOKEN_ENV: bad})
 
@@ -94,6 +94,7 @@ def test_every_way_to_start_the_service_binds_to_this_machine_by_default():
 def test_compose_says_0000_inside_the_container_and_publishes_on_loopback():
     compose = yaml.safe_load((ROOT / "compose.yaml").read_text())
     api = compose["services"]["metrics_api"]
+    assert api["environment"][TOKEN_ENV] == "${ROWSIM_API_TOKEN:-}"  # passed on when given
     cmd = api["command"]
     assert cmd[cmd.index("--host") + 1] == "0.0.0.0"  # the container's own interfaces
     assert all(str(p).startswith("127.0.0.1:") for p in api["ports"])  # the host's loopback only
