@@ -131,8 +131,9 @@ def test_stream_of_a_finished_run_ends(client):
 def test_prometheus_exposition(client, runs):
     text = client.get("/metrics").text
     assert 'rowsim_runs{status="finished"} 2.0' in text
-    assert f'rowsim_run_throughput{{run_id="rwa1",strategy="rwa"}} {float(runs["rwa1"][1]["throughput"])}' in text
-    assert 'rowsim_run_v2x_messages{kind="intent_query",run_id="rwa1"}' in text
+    thr = float(runs["rwa1"][1]["throughput"])
+    assert f'rowsim_run_throughput{{origin="local",run_id="rwa1",strategy="rwa"}} {thr}' in text
+    assert 'rowsim_run_v2x_messages{kind="intent_query",origin="local",run_id="rwa1"}' in text
 
 
 def test_restart_finds_the_runs_unchanged(db):

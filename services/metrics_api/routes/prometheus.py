@@ -1,4 +1,5 @@
-"""The Prometheus text exposition: runs in the store, each finished run's figures, the watcher's counts."""
+"""The Prometheus text exposition: runs in the store, each finished run's figures (labelled by run id
+and origin: two runs of one id are two series), the watcher's counts and what its limits hold back."""
 
 from __future__ import annotations
 
@@ -22,15 +23,18 @@ def exposition(store: Store, live: LiveRuns | None) -> str:
     reg = CollectorRegistry()
     runs = Gauge("rowsim_runs", "Runs in the store", ["status"], registry=reg)
     thr = Gauge(
-        "rowsim_run_throughput", "Vehicles that exited in the demand window", ["run_id", "strategy"], registry=reg
+        "rowsim_run_throughput",
+        "Vehicles that exited in the demand window",
+        ["run_id", "origin", "strategy"],
+        registry=reg,
     )
     delay = Gauge(
         "rowsim_run_avg_delay_seconds",
         "Average delay over vehicles that exited in the window",
-        ["run_id", "strategy"],
+        ["run_id", "origin", "strategy"],
         registry=reg,
     )
-    v2x = Gauge("rowsim_run_v2x_messages", "V2X messages of a run by kind", ["run_id", "kind"], registry=reg)
+    v2x = Gauge("rowsim_run_v2x_messages", "V2X messages of a run by kind", ["run_id", "origin", "kind"], registry=reg)
     total, all_runs = store.runs(1000, 0)
     for status in ("running", "finished"):
         runs.labels(status).set(sum(1 for r in all_runs if r["status"] == status))
@@ -38,11 +42,11 @@ def exposition(store: Store, live: LiveRuns | None) -> str:
         s = r["summary"]
         if s is None:
             continue
-        thr.labels(r["run_id"], s["strategy"]).set(s["throughput"])
+        thr.labels(r["run_id"], r["origin"], s["strategy"]).set(s["throughput"])
         if s["avg_delay_exited_s"] is not None:
-            delay.labels(r["run_id"], s["strategy"]).set(s["avg_delay_exited_s"])
+            delay.labels(r["run_id"], r["origin"], s["strategy"]).set(s["avg_delay_exited_s"])
         for kind, c in s["v2x"].items():
-            v2x.labels(r["run_id"], kind).set(c["messages"])
+            v2x.labels(r["run_id"], r["origin"], kind).set(c["messages"])
     if live is not None:
         seen = Gauge(
             "rowsim_watcher_messages", "Messages the watcher has received, by channel", ["channel"], registry=reg
