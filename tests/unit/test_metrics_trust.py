@@ -48,6 +48,13 @@ def test_run_info_without_an_origin_still_decodes():
     for bad in ([SCHEMA_VERSION, 5, "{}"], [SCHEMA_VERSION, 5, "{}", 2, "a", "b"], [SCHEMA_VERSION, 5, "{}", 2, 7]):
         with pytest.raises(MessageError):
             decode(msgpack.packb(bad))
+    # a watcher follows such a run under origin "bus"; an origin token it cannot store is malformed
+    watcher = Watcher(bus=None, store=Store(":memory:"))
+    cfg = json.dumps(CFG.to_dict())
+    watcher.handle(Sample("rowsim/old/info", msgpack.packb([SCHEMA_VERSION, 5, cfg, 1], use_bin_type=True)))
+    assert list(watcher.live["old"]) == ["bus"]
+    watcher.handle(Sample("rowsim/odd/info", encode(RunInfo(cfg, 1, "no/slashes or spaces"))))
+    assert "odd" not in watcher.live and watcher.counters()["malformed"] == 1
 
 
 def test_the_clock_draws_an_origin_per_run():
