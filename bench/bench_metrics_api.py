@@ -95,7 +95,11 @@ def pct(xs: list[float], p: float) -> float:
 
 def summary_of(samples: list[tuple[str, float, bool]], seconds: float) -> dict:
     lat = [s for _, s, _ in samples]
-    out = {
+    by_route: dict[str, dict] = {}
+    for label in dict.fromkeys(label for label, _, _ in samples):
+        xs = [s for lb, s, _ in samples if lb == label]
+        by_route[label] = {"requests": len(xs), "p50_ms": round(pct(xs, 50), 1), "p99_ms": round(pct(xs, 99), 1)}
+    return {
         "requests": len(samples),
         "requests_per_s": round(len(samples) / seconds, 1),
         "errors": sum(1 for *_, ok in samples if not ok),
@@ -103,12 +107,8 @@ def summary_of(samples: list[tuple[str, float, bool]], seconds: float) -> dict:
         "p90_ms": round(pct(lat, 90), 1),
         "p99_ms": round(pct(lat, 99), 1),
         "max_ms": round(1000 * max(lat), 1),
-        "by_route": {},
+        "by_route": by_route,
     }
-    for label in dict.fromkeys(label for label, _, _ in samples):
-        xs = [s for lb, s, _ in samples if lb == label]
-        out["by_route"][label] = {"requests": len(xs), "p50_ms": round(pct(xs, 50), 1), "p99_ms": round(pct(xs, 99), 1)}
-    return out
 
 
 def bench(clients: int, seconds: float, duration_s: float, token: bool) -> dict:
