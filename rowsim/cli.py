@@ -38,7 +38,7 @@ def shared_run_options(args: argparse.Namespace) -> dict:
         "duration_s": args.duration,
         "agents": args.agents,
         "max_drain_s": args.max_drain,
-        **dict(zip(("model", "strategy_params"), split_flat(_param_overrides(args.param or [])))),
+        **dict(zip(("model", "strategy_params", "channel"), split_flat(_param_overrides(args.param or [])))),
     }
 
 

@@ -17,8 +17,12 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from shared.model.channel import ChannelParams
 from shared.model.params import ConfigError, ModelParams
 from shared.strategies import REGISTRY
+
+#: the owner of the V2X channel's flat parameters (their field names, ``v2x_*``, are their flat names)
+CHANNEL = "@channel"
 
 #: flat names that older versions wrote, and what they are now
 LEGACY_NAMES = {"rss_lane_order": "lane_order"}
@@ -30,8 +34,9 @@ def default_strategy_params() -> dict[str, Any]:
 
 
 def _flat_fields() -> dict[str, tuple[str | None, dataclasses.Field]]:
-    """Flat parameter name → (strategy or None for the model, dataclass field)."""
+    """Flat parameter name → (strategy, :data:`CHANNEL` or None for the model, dataclass field)."""
     out: dict[str, tuple[str | None, dataclasses.Field]] = {f.name: (None, f) for f in dataclasses.fields(ModelParams)}
+    out.update({f.name: (CHANNEL, f) for f in dataclasses.fields(ChannelParams)})
     for name, spec in REGISTRY.items():
         for f in dataclasses.fields(spec.params):
             flat = f"{name}_{f.name}"
@@ -48,7 +53,7 @@ def param_names() -> list[str]:
 
 def parse_param(name: str, text: str) -> Any:
     """The value of flat parameter ``name`` from its text (``--param NAME=VALUE``): numbers,
-    integers, booleans (true/false/1/0), integer tuples as comma-separated lists."""
+    integers, booleans (true/false/1/0), integer or number tuples as comma-separated lists."""
     name = LEGACY_NAMES.get(name, name)
     fields = _flat_fields()
     if name not in fields:
@@ -62,7 +67,8 @@ def parse_param(name: str, text: str) -> Any:
         if kind is int:
             return int(text)
         if kind is tuple:
-            return tuple(int(x) for x in text.split(","))
+            of = float if "float" in str(fields[name][1].type) else int
+            return tuple(of(x) for x in text.split(",")) if text else ()
         return float(text)
     except ValueError:
         raise ConfigError(f"--param {name}: not a valid value: {text!r}") from None
@@ -78,10 +84,12 @@ def _field_type(f: dataclasses.Field) -> type:
     return _KINDS[t.split("[")[0]]
 
 
-def split_flat(flat: Mapping[str, Any]) -> tuple[ModelParams, dict[str, Any]]:
-    """(model parameters, every strategy's parameters) from flat names; unknown names are an error."""
+def split_flat(flat: Mapping[str, Any]) -> tuple[ModelParams, dict[str, Any], ChannelParams]:
+    """(model parameters, every strategy's parameters, the channel's) from flat names; unknown
+    names are an error."""
     fields = _flat_fields()
     model: dict[str, Any] = {}
+    channel: dict[str, Any] = {}
     per: dict[str, dict[str, Any]] = {name: {} for name in REGISTRY}
     unknown = []
     for key, value in flat.items():
@@ -92,20 +100,25 @@ def split_flat(flat: Mapping[str, Any]) -> tuple[ModelParams, dict[str, Any]]:
         owner, f = fields[key]
         if _field_type(f) is tuple and isinstance(value, list):
             value = tuple(value)
-        (model if owner is None else per[owner])[f.name] = value
+        (model if owner is None else channel if owner == CHANNEL else per[owner])[f.name] = value
     if unknown:
         raise ConfigError(f"unknown model parameters: {', '.join(sorted(unknown))}")
     try:
-        return ModelParams(**model), {name: REGISTRY[name].params(**kw) for name, kw in per.items()}
+        per_strategy = {name: REGISTRY[name].params(**kw) for name, kw in per.items()}
+        return ModelParams(**model), per_strategy, ChannelParams(**channel)
     except TypeError as exc:
         raise ConfigError(str(exc)) from None
 
 
-def flatten(model: ModelParams, strategy_params: Mapping[str, Any]) -> dict[str, Any]:
+def flatten(
+    model: ModelParams, strategy_params: Mapping[str, Any], channel: ChannelParams | None = None
+) -> dict[str, Any]:
     """The flat form of :func:`split_flat` (tuples as lists, for JSON)."""
     d: dict[str, Any] = {}
     for f in dataclasses.fields(model):
         d[f.name] = getattr(model, f.name)
+    for f in dataclasses.fields(ChannelParams):
+        d[f.name] = getattr(channel or ChannelParams(), f.name)
     for name, params in strategy_params.items():
         for f in dataclasses.fields(params):
             d[f"{name}_{f.name}"] = getattr(params, f.name)
@@ -127,6 +140,8 @@ class RunConfig:
     model: ModelParams = field(default_factory=ModelParams)
     #: every registered strategy's own parameters, by name (the run's strategy reads its own)
     strategy_params: Mapping[str, Any] = field(default_factory=default_strategy_params)
+    #: the V2X channel (off by default: every message reaches its receivers in the next tick)
+    channel: ChannelParams = field(default_factory=ChannelParams)
 
     @property
     def params(self) -> Any:
@@ -153,6 +168,9 @@ class RunConfig:
             if not isinstance(params, REGISTRY[name].params):
                 raise ConfigError(f"parameters of {name} must be a {REGISTRY[name].params.__name__}")
             params.validate(self.model)
+        if not isinstance(self.channel, ChannelParams):
+            raise ConfigError("the channel's parameters must be a ChannelParams")
+        self.channel.validate()
         return self
 
     @property
@@ -165,24 +183,24 @@ class RunConfig:
 
     def with_params(self, flat: Mapping[str, Any]) -> RunConfig:
         """This configuration with some flat parameters replaced."""
-        model, per = split_flat({**flatten(self.model, self.strategy_params), **flat})
-        return dataclasses.replace(self, model=model, strategy_params=per)
+        model, per, channel = split_flat({**flatten(self.model, self.strategy_params, self.channel), **flat})
+        return dataclasses.replace(self, model=model, strategy_params=per, channel=channel)
 
     def to_dict(self) -> dict[str, Any]:
         d = {
             f.name: getattr(self, f.name)
             for f in dataclasses.fields(self)
-            if f.name not in ("model", "strategy_params")
+            if f.name not in ("model", "strategy_params", "channel")
         }
-        d["model"] = flatten(self.model, self.strategy_params)
+        d["model"] = flatten(self.model, self.strategy_params, self.channel)
         return d
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> RunConfig:
         d = dict(d)
-        model, per = split_flat(dict(d.pop("model", {}) or {}))
-        known = {f.name for f in dataclasses.fields(cls)} - {"model", "strategy_params"}
+        model, per, channel = split_flat(dict(d.pop("model", {}) or {}))
+        known = {f.name for f in dataclasses.fields(cls)} - {"model", "strategy_params", "channel"}
         unknown = set(d) - known
         if unknown:
             raise ConfigError(f"unknown run settings: {', '.join(sorted(unknown))}")
-        return cls(model=model, strategy_params=per, **d).validate()
+        return cls(model=model, strategy_params=per, channel=channel, **d).validate()

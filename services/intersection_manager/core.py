@@ -24,8 +24,9 @@ from collections.abc import Collection
 from shared.bus import Bus, Delivery
 from shared.config import RunConfig
 from shared.model.geometry import World
-from shared.model.records import V2X_DROPPED, VehicleEvent
+from shared.model.records import V2X_DROPPED, VehicleEvent, VehicleRecord
 from shared.protocol.bodies import decode_body
+from shared.protocol.delivery import Deliveries
 from shared.protocol.fields import MessageError
 from shared.protocol.messages import V2X, Checkpoint, End, Frame, Tick, decode_or_log, encode
 from shared.protocol.sequence import InSequence
@@ -65,6 +66,10 @@ class ManagerNode:
         self.frames: dict[int, set[str]] = defaultdict(set)
         self.v2x_counted: dict[int, InSequence] = defaultdict(InSequence)
         self.inbox: dict[int, dict[tuple[int, int], V2X]] = defaultdict(dict)  # addressed to the manager
+        #: the messages addressed to the manager through the channel
+        self.deliveries = Deliveries(config.channel, config.seed, self.world, lambda r: r == MANAGER_ID)
+        #: the vehicles' records of the last two ticks, when the channel reads positions
+        self.records: dict[int, list[VehicleRecord]] = defaultdict(list)
         self.next_tick = 1
         self.done = False
         self.malformed = 0
@@ -87,8 +92,10 @@ class ManagerNode:
             if msg.tick >= self.next_tick:
                 self.ticks.setdefault(msg.tick, msg)
         elif isinstance(msg, Frame):
-            if msg.tick >= keep_from:
+            if msg.tick >= keep_from - 1 and msg.host not in self.frames[msg.tick]:
                 self.frames[msg.tick].add(msg.host)
+                if self.deliveries.channel.needs_positions:
+                    self.records[msg.tick].extend(msg.records)
         elif isinstance(msg, V2X):
             if msg.tick >= keep_from and self.v2x_counted[msg.tick].add(msg.sender, msg.seq):
                 if MANAGER_ID in msg.receivers:
@@ -120,20 +127,26 @@ class ManagerNode:
             self._serve(tick)
             del self.ticks[tick.tick]
             self.listed = tick.hosts
-            for table in (self.frames, self.v2x_counted, self.inbox):
+            for table in (self.v2x_counted, self.inbox):
                 table.pop(tick.tick - 1, None)
+            self.frames.pop(tick.tick - 2, None)  # tick k-1's frames: the channel's positions of tick k+1
+            self.records.pop(tick.tick - 2, None)
+            self.deliveries.forget_before(tick.tick + 1)
             self.next_tick += 1
 
     def _read(self, k: int) -> tuple[list[Message], list[VehicleEvent]]:
-        """The messages of tick ``k`` − 1 to the manager, typed, in (sender, seq) order; and a
+        """The messages due to the manager in tick ``k`` (sent in k − 1 on an ideal channel), typed,
+        in (tick sent, sender, seq) order; and a
         ``v2x_dropped`` event for each that does not decode."""
         t_s = (k - 1) * self.config.model.dt_s
         messages, drops = [], []
-        for (sender, seq), m in sorted(self.inbox.get(k - 1, {}).items()):
+        self.deliveries.admit(k - 1, self.inbox.get(k - 1, {}).values(), lambda: self.records.get(k - 2, ()))
+        for m in self.deliveries.due(k).get(MANAGER_ID, []):
+            sender, seq = m.sender, m.seq
             try:
                 messages.append(Message(sender, seq, decode_body(m.kind, m.body, self.bodies)))
             except MessageError as exc:
-                log.warning("the manager drops a %s message from %d (tick %d): %s", m.kind, sender, k - 1, exc)
+                log.warning("the manager drops a %s message from %d (tick %d): %s", m.kind, sender, m.tick, exc)
                 drops.append(VehicleEvent(MANAGER_ID, V2X_DROPPED, t_s, m.kind, 0.0))
         return messages, drops
 

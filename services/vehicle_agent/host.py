@@ -27,6 +27,7 @@ from shared.config import RunConfig
 from shared.model.geometry import World
 from shared.model.perception import Perception
 from shared.model.records import VehicleEvent, VehicleRecord
+from shared.protocol.delivery import Deliveries
 from shared.protocol.messages import V2X, Checkpoint, End, Frame, Takeover, Tick, decode_or_log, encode
 from shared.protocol.sequence import InSequence
 from shared.protocol.statecodec import StateError, pack_states, unpack_states
@@ -61,6 +62,8 @@ class AgentHost:
         self.v2x: dict[int, dict[tuple[int, int], V2X]] = defaultdict(dict)  # by (sender, seq): once each
         self.v2x_counted: dict[int, InSequence] = defaultdict(InSequence)  # what the barrier counts
         self.takeovers: dict[int, list[Takeover]] = defaultdict(list)  # addressed to this process
+        #: every vehicle's V2X messages through the channel (every vehicle's: a takeover needs them)
+        self.deliveries = Deliveries(config.channel, config.seed, self.world, lambda r: r >= 0)
         self.redone: set[tuple[int, str]] = set()
         self.next_tick = 1
         self.done = False
@@ -130,6 +133,7 @@ class AgentHost:
                 self.frames.pop(tick.tick - 2, None)
                 self.v2x.pop(tick.tick - 2, None)
                 self.v2x_counted.pop(tick.tick - 2, None)
+                self.deliveries.forget_before(tick.tick)  # tick k's are kept in case k must be redone
                 self.next_tick += 1
                 continue
             # a takeover of tick k is redone once this process has stepped k itself
@@ -171,17 +175,20 @@ class AgentHost:
         prev_frames = self.frames.get(k - 1, {})
         listed = self.stepped[k - 1].hosts if k - 1 in self.stepped else ()
         view = Perception((r for h in listed if h in prev_frames for r in prev_frames[h].records), self.world)
-        inboxes: dict[int, list[V2X]] = defaultdict(list)
-        for m in self.v2x.get(k - 1, {}).values():
-            for r in m.receivers:
-                if r in agents:
-                    inboxes[r].append(m)
+        listed_before = self.stepped[k - 2].hosts if k - 2 in self.stepped else ()
+        start = self.frames.get(k - 2, {})  # the positions the channel reads: at the start of tick k-1
+        self.deliveries.admit(
+            k - 1,
+            self.v2x.get(k - 1, {}).values(),
+            lambda: (r for h in listed_before if h in start for r in start[h].records),
+        )
+        inboxes = self.deliveries.due(k)
         records: list[VehicleRecord] = []
         events: list[VehicleEvent] = []
         outbox: list[V2X] = []
         decoded: DecodeCache = {}  # each message's body decoded once, whoever receives it
         for vid in sorted(agents):
-            inbox = sorted(inboxes.get(vid, ()), key=lambda m: (m.sender, m.seq))
+            inbox = inboxes.get(vid, [])  # in (tick sent, sender, seq) order
             res = agents[vid].step(k, t_start, view, inbox, decoded)
             events.extend(res.events)
             outbox.extend(res.outbox)
