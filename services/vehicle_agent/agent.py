@@ -208,7 +208,7 @@ class VehicleAgent:
                 )
             )
         outbox = tuple(
-            V2X(m.body.kind, tick, self.vehicle_id, m.receivers, seq, m.body.to_wire())
+            V2X(m.kind, tick, self.vehicle_id, m.receivers, seq, m.body.to_wire())
             for seq, m in enumerate(decision.messages)
         )
         if s1 >= path.length:

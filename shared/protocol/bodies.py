@@ -13,6 +13,9 @@ envelope. A strategy declares one :class:`Body` subclass per kind it sends (in i
 accepts exactly that shape — the right length, every field of its exact type and range — raising
 :class:`~shared.protocol.fields.MessageError` on anything else. :func:`decode_body` picks the
 class by kind from a strategy's table (:func:`kinds`); a kind that is not in it is an error too.
+
+A retransmission is sent under its kind with :data:`RETRANSMISSION_SUFFIX` (``row_request.retx``),
+so that it is counted as its own kind; it decodes as the kind it repeats.
 """
 
 from __future__ import annotations
@@ -76,10 +79,25 @@ def kinds(*classes: type[Body]) -> Mapping[str, type[Body]]:
     return MappingProxyType(table)
 
 
+#: what a V2X kind ends with when the message repeats an earlier one (a retransmission)
+RETRANSMISSION_SUFFIX = ".retx"
+
+
+def is_retransmission(kind: str) -> bool:
+    """Whether a V2X message of ``kind`` is marked as a retransmission."""
+    return kind.endswith(RETRANSMISSION_SUFFIX)
+
+
+def base_kind(kind: str) -> str:
+    """The kind a retransmission repeats (``kind`` itself for any other message)."""
+    return kind[: -len(RETRANSMISSION_SUFFIX)] if is_retransmission(kind) else kind
+
+
 def decode_body(kind: str, raw: Any, table: Mapping[str, type[Body]]) -> Body:
-    """The typed body of a V2X message of ``kind``; :class:`MessageError` if the kind is not one
-    of ``table``'s or the body is not exactly one of that kind."""
-    cls = table.get(kind)
+    """The typed body of a V2X message of ``kind`` (a retransmission's: of the kind it repeats);
+    :class:`MessageError` if the kind is not one of ``table``'s or the body is not exactly one
+    of that kind."""
+    cls = table.get(base_kind(kind))
     if cls is None:
         raise MessageError(f"unknown V2X kind {show(kind)} for this strategy")
     return cls.from_wire(raw)

@@ -62,6 +62,11 @@ def build_summary(rec: RunResult, wall_s: float | None = None, transport: str = 
         "v2x_bytes": v2x_bytes,
         "v2x_messages_per_vehicle": per_vehicle(v2x_msgs, n),
         "v2x_bytes_per_vehicle": per_vehicle(v2x_bytes, n),
+        # the channel: (message, receiver) pairs delivered, lost, late; retransmissions; the load
+        # (shared/results/channel_stats.py); v2x_bytes include v2x_security_bytes per message
+        "v2x_channel": rec.channel.to_dict(cfg),
+        "v2x_retransmissions": rec.channel.retransmissions,
+        "v2x_retransmissions_per_vehicle": per_vehicle(rec.channel.retransmissions, n),
         "sensing": {"state": rec.sensing.to_dict(with_receivers=False)},
         # wire-level frames and ticks: these depend on the number of agent processes
         "transport_messages": {k: c.to_dict(with_receivers=False) for k, c in sorted(rec.transport.items())},

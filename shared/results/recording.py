@@ -32,6 +32,7 @@ from shared.model.records import V2X_DROPPED, VehicleRecord
 from shared.protocol.messages import V2X, End, Frame, RunInfo, Takeover, Tick, decode_or_log
 from shared.protocol.sequence import InSequence
 from shared.protocol.topics import Topics
+from shared.results.channel_stats import ChannelStats
 from shared.results.metrics import VehicleRow
 from shared.results.result import Count, RunProgress, RunResult, TraceRow, V2XRow
 from shared.results.safety import SafetyChecker
@@ -76,6 +77,10 @@ class Recorder:
         self._v2x_closed: set[int] = set()
         self.v2x_duplicates = 0
         self.takeovers: list[Takeover] = []
+        #: what the V2X channel did, recomputed from each complete tick's messages and the frames before it
+        self.channel = ChannelStats(config, self.world)
+        self._channel_msgs: dict[int, list[tuple[V2X, int]]] = defaultdict(list)
+        self._channel_start: dict[int, list[VehicleRecord]] = {0: []}  # by tick: the records after it
         self._ckpt_prefix = self.topics.checkpoints + "/"
 
     def result(self) -> RunResult:
@@ -98,6 +103,7 @@ class Recorder:
             failed_hosts=tuple(self.failed_hosts),
             trace=tuple(self.trace) if self.keep_trace else None,
             v2x_log=tuple(self.v2x_log) if self.keep_v2x else None,
+            channel=self.channel.summary(),
         )
 
     def progress(self) -> RunProgress:
@@ -161,7 +167,9 @@ class Recorder:
             self.v2x_duplicates += 1
             return
         self.v2x_in_sequence += seen.count - before
+        size += self.config.channel.v2x_security_bytes  # the per-message security overhead, if any
         self.v2x[msg.kind].add(size, len(msg.receivers))
+        self._channel_msgs[k].append((msg, size))
         if self.keep_v2x:
             self.v2x_log.append(V2XRow(k, msg.kind, msg.sender, msg.receivers, size))
         self._close_v2x(k)
@@ -173,6 +181,12 @@ class Recorder:
             self._v2x_closed.add(k)
             self._v2x_seen.pop(k, None)
             del self._v2x_expected[k]
+            self._admit_channel()
+
+    def _admit_channel(self) -> None:
+        """Every complete tick, in order, through the channel's statistics."""
+        while (k := self.channel.admitted_through + 1) in self._v2x_closed and k - 1 in self._channel_start:
+            self.channel.admit(k, self._channel_msgs.pop(k, []), self._channel_start.pop(k - 1))
 
     @property
     def settled(self) -> bool:
@@ -223,7 +237,6 @@ class Recorder:
                 row.insert_s = tick.t_s
         records: list[VehicleRecord] = []
         self._v2x_expected[tick.tick] = sum(frame.v2x_sent for frame, _ in frames)
-        self._close_v2x(tick.tick)
         for frame, size in frames:
             self.transport["frame"].add(size)
             self.sensing.messages += len(frame.records)
@@ -248,6 +261,8 @@ class Recorder:
                     if ev.detail:
                         self.notes[ev.detail] += 1
         records.sort(key=lambda r: r.vehicle_id)
+        self._channel_start[tick.tick] = records
+        self._close_v2x(tick.tick)
         self.safety.check(tick.t_s, records)
         self.on_road = len(records)
         if self.keep_trace:

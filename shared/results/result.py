@@ -10,11 +10,12 @@ recorder goes on without changing it.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 from shared.config import RunConfig
 from shared.protocol.messages import End
+from shared.results.channel_stats import ChannelSummary
 from shared.results.metrics import VehicleRow
 
 
@@ -88,6 +89,9 @@ class RunResult:
     failed_hosts: tuple[str, ...]  # agent processes the clock declared failed, in order
     trace: tuple[TraceRow, ...] | None  # every vehicle's state at every tick; None unless kept
     v2x_log: tuple[V2XRow, ...] | None = None  # every V2X message counted, in arrival order; None unless kept
+    channel: ChannelSummary = field(
+        default_factory=ChannelSummary
+    )  # what the V2X channel did (shared.results.channel_stats)
 
     @property
     def done(self) -> bool:

@@ -9,7 +9,7 @@ import numpy as np
 
 from shared.model.geometry import Path
 from shared.model.perception import Perception
-from shared.protocol.bodies import Body
+from shared.protocol.bodies import RETRANSMISSION_SUFFIX, Body
 
 #: The vehicle id an intersection manager sends and receives V2X messages under (no vehicle has a
 #: negative id): a strategy with a manager (``StrategySpec.manager``) addresses it by this id.
@@ -43,14 +43,17 @@ class Message(NamedTuple):
 
 class Outgoing(NamedTuple):
     """A V2X transmission a strategy asks for; the agent stamps sender, tick and sequence and
-    encodes the body (``body.to_wire()``)."""
+    encodes the body (``body.to_wire()``). ``retransmission``: it repeats an earlier message (sent
+    and counted under the body's kind with ``.retx``: :data:`~shared.protocol.bodies.RETRANSMISSION_SUFFIX`)."""
 
     receivers: tuple[int, ...]
     body: Body
+    retransmission: bool = False
 
     @property
     def kind(self) -> str:
-        return self.body.kind
+        """The kind on the wire."""
+        return self.body.kind + RETRANSMISSION_SUFFIX if self.retransmission else self.body.kind
 
 
 class Decision(NamedTuple):
