@@ -144,7 +144,7 @@ class ManagerNode:
         for m in self.deliveries.due(k).get(MANAGER_ID, []):
             sender, seq = m.sender, m.seq
             try:
-                messages.append(Message(sender, seq, decode_body(m.kind, m.body, self.bodies)))
+                messages.append(Message(sender, seq, decode_body(m.kind, m.body, self.bodies), m.tick))
             except MessageError as exc:
                 log.warning("the manager drops a %s message from %d (tick %d): %s", m.kind, sender, m.tick, exc)
                 drops.append(VehicleEvent(MANAGER_ID, V2X_DROPPED, t_s, m.kind, 0.0))

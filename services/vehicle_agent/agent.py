@@ -33,8 +33,9 @@ log = logging.getLogger("rowsim.vehicle_agent")
 AGENT_STATE_VERSION = 1
 NO_BODIES: Mapping[str, type[Body]] = MappingProxyType({})
 
-#: what a host may share between its agents in one tick: each message decoded once
-DecodeCache = MutableMapping[tuple[int, int], Message | MessageError]
+#: what a host may share between its agents in one tick: each message decoded once, by
+#: (tick sent, sender, seq) — a delaying channel puts messages of several ticks in one inbox
+DecodeCache = MutableMapping[tuple[int, int, int], Message | MessageError]
 
 
 class Drop(NamedTuple):
@@ -132,14 +133,15 @@ class VehicleAgent:
         """The inbox as the strategy sees it (typed bodies), and the messages that do not decode."""
         messages, drops = [], []
         for m in inbox:
-            got = cache.get((m.sender, m.seq)) if cache is not None else None
+            key = (m.tick, m.sender, m.seq)
+            got = cache.get(key) if cache is not None else None
             if got is None:
                 try:
-                    got = Message(m.sender, m.seq, decode_body(m.kind, m.body, self.bodies))
+                    got = Message(m.sender, m.seq, decode_body(m.kind, m.body, self.bodies), m.tick)
                 except MessageError as exc:
                     got = exc
                 if cache is not None:
-                    cache[(m.sender, m.seq)] = got
+                    cache[key] = got
             if isinstance(got, MessageError):
                 drops.append(Drop(m.kind, m.sender, m.seq, str(got)))
             else:

@@ -35,6 +35,8 @@ class Message(NamedTuple):
     sender: int
     seq: int  # the sender's sequence number in its tick
     body: Body
+    #: the tick it was sent in (a delaying channel delivers it later than the next tick); -1: not told
+    sent_tick: int = -1
 
     @property
     def kind(self) -> str:
