@@ -13,7 +13,8 @@ import pytest
 
 from shared.config import RunConfig, parse_param
 from shared.model.channel import Channel, ChannelParams, GilbertElliott, keyed_uniform, prr_at
-from shared.model.params import ConfigError
+from shared.model.geometry import World
+from shared.model.params import ConfigError, ModelParams
 from shared.protocol.delivery import Deliveries
 from shared.protocol.messages import V2X
 
@@ -130,7 +131,7 @@ def test_the_ideal_channel_delivers_everything_next_tick():
 
 
 def test_deliveries_hold_a_late_message_until_it_is_due():
-    d = Deliveries(ChannelParams(v2x_latency_ticks=2), 1, None, lambda r: r >= 0)  # type: ignore[arg-type]
+    d = Deliveries(ChannelParams(v2x_latency_ticks=2), 1, World(ModelParams()), lambda r: r >= 0)
     m = V2X("k", 1, 5, (1, 2, -1), 0, ())
     d.admit(1, [m], lambda: ())
     d.admit(1, [m], lambda: ())  # a tick is admitted once: a redone tick changes nothing
