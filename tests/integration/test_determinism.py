@@ -1,5 +1,6 @@
 """Same seed and configuration: identical results whatever the process layout (issue 2)."""
 
+import dataclasses
 import json
 
 import pytest
@@ -45,6 +46,38 @@ def test_identical_across_agent_processes_and_transports(tmp_path, strategy, rat
         assert comparable(summary) == comparable(ref_summary), name
         on_disk = json.loads((out / "summary.json").read_text())
         assert comparable(on_disk) == comparable(json.loads((ref_dir / "summary.json").read_text())), name
+
+
+#: a channel that loses (by distance, in bursts), delays (fixed and jittered) and limits range
+LOSSY_LATE_CHANNEL = {
+    "v2x_loss": 0.1,
+    "v2x_burst_ticks": 3.0,
+    "v2x_latency_ticks": 1,
+    "v2x_jitter_ticks": 2,
+    "v2x_range_m": 250.0,
+    "v2x_prr_table": (0.0, 1.0, 100.0, 0.95, 300.0, 0.6),
+    "v2x_security_bytes": 100,
+}
+
+
+@pytest.mark.parametrize("strategy", ["rwa", "mcts", "aim"])
+def test_identical_with_the_channel_on_across_agent_processes_and_transports(tmp_path, strategy):
+    """Every channel decision is keyed by the seed and the message: the same in any layout, on
+    either transport — for the vehicles' inboxes, the manager's, and the recorder's counts."""
+    base = RunConfig(strategy=strategy, rate_veh_per_lane_h=600, duration_s=60, seed=13, max_drain_s=30)
+    base = base.with_params(LOSSY_LATE_CHANNEL).validate()
+    runs = {
+        f"{transport}-{n}": run_to(tmp_path, f"{transport}{n}", dataclasses.replace(base, agents=n), transport)
+        for transport in ("inprocess", "zenoh")
+        for n in (1, 3)
+    }
+    ref_dir, ref_summary = runs["inprocess-1"]
+    channel = ref_summary["v2x_channel"]
+    assert channel["lost"] > 0 and channel["delayed"] > 0, channel  # the channel did act
+    for name, (out, summary) in runs.items():
+        assert (out / "vehicles.csv").read_bytes() == (ref_dir / "vehicles.csv").read_bytes(), name
+        assert (out / "trace.csv").read_bytes() == (ref_dir / "trace.csv").read_bytes(), name
+        assert comparable(summary) == comparable(ref_summary), name
 
 
 def test_different_seeds_differ():

@@ -4,6 +4,7 @@ over Zenoh with real SIGKILL/SIGSTOP is in tests/integration/test_fault_toleranc
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 
 import pytest
@@ -288,3 +289,39 @@ def test_several_late_at_once_is_a_stall_not_a_failure(reference, tmp_path):
     out, summary = finish(h, tmp_path, "stall")
     same_as_reference(reference, out, summary)
     assert "takeover" not in summary["transport_messages"]
+
+
+#: a channel that loses in bursts and by distance, delays (fixed and jittered) and limits range
+LOSSY_LATE_CHANNEL = {
+    "v2x_loss": 0.1,
+    "v2x_burst_ticks": 3.0,
+    "v2x_latency_ticks": 1,
+    "v2x_jitter_ticks": 2,
+    "v2x_range_m": 250.0,
+    "v2x_prr_table": (0.0, 1.0, 100.0, 0.95, 300.0, 0.6),
+}
+
+
+@pytest.mark.parametrize("strategy", ["rwa", "mcts", "aim"])
+def test_takeover_with_the_channel_on(tmp_path, strategy):
+    """The adopter redoes the failed process's tick with the same inboxes — messages delayed from
+    earlier ticks included, the links' loss chains in the same states — so nothing changes; and
+    one agent process gives the same as three."""
+    cfg = RunConfig(strategy=strategy, rate_veh_per_lane_h=600, duration_s=30, seed=6, max_drain_s=20, agents=3)
+    cfg = cfg.with_params(LOSSY_LATE_CHANNEL).validate()
+    rec = run_inprocess(cfg, keep_trace=True)
+    ref = tmp_path / "ref"
+    ref_summary = build_summary(rec, wall_s=0.0, transport="inprocess")
+    write_outputs(ref, rec, ref_summary)
+    channel = ref_summary["v2x_channel"]
+    assert channel["lost"] > 0 and channel["delayed"] > 0, channel  # the channel did act
+    one = run_inprocess(dataclasses.replace(cfg, agents=1), keep_trace=True)
+    one_summary = build_summary(one, wall_s=0.0, transport="inprocess")
+    write_outputs(tmp_path / "one", one, one_summary)
+    same_as_reference((cfg, ref, ref_summary), tmp_path / "one", one_summary)
+    h = Harness(cfg)
+    h.die_when("agent-1", 120, after=1)
+    h.pump()
+    assert h.clock.failed == ["agent-1"]
+    out, summary = finish(h, tmp_path, "kill")
+    same_as_reference((cfg, ref, ref_summary), out, summary)
