@@ -131,14 +131,15 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from .sweep import Sweep, SweepConflict, parse_rates, parse_strategies, run_sweep, seeds_up_to
+    from .sweep import Sweep, SweepConflict, parse_grid, parse_rates, parse_strategies, run_sweep, seeds_up_to
 
     try:
         strategies, rates, seeds = parse_strategies(args.strategies), parse_rates(args.rates), seeds_up_to(args.seeds)
         base = RunConfig(
             strategy=strategies[0], rate_veh_per_lane_h=rates[0], seed=seeds[0], **shared_run_options(args)
         )
-        sweep = Sweep(strategies, rates, seeds, base, keep_trace=args.trace).validate()
+        grid = parse_grid(args.grid or [])
+        sweep = Sweep(strategies, rates, seeds, base, keep_trace=args.trace, grid=grid).validate()
         result = run_sweep(sweep, Path(args.out), jobs=args.jobs)
     except (ConfigError, TypeError, SweepConflict) as exc:
         print(f"rowsim sweep: error: {exc}", file=sys.stderr)
@@ -287,6 +288,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="λ in veh/(lane·h): FIRST:LAST:STEP (LAST included) or a comma-separated list (default 100:800:100)",
     )
     sweep.add_argument("--seeds", type=int, default=5, help="seeds 1 … N (default 5)")
+    sweep.add_argument(
+        "--grid",
+        action="append",
+        metavar="NAME=V1,V2,…",
+        help="one more axis of the grid, a V2X channel parameter (repeatable; e.g. --grid v2x_loss=0,0.1,0.2 "
+        "--grid v2x_latency_ticks=0,1,2); run folders get a NAMEVALUE level per axis",
+    )
     _add_run_options(sweep, agents=1)
     sweep.add_argument("--jobs", type=int, default=None, help="worker processes (default: one per core)")
     sweep.add_argument("--out", default="runs/sweep", help="sweep folder (default runs/sweep)")

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from shared.config import RunConfig
 
-from . import figures, paper, runs_csv, tables
+from . import channel_report, figures, paper, runs_csv, tables
 from .sweep import RUNS_FILE, SETTINGS_FILE
 
 REPORT_FILE = "report.md"
@@ -39,9 +39,12 @@ def load_many(sweep_dirs: list[Path]) -> list[dict]:
         rows += [{**r, "run_dir": f"{d}/{r['run_dir']}"} for r in load_runs(d)]
     seen: dict[tuple, str] = {}
     for r in rows:
-        key = (r["strategy"], r["rate_veh_per_lane_h"], r["seed"])
+        key = (r["strategy"], r["rate_veh_per_lane_h"], r["seed"], channel_report.channel_of(r))
         if key in seen:
-            raise ReportError(f"{key[0]} λ = {key[1]:g} seed {key[2]} is in two sweeps: {seen[key]} and {r['run_dir']}")
+            raise ReportError(
+                f"{key[0]} λ = {key[1]:g} seed {key[2]} ({channel_report.describe(key[3])}) is in two sweeps: "
+                f"{seen[key]} and {r['run_dir']}"
+            )
         seen[key] = r["run_dir"]
     return rows
 
@@ -70,6 +73,10 @@ def _settings_lines(sweep_dir: Path, rows: list[dict]) -> list[str]:
             f"veh/(lane·h); seeds {', '.join(map(str, s['seeds']))}",
             f"- demand window {cfg['duration_s']:g} s, drain at most {cfg['max_drain_s']:g} s, in-process",
         ]
+        grid = s.get("grid") or {}
+        if grid:
+            axes = "; ".join(f"{k} = {', '.join(f'{v:g}' for v in vs)}" for k, vs in grid.items())
+            lines.append(f"- grid axes: {axes}")
     return lines
 
 
@@ -83,12 +90,19 @@ def _changed_params(sweep_dir: Path) -> str | None:
     return ", ".join(f"`{k}={v}`" for k, v in sorted(changed.items())) or None
 
 
-def markdown(sweep_dir: Path, rows: list[dict]) -> str:
-    cs = tables.cells(rows)
+def markdown(sweep_dir: Path, rows: list[dict], figure_files: tuple[str, ...] = ()) -> str:
+    main, channel = channel_report.main_rows(rows)
+    cs = tables.cells(main)
     out = [f"# Sweep report: `{sweep_dir}`", "", *_settings_lines(sweep_dir, rows)]
     changed = _changed_params(sweep_dir)
     if changed:
         out.append(f"- model parameters changed from the defaults: {changed}")
+    if channel is not None:
+        out.append(
+            "- the runs have several V2X channels: every section but the last is of "
+            f"{channel_report.describe(channel)} "
+            f'({len(main)} runs); the last, "The V2X channel", compares them'
+        )
     unsafe = tables.unsafe_lines(cs)
     if unsafe:
         out += [
@@ -160,7 +174,25 @@ def markdown(sweep_dir: Path, rows: list[dict]) -> str:
     notes = tables.notes_line(cs)
     if notes:
         out += ["", f"Last-resort rules, over every run: {notes}."]
-    return "\n".join(out) + "\n"
+    return "\n".join(out + _channel_section(rows, figure_files)) + "\n"
+
+
+def _channel_section(rows: list[dict], figure_files: tuple[str, ...]) -> list[str]:
+    """Delay, throughput, messages (with retransmissions), losses and load by channel."""
+    shown = [name for name in channel_report.FILES if name in figure_files]
+    return [
+        "",
+        "## The V2X channel",
+        "",
+        "By strategy, λ and channel (the channel's parameters that vary between the runs): means over the safe "
+        "seeds. *Pairs lost*: the share of (message, receiver) pairs the channel lost. *Load*: the V2X bytes per "
+        "second sent within `v2x_range_m` of a vehicle (every sender without a range), security overhead included, "
+        "as a share of `v2x_capacity_bps`: the mean over vehicles and ticks, and the peak.",
+        "",
+        *(f"![{name}]({name})" for name in shown),
+        *([""] if shown else []),
+        channel_report.table(rows),
+    ]
 
 
 def write_report(sweep_dir: Path | list[Path], out_dir: Path | None = None) -> Written:
@@ -172,7 +204,8 @@ def write_report(sweep_dir: Path | list[Path], out_dir: Path | None = None) -> W
     out_dir = out_dir or sweep_dir
     out_dir.mkdir(parents=True, exist_ok=True)
     cs = tables.cells(rows)
-    files = figures.draw_all(cs, out_dir)
+    files = figures.draw_all(tables.cells(channel_report.main_rows(rows)[0]), out_dir)
+    files += channel_report.draw(rows, out_dir)
     report = out_dir / REPORT_FILE
-    report.write_text(markdown(sweep_dir, rows))
+    report.write_text(markdown(sweep_dir, rows, tuple(p.name for p in files)))
     return Written((*files, report), sum(len(c.unsafe_runs) for c in cs if not c.baseline))

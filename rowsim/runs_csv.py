@@ -46,11 +46,62 @@ COLUMNS: tuple[tuple[str, type], ...] = (
     ("v2x_bytes_per_vehicle", float),
     ("sensing_state_messages", int),
     ("sensing_state_bytes", int),
+    # the V2X channel: its parameters (the sweep's --grid axes), then what it did
+    # (shared/results/channel_stats.py: (message, receiver) pairs; the load as a share of capacity)
+    ("v2x_loss", float),
+    ("v2x_burst_ticks", float),
+    ("v2x_latency_ticks", int),
+    ("v2x_jitter_ticks", int),
+    ("v2x_range_m", float),
+    ("v2x_prr_table", str),  # its numbers comma-separated; empty: none
+    ("v2x_security_bytes", int),
+    ("v2x_capacity_bps", float),
+    ("v2x_receivers", int),
+    ("v2x_delivered", int),
+    ("v2x_lost", int),
+    ("v2x_delayed", int),
+    ("v2x_loss_rate", float),
+    ("v2x_retransmissions", int),
+    ("v2x_retransmissions_per_vehicle", float),
+    ("v2x_load_mean_share", float),
+    ("v2x_load_peak_share", float),
     ("wall_s", float),
 )
+#: the channel's parameters among :data:`COLUMNS`: what sets one run's channel apart from another's
+CHANNEL_COLUMNS = (
+    "v2x_loss",
+    "v2x_burst_ticks",
+    "v2x_latency_ticks",
+    "v2x_jitter_ticks",
+    "v2x_range_m",
+    "v2x_prr_table",
+    "v2x_security_bytes",
+    "v2x_capacity_bps",
+)
 #: Columns added to :data:`COLUMNS` since the first runs.csv, with the value a run written before
-#: had: an older runs.csv reads with them filled in (rss, rwa and mcts had no reference run).
-ADDED_SINCE: dict[str, object] = {"reference": False}
+#: had: an older runs.csv reads with them filled in (rss, rwa and mcts had no reference run; no
+#: run had a channel other than the ideal one, nor retransmissions; receivers, deliveries and the
+#: load were not counted).
+ADDED_SINCE: dict[str, object] = {
+    "reference": False,
+    "v2x_loss": 0.0,
+    "v2x_burst_ticks": 0.0,
+    "v2x_latency_ticks": 0,
+    "v2x_jitter_ticks": 0,
+    "v2x_range_m": 0.0,
+    "v2x_prr_table": None,
+    "v2x_security_bytes": 0,
+    "v2x_capacity_bps": 6e6,
+    "v2x_receivers": None,
+    "v2x_delivered": None,
+    "v2x_lost": 0,
+    "v2x_delayed": 0,
+    "v2x_loss_rate": 0.0,
+    "v2x_retransmissions": 0,
+    "v2x_retransmissions_per_vehicle": 0.0,
+    "v2x_load_mean_share": None,
+    "v2x_load_peak_share": None,
+}
 KIND_COLUMNS: tuple[tuple[str, type], ...] = (
     ("messages", int),
     ("bytes", int),
@@ -74,6 +125,7 @@ def flatten(summary: dict, run_dir: str) -> dict:
         checks_ok=summary["checks"]["ok"],
         sensing_state_messages=summary["sensing"]["state"]["messages"],
         sensing_state_bytes=summary["sensing"]["state"]["bytes"],
+        **_channel(summary),
     )
     n = summary["generated"]
     for kind, count in summary["v2x"].items():
@@ -84,9 +136,27 @@ def flatten(summary: dict, run_dir: str) -> dict:
     return row
 
 
+def _channel(summary: dict) -> dict:
+    """The channel's columns of a summary (one written before the channel: the ideal channel's)."""
+    model = summary["config"].get("model") or {}
+    row = {c: model.get(c, ADDED_SINCE[c]) for c in CHANNEL_COLUMNS}
+    row["v2x_prr_table"] = ",".join(repr(float(x)) for x in row["v2x_prr_table"] or ()) or None
+    ch = summary.get("v2x_channel")
+    if ch is not None:
+        row.update({f"v2x_{k}": ch[k] for k in ("receivers", "delivered", "lost", "delayed", "loss_rate")})
+        row.update(v2x_load_mean_share=ch["load_mean_share"], v2x_load_peak_share=ch["load_peak_share"])
+        row.update({k: summary[k] for k in ("v2x_retransmissions", "v2x_retransmissions_per_vehicle")})
+    return row
+
+
+def _kind_of(column: str) -> str:
+    """``v2x.<kind>.<field>`` → kind (a kind may hold a dot: ``row_request.retx``)."""
+    return column[len("v2x.") :].rpartition(".")[0]
+
+
 def kinds(rows: list[dict]) -> list[str]:
     """The V2X kinds any of the rows sent, sorted."""
-    return sorted({c.split(".")[1] for r in rows for c in r if c.startswith("v2x.")})
+    return sorted({_kind_of(c) for r in rows for c in r if c.startswith("v2x.")})
 
 
 def with_all_kinds(rows: list[dict]) -> list[dict]:
@@ -137,17 +207,17 @@ def read(path: Path) -> list[dict]:
         fixed = [name for name, _ in COLUMNS]
         missing = {}
         if header is not None and header[: len(fixed)] != fixed:  # an older runs.csv?
-            older = [c for c in fixed if c not in ADDED_SINCE]
+            older = [c for c in fixed if c in header or c not in ADDED_SINCE]  # any earlier generation
             if header[: len(older)] == older:
-                missing = {c: ADDED_SINCE[c] for c in fixed if c in ADDED_SINCE}
+                missing = {c: ADDED_SINCE[c] for c in fixed if c not in older}
                 fixed = older
         if header is None or header[: len(fixed)] != fixed:
             raise RunsCsvError(f"{path}: not a runs.csv of rowsim sweep (unexpected header)")
         for c in header[len(fixed) :]:
-            parts = c.split(".")
-            if len(parts) != 3 or parts[0] != "v2x" or parts[2] not in dict(KIND_COLUMNS):
+            field = c.rpartition(".")[2]
+            if not c.startswith("v2x.") or not _kind_of(c) or field not in dict(KIND_COLUMNS):
                 raise RunsCsvError(f"{path}: unexpected column {c!r}")
-            types[c] = dict(KIND_COLUMNS)[parts[2]]
+            types[c] = dict(KIND_COLUMNS)[field]
         rows = []
         for line_no, fields in enumerate(reader, start=2):
             if len(fields) != len(header):

@@ -15,6 +15,7 @@ open none, but nothing here relies on that).
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 import math
 import multiprocessing
@@ -26,7 +27,8 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 
-from shared.config import RunConfig
+from shared.config import RunConfig, parse_param
+from shared.model.channel import ChannelParams
 from shared.model.params import ConfigError
 from shared.strategies import REGISTRY
 
@@ -83,10 +85,40 @@ def seeds_up_to(n: int) -> tuple[int, ...]:
     return tuple(range(1, n + 1))
 
 
+#: the parameters ``--grid`` takes: the channel's numbers (the report tells their axes apart)
+GRID_PARAMS = tuple(f.name for f in dataclasses.fields(ChannelParams) if str(f.type) in ("float", "int"))
+
+#: a grid axis: a flat parameter name and its values, in the order given
+Axis = tuple[str, tuple[float | int, ...]]
+
+
+def parse_grid(items: list[str]) -> tuple[Axis, ...]:
+    """``["v2x_loss=0,0.1", "v2x_latency_ticks=0,2"]`` → the axes, each NAME a channel parameter
+    of :data:`GRID_PARAMS`, each value checked as ``--param`` checks it."""
+    axes: list[Axis] = []
+    for item in items:
+        name, eq, text = item.partition("=")
+        name = name.strip()
+        if not eq or name not in GRID_PARAMS or not text.strip():
+            raise ConfigError(f"--grid takes NAME=V1,V2,… with NAME one of: {', '.join(GRID_PARAMS)}; got {item!r}")
+        if any(name == n for n, _ in axes):
+            raise ConfigError(f"--grid: {name} is given twice")
+        values = tuple(parse_param(name, v.strip()) for v in text.split(","))
+        _no_repeats(f"--grid {name}", values)
+        axes.append((name, values))
+    return tuple(axes)
+
+
 def _no_repeats(option: str, values: tuple) -> None:
     twice = sorted({v for v in values if values.count(v) > 1}, key=str)
     if twice:
         raise ConfigError(f"{option}: listed more than once: {', '.join(map(str, twice))}")
+
+
+def _text(value: float | int) -> str:
+    """A grid value in a folder name: short (``0.1``, ``6e+06``) where that reads back exactly."""
+    short = f"{value:g}"
+    return short if float(short) == value else repr(value)
 
 
 @dataclass(frozen=True)
@@ -96,14 +128,18 @@ class Cell:
     strategy: str
     rate_veh_per_lane_h: float
     seed: int
+    #: the values of the sweep's grid axes (``--grid``), in axis order
+    params: tuple[tuple[str, float | int], ...] = ()
 
     @property
     def folder(self) -> str:
-        """Its run folder, relative to the sweep folder."""
-        return f"{self.strategy}/rate{self.rate_veh_per_lane_h:g}/seed{self.seed}"
+        """Its run folder, relative to the sweep folder (``rwa/rate800/v2x_loss0.1/seed1``)."""
+        axes = "".join(f"{name}{_text(value)}/" for name, value in self.params)
+        return f"{self.strategy}/rate{self.rate_veh_per_lane_h:g}/{axes}seed{self.seed}"
 
     def label(self) -> str:
-        return f"{self.strategy} λ={self.rate_veh_per_lane_h:g} seed {self.seed}"
+        axes = "".join(f" {name}={_text(value)}" for name, value in self.params)
+        return f"{self.strategy} λ={self.rate_veh_per_lane_h:g}{axes} seed {self.seed}"
 
 
 @dataclass(frozen=True)
@@ -116,13 +152,24 @@ class Sweep:
     seeds: tuple[int, ...]
     base: RunConfig
     keep_trace: bool = False
+    #: more axes (``--grid NAME=V1,V2``): channel parameters, each value crossed with every other
+    grid: tuple[Axis, ...] = ()
 
     def cells(self) -> list[Cell]:
-        return [Cell(s, r, k) for s in self.strategies for r in self.rates_veh_per_lane_h for k in self.seeds]
+        names = [name for name, _ in self.grid]
+        combos = [tuple(zip(names, vs)) for vs in itertools.product(*(values for _, values in self.grid))]
+        return [
+            Cell(s, r, k, p)
+            for s in self.strategies
+            for r in self.rates_veh_per_lane_h
+            for p in combos
+            for k in self.seeds
+        ]
 
     def config(self, cell: Cell) -> RunConfig:
+        base = self.base.with_params(dict(cell.params)) if cell.params else self.base
         return dataclasses.replace(
-            self.base, strategy=cell.strategy, rate_veh_per_lane_h=cell.rate_veh_per_lane_h, seed=cell.seed
+            base, strategy=cell.strategy, rate_veh_per_lane_h=cell.rate_veh_per_lane_h, seed=cell.seed
         )
 
     def validate(self) -> Sweep:
@@ -135,6 +182,7 @@ class Sweep:
         d = self.base.to_dict()
         for k in ("strategy", "rate_veh_per_lane_h", "seed"):
             d.pop(k)
+        d["model"] = {k: v for k, v in d["model"].items() if k not in dict(self.grid)}
         return {"config": d, "trace": self.keep_trace}
 
     def to_dict(self) -> dict:
@@ -142,6 +190,7 @@ class Sweep:
             "strategies": list(self.strategies),
             "rates_veh_per_lane_h": list(self.rates_veh_per_lane_h),
             "seeds": list(self.seeds),
+            **({"grid": {name: list(values) for name, values in self.grid}} if self.grid else {}),
             **self.shared_settings(),
         }
 
@@ -203,6 +252,8 @@ def check_folder(out_dir: Path, sweep: Sweep) -> list[Cell]:
         try:
             theirs = json.loads(settings.read_text())
             theirs = {"config": _with_new_defaults(theirs["config"]), "trace": theirs["trace"]}
+            for name, _ in sweep.grid:  # an axis now: its value is the cell's, not the folder's
+                theirs["config"]["model"].pop(name, None)
         except (ValueError, KeyError, TypeError):
             raise SweepConflict(f"{settings} is not a rowsim sweep's settings file") from None
         diff = _differences(sweep.shared_settings(), theirs)
