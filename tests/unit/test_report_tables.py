@@ -182,3 +182,91 @@ def test_a_runs_csv_from_before_the_reference_column_reads_and_reports_with_a_ne
     runs_csv.write(new / "runs.csv", rows_of(summary("rwa", 400, 2)))
     with pytest.raises(Exception, match="in two sweeps"):
         write_report([old, new], tmp_path / "all")
+
+
+def with_channel(s: dict, loss: float, latency: int, *, lost: int, retx: int = 0) -> dict:
+    """A summary of a run on a channel: its parameters in the configuration, its counts."""
+    receivers = 200
+    return {
+        **s,
+        "config": {**s["config"], "model": {"v2x_loss": loss, "v2x_latency_ticks": latency}},
+        "v2x_channel": {
+            "receivers": receivers,
+            "delivered": receivers - lost,
+            "lost": lost,
+            "delayed": (receivers - lost) if latency else 0,
+            "loss_rate": lost / receivers,
+            "load_mean_share": 0.001,
+            "load_peak_share": 0.01,
+        },
+        "v2x_retransmissions": retx,
+        "v2x_retransmissions_per_vehicle": retx / s["generated"],
+    }
+
+
+def channel_rows():
+    return rows_of(
+        *(
+            with_channel(
+                summary(
+                    "rwa",
+                    800,
+                    seed,
+                    delay=10 + 100 * loss + 5 * latency + seed,
+                    msgs={"row_request": 60, "row_request.retx": 12},
+                ),
+                loss,
+                latency,
+                lost=int(200 * loss),
+                retx=12,
+            )
+            for loss in (0.0, 0.1, 0.3)
+            for latency in (0, 2)
+            for seed in (1, 2)
+        )
+    )
+
+
+def test_channel_columns_and_retransmission_kinds_read_back_exactly(tmp_path):
+    rows = channel_rows()
+    runs_csv.write(tmp_path / "runs.csv", rows)
+    back = runs_csv.read(tmp_path / "runs.csv")
+    assert back == runs_csv.with_all_kinds(rows)
+    assert runs_csv.kinds(back) == ["row_request", "row_request.retx"]
+    assert back[-1]["v2x_loss"] == 0.3 and back[-1]["v2x_latency_ticks"] == 2 and back[-1]["v2x_lost"] == 60
+    assert back[0]["v2x.row_request.retx.messages"] == 12 and back[0]["v2x_retransmissions_per_vehicle"] == 0.1
+
+
+def test_a_runs_csv_from_before_the_channel_reads_as_the_ideal_channel(tmp_path):
+    runs_csv.write(tmp_path / "runs.csv", rows_of(summary("rwa", 400, 1)))
+    lines = (tmp_path / "runs.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    keep = [
+        i
+        for i, c in enumerate(header)
+        if not (
+            c.startswith("v2x_") and c[4:] not in ("messages", "bytes", "messages_per_vehicle", "bytes_per_vehicle")
+        )
+    ]
+    (tmp_path / "runs.csv").write_text("\n".join(",".join(ln.split(",")[i] for i in keep) for ln in lines) + "\n")
+    assert "v2x_loss" not in (tmp_path / "runs.csv").read_text()
+    (row,) = runs_csv.read(tmp_path / "runs.csv")
+    assert row["v2x_loss"] == 0.0 and row["v2x_latency_ticks"] == 0 and row["v2x_retransmissions"] == 0
+    assert row["v2x_delivered"] is None and row["v2x_messages"] == 0
+
+
+def test_report_draws_the_channel_axes_and_keeps_the_main_section_to_one_channel(tmp_path):
+    runs_csv.write(tmp_path / "runs.csv", channel_rows())
+    written = write_report(tmp_path)
+    names = {p.name for p in written.files}
+    assert {"channel_vs_loss.png", "channel_vs_latency.png"} <= names
+    report = (tmp_path / "report.md").read_text()
+    assert "every section but the last is of the ideal channel (2 runs)" in report
+    # the main table: the ideal channel's two seeds only (delays 11 and 12), not all twelve runs
+    assert "| rwa | 800 | 2 | 11.5 ± 0.7 |" in report
+    section = report.split("## The V2X channel")[1]
+    # loss 0.3, latency 2: delays 10 + 30 + 10 + seed → 51.5 ± 0.7; 60 of 200 pairs lost; 0.1 retransmissions/veh
+    assert (
+        "| rwa | 800 | 0.3 | 2 | 2 (0) | 51.50 ± 0.71 | 77.25 ± 1.06 | 1.000 ± 0.000 | 0.60 ± 0.00 | 0.10 ± 0.00 | 0.300 ± 0.000 | 0.100 ± 0.000 | 1.000 ± 0.000 |"
+        in section
+    )

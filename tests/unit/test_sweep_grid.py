@@ -5,7 +5,16 @@ import json
 import pytest
 
 from rowsim.cli import main
-from rowsim.sweep import Cell, Sweep, SweepConflict, check_folder, parse_rates, parse_strategies, seeds_up_to
+from rowsim.sweep import (
+    Cell,
+    Sweep,
+    SweepConflict,
+    check_folder,
+    parse_grid,
+    parse_rates,
+    parse_strategies,
+    seeds_up_to,
+)
 from shared.config import RunConfig
 from shared.model.params import ConfigError
 from shared.strategies import REGISTRY
@@ -129,3 +138,65 @@ def test_a_folder_from_before_a_strategy_was_added_resumes_but_not_one_with_othe
     )
     with pytest.raises(SweepConflict, match="aim_tile_m is 0.5 now, 1.0 there"):
         check_folder(tmp_path, changed)
+
+
+def test_channel_parameters_are_grid_axes():
+    axes = parse_grid(["v2x_loss=0,0.05,0.1", "v2x_latency_ticks=0,2"])
+    assert axes == (("v2x_loss", (0.0, 0.05, 0.1)), ("v2x_latency_ticks", (0, 2)))
+    sweep = Sweep(("rwa",), (800.0,), (1,), RunConfig(duration_s=60, agents=1), grid=axes)
+    cells = sweep.cells()
+    assert len(cells) == 6 and len({c.folder for c in cells}) == 6
+    cell = cells[3]  # axes vary in order, the last fastest
+    assert cell.params == (("v2x_loss", 0.05), ("v2x_latency_ticks", 2))
+    assert cell.folder == "rwa/rate800/v2x_loss0.05/v2x_latency_ticks2/seed1"
+    assert "v2x_loss=0.05 v2x_latency_ticks=2" in cell.label()
+    cfg = sweep.config(cell)
+    assert cfg.channel.v2x_loss == 0.05 and cfg.channel.v2x_latency_ticks == 2 and cfg.strategy == "rwa"
+    assert "v2x_loss" not in sweep.shared_settings()["config"]["model"]  # an axis, not a shared setting
+    assert sweep.to_dict()["grid"] == {"v2x_loss": [0.0, 0.05, 0.1], "v2x_latency_ticks": [0, 2]}
+    assert Cell("rwa", 800.0, 1, (("v2x_loss", 0.1 + 1e-12),)).folder == f"rwa/rate800/v2x_loss{0.1 + 1e-12!r}/seed1"
+
+
+@pytest.mark.parametrize(
+    "items, message",
+    [
+        (["v2x_loss"], "NAME=V1,V2"),
+        (["standstill_gap_m=1,2"], "NAME=V1,V2"),  # not a channel parameter
+        (["v2x_loss=0,0"], "listed more than once"),
+        (["v2x_loss=0", "v2x_loss=0.1"], "given twice"),
+        (["v2x_latency_ticks=0.5"], "not a valid value"),
+    ],
+)
+def test_bad_grid_axes_say_what_is_wrong(items, message):
+    with pytest.raises(ConfigError, match=message):
+        parse_grid(items)
+
+
+def test_a_grid_value_out_of_range_exits_2_and_writes_nothing(tmp_path, capsys):
+    assert main(["sweep", "--out", str(tmp_path / "x"), "--grid", "v2x_loss=0,1.5"]) == 2
+    assert "v2x_loss must be in [0, 1)" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
+def test_a_folder_from_before_the_channel_resumes_with_the_ideal_channel(tmp_path):
+    """Summaries and settings written before the channel existed lack the v2x_* parameters: at
+    their defaults (the ideal channel) they are the configuration that rowsim ran."""
+    sweep = small_sweep()
+    cell = Cell("rss", 200.0, 1)
+    older = sweep.config(cell).to_dict()
+    older["model"] = {k: v for k, v in older["model"].items() if not k.startswith("v2x_")}
+    fake = tmp_path / cell.folder
+    fake.mkdir(parents=True)
+    (fake / "summary.json").write_text(json.dumps({"config": older}))
+    settings = sweep.to_dict()
+    settings["config"]["model"] = {k: v for k, v in settings["config"]["model"].items() if not k.startswith("v2x_")}
+    (tmp_path / "sweep.json").write_text(json.dumps(settings))
+    assert check_folder(tmp_path, sweep) == [cell]
+    lossy = Sweep(sweep.strategies, sweep.rates_veh_per_lane_h, sweep.seeds, sweep.base.with_params({"v2x_loss": 0.1}))
+    with pytest.raises(SweepConflict, match="v2x_loss is 0.1 now, 0.0 there"):
+        check_folder(tmp_path, lossy)
+    # the same folder extended by a loss axis: its settings hold, the old cell is not one of the grid
+    gridded = Sweep(
+        sweep.strategies, sweep.rates_veh_per_lane_h, sweep.seeds, sweep.base, grid=parse_grid(["v2x_loss=0,0.1"])
+    )
+    assert check_folder(tmp_path, gridded) == []
