@@ -266,7 +266,5 @@ def test_report_draws_the_channel_axes_and_keeps_the_main_section_to_one_channel
     assert "| rwa | 800 | 2 | 11.5 ± 0.7 |" in report
     section = report.split("## The V2X channel")[1]
     # loss 0.3, latency 2: delays 10 + 30 + 10 + seed → 51.5 ± 0.7; 60 of 200 pairs lost; 0.1 retransmissions/veh
-    assert (
-        "| rwa | 800 | 0.3 | 2 | 2 (0) | 51.50 ± 0.71 | 77.25 ± 1.06 | 1.000 ± 0.000 | 0.60 ± 0.00 | 0.10 ± 0.00 | 0.300 ± 0.000 | 0.100 ± 0.000 | 1.000 ± 0.000 |"
-        in section
-    )
+    want = "| rwa | 800 | 0.3 | 2 | 2 (0) | 51.50 ± 0.71 | 77.25 ± 1.06 | 1.000 ± 0.000 | 0.60 ± 0.00 | 0.10 ± 0.00 |"
+    assert want + " 0.300 ± 0.000 | 0.100 ± 0.000 | 1.000 ± 0.000 |" in section  # load: 0.1 % mean, 1 % peak
