@@ -91,3 +91,25 @@ def test_sigstop_of_one_agent_process(tmp_path, resume):
         assert "continued" in events
         assert procs["agent-2"].returncode == 0  # woken, it saw it had been declared failed and left
     assert_same(outputs(tmp_path, "stopped", rec, "zenoh"), ref)
+
+
+def test_sigkill_with_the_channel_on(tmp_path):
+    """A real takeover over Zenoh with a lossy, late channel: the adopter holds the failed
+    process's vehicles' late messages and their links' loss chains, so nothing changes."""
+    cfg = RunConfig(strategy="mcts", rate_veh_per_lane_h=600, duration_s=60, seed=11, max_drain_s=30, agents=3)
+    cfg = cfg.with_params(
+        {"v2x_loss": 0.1, "v2x_burst_ticks": 3.0, "v2x_latency_ticks": 1, "v2x_jitter_ticks": 2, "v2x_range_m": 250.0}
+    ).validate()
+    ref = outputs(tmp_path, "ref", run_inprocess(cfg, keep_trace=True), "inprocess")
+    assert ref[1]["v2x_channel"]["lost"] > 0 and ref[1]["v2x_channel"]["delayed"] > 0
+    killed: list[int] = []
+
+    def watch(rec, agents):
+        if rec.last_tick >= FAULT_TICK and not killed:
+            os.kill(agents["agent-1"].pid, signal.SIGKILL)
+            killed.append(rec.last_tick)
+
+    rec = run_distributed(cfg, keep_trace=True, watch=watch, stall_timeout_s=120)
+    assert killed and rec.end.last_tick > killed[0] + 10, "the kill did not happen mid-run"
+    assert rec.failed_hosts == ("agent-1",)
+    assert_same(outputs(tmp_path, "killed", rec, "zenoh"), ref)
