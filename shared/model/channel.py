@@ -82,6 +82,9 @@ class ChannelParams:
 
     def validate(self) -> ChannelParams:
         """Itself, checked; :class:`ConfigError` naming the parameter if out of range."""
+        for name in ("v2x_loss", "v2x_burst_ticks", "v2x_range_m", "v2x_capacity_bps"):
+            v = getattr(self, name)
+            _check(_is_number(v) and math.isfinite(v), name, "a finite number", v)
         _check(0 <= self.v2x_loss < 1, "v2x_loss", "in [0, 1)", self.v2x_loss)
         b = self.v2x_burst_ticks
         _check(b == 0 or 1 <= b <= 1e6, "v2x_burst_ticks", "0 or in [1, 1e6]", b)
@@ -99,9 +102,13 @@ class ChannelParams:
             isinstance(s, int) and not isinstance(s, bool) and 0 <= s <= 4096, "v2x_security_bytes", "in [0, 4096]", s
         )
         c = self.v2x_capacity_bps
-        _check(math.isfinite(c) and 1e3 <= c <= 1e10, "v2x_capacity_bps", "in [1e3, 1e10]", c)
+        _check(1e3 <= c <= 1e10, "v2x_capacity_bps", "in [1e3, 1e10]", c)
         _check_table(self.v2x_prr_table)
         return self
+
+
+def _is_number(x: object) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
 
 
 def _check(ok: bool, name: str, want: str, got: object) -> None:
@@ -112,7 +119,7 @@ def _check(ok: bool, name: str, want: str, got: object) -> None:
 def _check_table(t: tuple[float, ...]) -> None:
     if not t:
         return
-    if len(t) % 2 or not all(isinstance(x, (int, float)) and math.isfinite(x) for x in t):
+    if not isinstance(t, tuple) or len(t) % 2 or not all(_is_number(x) and math.isfinite(x) for x in t):
         raise ConfigError(f"v2x_prr_table must be finite (m, PRR) pairs m0,prr0,m1,prr1,…, got {t!r}")
     ms, prrs = t[0::2], t[1::2]
     if ms[0] < 0 or any(b <= a for a, b in zip(ms, ms[1:])):

@@ -157,6 +157,9 @@ def test_deliveries_hold_a_late_message_until_it_is_due():
         {"v2x_prr_table": (0.0, 1.0, 100.0)},
         {"v2x_prr_table": (100.0, 1.0, 50.0, 0.5)},
         {"v2x_prr_table": (0.0, 1.2)},
+        {"v2x_loss": "0.1"},  # a configuration file's string, not a number
+        {"v2x_range_m": float("nan")},
+        {"v2x_latency_ticks": True},
     ],
 )
 def test_bad_channel_parameters_are_refused(flat):
