@@ -11,12 +11,12 @@ its strategies.
 from __future__ import annotations
 
 import dataclasses
-import math
 import typing
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from shared.model.bounds import bounded, check_bounds
 from shared.model.params import ConfigError, ModelParams
 from shared.strategies import REGISTRY
 
@@ -117,13 +117,13 @@ class RunConfig:
     """One run: a strategy, a demand, a seed, and how the run is laid out on processes."""
 
     strategy: str = "rss"
-    rate_veh_per_lane_h: float = 200.0  # lambda, Poisson arrivals per inbound lane
-    duration_s: float = 1200.0  # demand window (paper: 20 minutes)
-    seed: int = 1
-    agents: int = 2  # vehicle-agent processes
+    rate_veh_per_lane_h: float = bounded(200.0, 0.0, 3600.0)  # lambda, Poisson arrivals per inbound lane
+    duration_s: float = bounded(1200.0, 0.0, 24 * 3600.0, low_open=True)  # demand window (paper: 20 minutes)
+    seed: int = bounded(1, 0, 2**63 - 1)
+    agents: int = bounded(2, 1, 64)  # vehicle-agent processes
     #: After the demand window, keep running until every vehicle has exited, but at most this
     #: long (s). A run cut short reports ``avg_delay_all_s`` as a lower bound.
-    max_drain_s: float = 1800.0
+    max_drain_s: float = bounded(1800.0, 0.0, 24 * 3600.0)
     model: ModelParams = field(default_factory=ModelParams)
     #: every registered strategy's own parameters, by name (the run's strategy reads its own)
     strategy_params: Mapping[str, Any] = field(default_factory=default_strategy_params)
@@ -136,22 +136,16 @@ class RunConfig:
     def validate(self) -> RunConfig:
         if self.strategy not in REGISTRY:
             raise ConfigError(f"unknown strategy {self.strategy!r}; choose one of {', '.join(REGISTRY)}")
-        if not (math.isfinite(self.rate_veh_per_lane_h) and 0 <= self.rate_veh_per_lane_h <= 3600):
-            raise ConfigError(f"rate must be between 0 and 3600 veh/(lane·h), got {self.rate_veh_per_lane_h}")
-        if not (math.isfinite(self.duration_s) and 0 < self.duration_s <= 24 * 3600):
-            raise ConfigError(f"duration must be > 0 s and at most a day, got {self.duration_s}")
-        if not (isinstance(self.seed, int) and 0 <= self.seed < 2**63):
-            raise ConfigError(f"seed must be a non-negative integer, got {self.seed!r}")
-        if not (isinstance(self.agents, int) and 1 <= self.agents <= 64):
-            raise ConfigError(f"agents must be an integer from 1 to 64, got {self.agents!r}")
-        if not (math.isfinite(self.max_drain_s) and self.max_drain_s >= 0):
-            raise ConfigError(f"max_drain_s must be >= 0, got {self.max_drain_s}")
+        check_bounds(self)  # the run's own settings (docs/parameters.md), before anything is sized
+        if not isinstance(self.model, ModelParams):
+            raise ConfigError("model parameters must be a ModelParams")
         self.model.validate()
         if set(self.strategy_params) != set(REGISTRY):
             raise ConfigError(f"parameters for strategies {sorted(self.strategy_params)}, expected {list(REGISTRY)}")
         for name, params in self.strategy_params.items():
             if not isinstance(params, REGISTRY[name].params):
                 raise ConfigError(f"parameters of {name} must be a {REGISTRY[name].params.__name__}")
+            check_bounds(params, f"{name}_")  # named by their flat names (sumo_priority_tau_s)
             params.validate(self.model)
         return self
 

@@ -35,11 +35,11 @@ def rowsim(*args, timeout=300):
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["--rate", "-5"], "rate must be between"),
+        (["--rate", "-5"], "rate_veh_per_lane_h must be a number in [0, 3600]"),
         (["--strategy", "teleport"], "unknown strategy"),
-        (["--agents", "0"], "agents must be"),
-        (["--duration", "0"], "duration must be"),
-        (["--param", "vehicle_length_m=-1"], "must be > 0"),
+        (["--agents", "0"], "agents must be an integer in [1, 64]"),
+        (["--duration", "0"], "duration_s must be a number in (0, 86400] s"),
+        (["--param", "vehicle_length_m=-1"], "vehicle_length_m must be a number in [1, 20] m"),
         (["--param", "warp=1"], "--param takes NAME=VALUE"),
     ],
 )

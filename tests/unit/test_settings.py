@@ -49,10 +49,10 @@ def test_settings_are_read_from_the_environment():
     [
         ("ROWSIM_RATE", "fast", "ROWSIM_RATE='fast': not a number"),
         ("ROWSIM_RATE", "nan", "not a number"),
-        ("ROWSIM_RATE", "-1", "rate must be between"),
-        ("ROWSIM_DURATION", "0", "duration must be"),
+        ("ROWSIM_RATE", "-1", "rate_veh_per_lane_h must be a number in"),
+        ("ROWSIM_DURATION", "0", "duration_s must be"),
         ("ROWSIM_SEED", "1.5", "ROWSIM_SEED='1.5': not an integer"),
-        ("ROWSIM_AGENTS", "0", "agents must be"),
+        ("ROWSIM_AGENTS", "0", "agents must be an integer"),
         ("ROWSIM_STRATEGY", "teleport", "unknown strategy"),
         ("ROWSIM_ROUTER", "router:7447", "not a Zenoh endpoint"),
         ("ROWSIM_RUN_ID", "a/b", "a run id is"),

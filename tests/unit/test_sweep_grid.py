@@ -47,10 +47,10 @@ def test_strategies_are_those_of_shared_params():
     [
         (["--strategies", "rss,teleport"], "unknown strategy"),
         (["--rates", "800:100:100"], "LAST >= FIRST"),
-        (["--rates", "5000"], "rate must be between"),
+        (["--rates", "5000"], "rate_veh_per_lane_h must be a number in [0, 3600]"),
         (["--seeds", "0"], "--seeds must be"),
         (["--jobs", "0"], "--jobs must be"),
-        (["--duration", "0"], "duration must be"),
+        (["--duration", "0"], "duration_s must be a number in (0, 86400] s"),
         (["--param", "warp=1"], "--param takes NAME=VALUE"),
     ],
 )

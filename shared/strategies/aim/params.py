@@ -8,9 +8,9 @@ internal tiles and 0.25 s on edge tiles); the others are [rowsim] choices.
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
+from shared.model.bounds import bounded, check_bounds
 from shared.model.params import ConfigError, ModelParams
 
 
@@ -18,22 +18,22 @@ from shared.model.params import ConfigError, ModelParams
 class AimParams:
     #: Side of one square tile of the junction (m); the junction side must be a whole number of
     #: tiles (6 × 6 by default). (AIM4: ``granularity`` = 1.0)
-    tile_m: float = 1.0
+    tile_m: float = bounded(1.0, 0.1, 6.0)
     #: The body is inflated by this on every side before it is swept over the tiles (m). (AIM4)
-    static_buffer_m: float = 0.25
+    static_buffer_m: float = bounded(0.25, 0.0, 3.0)
     #: A tile's occupied interval is widened by this on both sides for tiles inside the grid (s). (AIM4)
-    internal_time_buffer_s: float = 0.1
+    internal_time_buffer_s: float = bounded(0.1, 0.0, 5.0)
     #: ... and by this for the tiles of the grid's outer ring, where vehicles enter and leave (s). (AIM4)
-    edge_time_buffer_s: float = 0.25
+    edge_time_buffer_s: float = bounded(0.25, 0.0, 5.0)
     #: A rejected vehicle asks again no sooner than this after its last rejection; the manager
     #: rejects earlier retries as ``retry_too_soon`` (s) [rowsim].
-    retry_interval_s: float = 0.5
+    retry_interval_s: float = bounded(0.5, 0.0, 60.0, low_open=True)
     #: A vehicle starts asking once its front is this close to its stop line (m) [rowsim]; a
     #: vehicle-side setting, checked here against the length of the inbound lane.
-    request_horizon_m: float = 50.0
+    request_horizon_m: float = bounded(50.0, 0.0, 2000.0, low_open=True)
     #: Step of arc length at which the inflated body is swept over the tiles when the tables are
     #: built; every tile's arc-length interval is rounded outward by one step (m) [rowsim].
-    sample_m: float = 0.01
+    sample_m: float = bounded(0.01, 0.001, 1.0)
 
     def grid_size(self, model: ModelParams) -> int:
         """Tiles along one side of the junction square."""
@@ -41,21 +41,7 @@ class AimParams:
 
     def validate(self, model: ModelParams) -> AimParams:
         """Itself, checked (``model``: the parameters it is used with); :class:`ConfigError` if out of range."""
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-                raise ConfigError(f"aim_{f.name} must be a finite number, got {value!r}")
-        positive = ("tile_m", "retry_interval_s", "request_horizon_m", "sample_m")
-        bad = [f"aim_{n}" for n in positive if not getattr(self, n) > 0]
-        if bad:
-            raise ConfigError(f"AIM parameters must be > 0: {', '.join(bad)}")
-        bad = [
-            f"aim_{n}"
-            for n in ("static_buffer_m", "internal_time_buffer_s", "edge_time_buffer_s")
-            if getattr(self, n) < 0
-        ]
-        if bad:
-            raise ConfigError(f"AIM parameters must be >= 0: {', '.join(bad)}")
+        check_bounds(self, "aim_")
         side = 2.0 * model.junction_half_m
         n = side / self.tile_m
         if abs(n - round(n)) > 1e-9 or round(n) < 1:

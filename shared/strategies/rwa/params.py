@@ -4,23 +4,20 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from shared.model.params import ConfigError, ModelParams
+from shared.model.bounds import bounded, check_bounds
+from shared.model.params import ModelParams
 
 
 @dataclass(frozen=True)
 class RwaParams:
-    accept_probability: float = 0.5  # the owner grants a right-of-way request (paper IV.A)
-    max_streams: int = 2  # streams (vehicles of one inbound lane) in the junction at once [SPEC choice]
+    accept_probability: float = bounded(0.5, 0.0, 1.0)  # the owner grants a right-of-way request (paper IV.A)
+    max_streams: int = bounded(2, 1, 4)  # streams (vehicles of one inbound lane) in the junction at once [SPEC choice]
     #: Every head standing at its line this long with the junction empty is a deadlock (s) [rowsim].
-    deadlock_wait_s: float = 1.0
+    deadlock_wait_s: float = bounded(1.0, 0.0, 600.0, low_open=True)
     #: A yielding vehicle may wait this far short of its own conflict zone (m) [rowsim].
-    zone_margin_m: float = 0.5
+    zone_margin_m: float = bounded(0.5, 0.0, 20.0, low_open=True)
 
     def validate(self, model: ModelParams) -> RwaParams:
         """Itself, checked (``model``: the parameters it is used with); :class:`ConfigError` if out of range."""
-        if not 0.0 <= self.accept_probability <= 1.0:
-            raise ConfigError(f"rwa_accept_probability must be in [0, 1], got {self.accept_probability}")
-        for name in ("max_streams", "deadlock_wait_s", "zone_margin_m"):
-            if not getattr(self, name) > 0:
-                raise ConfigError(f"rwa_{name} must be > 0, got {getattr(self, name)}")
+        check_bounds(self, "rwa_")
         return self
