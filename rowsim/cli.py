@@ -16,6 +16,7 @@ from pathlib import Path
 
 from shared.config import RunConfig, param_names, parse_param, split_flat
 from shared.model.params import ConfigError
+from shared.results.files import BadDestination, check_db, check_out_dir
 from shared.strategies import REGISTRY
 
 EXIT_UNSAFE = 3
@@ -48,7 +49,7 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
     ).validate()
 
 
-def print_summary(s: dict, out_dir: Path, stream=sys.stdout) -> None:
+def print_summary(s: dict, out_dir: Path, stream=sys.stdout, written: bool = True) -> None:
     def f(x, spec=".2f"):
         return "—" if x is None else format(x, spec)
 
@@ -75,7 +76,7 @@ def print_summary(s: dict, out_dir: Path, stream=sys.stdout) -> None:
             else []
         ),
         ("wall time", f"{f(s['wall_s'], '.1f')} s"),
-        ("results", str(out_dir)),
+        ("results", str(out_dir) if written else f"NOT WRITTEN to {out_dir} (see the error below)"),
     ]
     width = max(len(k) for k, _ in rows)
     for k, v in rows:
@@ -85,7 +86,10 @@ def print_summary(s: dict, out_dir: Path, stream=sys.stdout) -> None:
 def cmd_run(args: argparse.Namespace) -> int:
     try:
         config = config_from_args(args)
-    except (ConfigError, TypeError) as exc:
+        check_out_dir(Path(args.out))  # before the run, so that it is not computed to be lost
+        if args.db:
+            check_db(Path(args.db))
+    except (ConfigError, TypeError, BadDestination) as exc:
         print(f"rowsim run: error: {exc}", file=sys.stderr)
         return 2
     trace = args.trace if args.trace is not None else config.duration_s < 600
@@ -107,18 +111,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     except Exception as exc:  # a failed run: say what, loudly
         print(f"rowsim run: FAILED: {exc}", file=sys.stderr)
         return 1
-    result, summary = played.result, played.summary
-    played.write(out_dir, trace)  # trace.csv only if asked: the replay is for the store
-    if args.db:
-        from services.metrics_api.ingest import save_result
-        from services.metrics_api.store import Store
-
-        store = Store(args.db)
-        try:
-            save_result(store, result, source="rowsim-run", summary=summary)
-        finally:
-            store.close()
-    print_summary(summary, out_dir)
+    summary = played.summary
+    errors = keep_run(played, out_dir, trace, args.db)
+    print_summary(summary, out_dir, written=not any(e.startswith("results") for e in errors))
+    for error in errors:  # the figures above are the run's; what follows is what was lost
+        print(f"rowsim run: FAILED: {error}", file=sys.stderr)
+    if errors:
+        return 1
     if not summary["safe"]["safe"]:
         print(
             f"rowsim run: UNSAFE RUN — the safety invariant was broken: {summary['safe']['violations']}; "
@@ -130,6 +129,31 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def keep_run(played, out_dir: Path, trace: bool, db: str | None) -> list[str]:
+    """Write the run's folder and store it in ``db``; what could not be done, one line each (a
+    failed write leaves the folder's old files, never a truncated one: shared.results.files)."""
+    import sqlite3
+
+    errors = []
+    try:
+        played.write(out_dir, trace)  # trace.csv only if asked: the replay is for the store
+    except OSError as exc:
+        errors.append(f"results not written: {exc}")
+    if db:
+        from services.metrics_api.ingest import save_result
+        from services.metrics_api.store import Store
+
+        try:
+            store = Store(db)
+            try:
+                save_result(store, played.result, source="rowsim-run", summary=played.summary)
+            finally:
+                store.close()
+        except (OSError, sqlite3.Error) as exc:
+            errors.append(f"run not stored in {db}: {exc}")
+    return errors
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
     from .sweep import Sweep, SweepConflict, parse_rates, parse_strategies, run_sweep, seeds_up_to
 
@@ -139,8 +163,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             strategy=strategies[0], rate_veh_per_lane_h=rates[0], seed=seeds[0], **shared_run_options(args)
         )
         sweep = Sweep(strategies, rates, seeds, base, keep_trace=args.trace).validate()
+        check_out_dir(Path(args.out))
         result = run_sweep(sweep, Path(args.out), jobs=args.jobs)
-    except (ConfigError, TypeError, SweepConflict) as exc:
+    except (ConfigError, TypeError, SweepConflict, BadDestination) as exc:
         print(f"rowsim sweep: error: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:  # the sweep folder cannot be written
@@ -177,10 +202,14 @@ def cmd_report(args: argparse.Namespace) -> int:
     from .report import ReportError, write_report
 
     try:
+        check_out_dir(Path(args.out or args.dir[0]), "--out" if args.out else "the sweep folder")
         written = write_report([Path(d) for d in args.dir], Path(args.out) if args.out else None)
-    except ReportError as exc:
+    except (ReportError, BadDestination) as exc:
         print(f"rowsim report: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # a figure or report.md could not be written (each is whole or absent)
+        print(f"rowsim report: FAILED: {exc}", file=sys.stderr)
+        return 1
     for p in written.files:
         print(p)
     if written.unsafe:
@@ -195,6 +224,16 @@ def cmd_metrics_api(args: argparse.Namespace) -> int:
     if not 0 < args.port < 65536:
         print(f"rowsim metrics-api: error: port must be 1–65535, got {args.port}", file=sys.stderr)
         return 2
+    from shared.runtime.settings import check_endpoint, check_log_level
+
+    try:
+        check_db(Path(args.db))
+        if args.connect:
+            check_endpoint("--connect (default $ROWSIM_ROUTER)", args.connect)
+        args.log_level = check_log_level("--log-level", args.log_level)
+    except (BadDestination, ConfigError) as exc:
+        print(f"rowsim metrics-api: error: {exc}", file=sys.stderr)
+        return 2
     from services.metrics_api.__main__ import main as serve
 
     serve(args.port, args.db, args.connect, args.host, args.log_level)
@@ -202,7 +241,7 @@ def cmd_metrics_api(args: argparse.Namespace) -> int:
 
 
 def cmd_up(args: argparse.Namespace) -> int:
-    from shared.runtime.settings import check_run_id, check_stack_strategy, settings_from_env
+    from shared.runtime.settings import check_log_level, check_run_id, check_stack_strategy, settings_from_env
 
     try:
         env = settings_from_env()  # the ROWSIM_* defaults, each overridden by its option
@@ -229,12 +268,16 @@ def cmd_up(args: argparse.Namespace) -> int:
         for name, p in (("--port", port), ("--router-port", args.router_port)):
             if not 0 < p < 65536:
                 raise ConfigError(f"{name}: a port is 1–65535, got {p}")
-    except (ConfigError, TypeError) as exc:
+        db = args.db or env.db
+        check_db(Path(db), "--db" if args.db else "ROWSIM_DB")
+        level = args.log_level or env.log_level
+        check_log_level("--log-level", level)
+    except (ConfigError, TypeError, BadDestination) as exc:
         print(f"rowsim up: error: {exc}", file=sys.stderr)
         return 2
     from .stack import up
 
-    return up(config, run_id, args.router_port, port, args.db or env.db, log_level=args.log_level or env.log_level)
+    return up(config, run_id, args.router_port, port, db, log_level=level)
 
 
 def _add_run_options(p: argparse.ArgumentParser, agents: int) -> None:

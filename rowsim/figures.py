@@ -12,6 +12,7 @@ from pathlib import Path
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from shared.results.files import FileSet
 from shared.strategies import REGISTRY
 
 from . import paper
@@ -40,7 +41,8 @@ def _new(ncols: int = 1, width_in: float = 6.4) -> tuple[Figure, list]:
 
 
 def _save(fig: Figure, path: Path) -> Path:
-    fig.savefig(path, dpi=110, metadata={"Software": None})
+    with FileSet() as files, files.open(path, "wb") as f:  # atomically (shared.results.files)
+        fig.savefig(f, format="png", dpi=110, metadata={"Software": None})
     return path
 
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from shared.config import RunConfig
+from shared.results.files import write_text
 
 from . import figures, paper, runs_csv, tables
 from .sweep import RUNS_FILE, SETTINGS_FILE
@@ -174,5 +175,5 @@ def write_report(sweep_dir: Path | list[Path], out_dir: Path | None = None) -> W
     cs = tables.cells(rows)
     files = figures.draw_all(cs, out_dir)
     report = out_dir / REPORT_FILE
-    report.write_text(markdown(sweep_dir, rows))
+    write_text(report, markdown(sweep_dir, rows))
     return Written((*files, report), sum(len(c.unsafe_runs) for c in cs if not c.baseline))

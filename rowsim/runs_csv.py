@@ -12,6 +12,7 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
+from shared.results.files import FileSet
 from shared.results.metrics import per_vehicle
 from shared.strategies import REGISTRY
 
@@ -121,7 +122,7 @@ def write(path: Path, rows: list[dict]) -> None:
     """Write the rows (each from :func:`flatten`) in the order given."""
     rows = with_all_kinds(rows)
     header = [name for name, _ in COLUMNS] + [f"v2x.{k}.{f}" for k in kinds(rows) for f, _ in KIND_COLUMNS]
-    with open(path, "w", newline="") as f:
+    with FileSet() as files, files.open(path, newline="") as f:  # atomically (shared.results.files)
         w = csv.writer(f, lineterminator="\n")
         w.writerow(header)
         for r in rows:

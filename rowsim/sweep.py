@@ -28,6 +28,7 @@ from pathlib import Path
 
 from shared.config import RunConfig
 from shared.model.params import ConfigError
+from shared.results.files import write_text
 from shared.strategies import REGISTRY
 
 from . import runs_csv
@@ -251,7 +252,7 @@ def run_sweep(sweep: Sweep, out_dir: Path, jobs: int | None = None, stream=sys.s
     out_dir = Path(out_dir)
     done = set(check_folder(out_dir, sweep))
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / SETTINGS_FILE).write_text(json.dumps(sweep.to_dict(), indent=2) + "\n")
+    write_text(out_dir / SETTINGS_FILE, json.dumps(sweep.to_dict(), indent=2) + "\n")
     # the busiest cells first, so that the last ones to finish are short
     todo = sorted((c for c in sweep.cells() if c not in done), key=lambda c: -c.rate_veh_per_lane_h)
     bar = SweepProgress(total=len(sweep.cells()), skipped=len(done), workers=min(jobs, len(todo)), stream=stream)

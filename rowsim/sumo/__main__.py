@@ -14,6 +14,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from shared.results.files import write_text
+
 from .binaries import SumoMissing
 from .files import write_outputs
 from .network import JUNCTION_TYPES
@@ -91,7 +93,7 @@ def main(argv: list[str] | None = None) -> int:
     print(text)
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
-        (args.out / "table.md").write_text(text)
+        write_text(args.out / "table.md", text)
     return 0
 
 

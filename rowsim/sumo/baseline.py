@@ -15,6 +15,7 @@ from pathlib import Path
 
 from shared.config import RunConfig
 from shared.protocol.messages import End
+from shared.results.files import FileSet, make_dir
 from shared.results.outputs import build_summary, write_outputs
 from shared.results.result import Count, RunResult
 from shared.strategies import REGISTRY
@@ -96,6 +97,8 @@ def summary(result: RunResult, run: SumoRun, wall_s: float | None = None) -> dic
 
 def write(out_dir: Path, result: RunResult, run: SumoRun, summary_: dict, trace: bool = True) -> None:
     """``summary.json``, ``vehicles.csv`` and, if kept and wanted, ``trace.csv`` (SUMO's trace on rowsim's paths)."""
-    write_outputs(out_dir, result, summary_)
-    if trace and run.trace:
-        write_trace_csv(Path(out_dir) / "trace.csv", run)
+    out_dir = make_dir(Path(out_dir))
+    with FileSet() as files:  # summary.json last, all published together (shared.results.files)
+        if trace and run.trace:
+            write_trace_csv(out_dir / "trace.csv", run, files)
+        write_outputs(out_dir, result, summary_, files)

@@ -10,14 +10,16 @@ import csv
 import json
 from pathlib import Path
 
+from shared.results.files import FileSet, make_dir, open_in
 from shared.results.outputs import TRACE_COLUMNS, write_vehicle_rows
 
 from .run import SumoRun
 
 
-def write_trace_csv(path: Path, run: SumoRun) -> None:
-    """Body-centre pose of every vehicle on the road at every tick (needs ``keep_trace=True``)."""
-    with open(path, "w", newline="") as f:
+def write_trace_csv(path: Path, run: SumoRun, files: FileSet | None = None) -> None:
+    """Body-centre pose of every vehicle on the road at every tick (needs ``keep_trace=True``);
+    written atomically, or staged in ``files`` (``shared.results.files``)."""
+    with open_in(files, path, newline="") as f:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(TRACE_COLUMNS)
         for r in run.trace:
@@ -35,12 +37,13 @@ def write_trace_csv(path: Path, run: SumoRun) -> None:
 
 
 def write_outputs(out_dir: Path, run: SumoRun) -> None:
-    """``summary.json`` (:meth:`SumoRun.summary`), ``vehicles.csv`` and, if kept, ``trace.csv``."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    with open(out_dir / "summary.json", "w") as f:
-        json.dump(run.summary(), f, indent=2)
-        f.write("\n")
-    write_vehicle_rows(out_dir / "vehicles.csv", run.vehicles)
-    if run.trace:
-        write_trace_csv(out_dir / "trace.csv", run)
+    """``vehicles.csv``, if kept ``trace.csv``, and ``summary.json`` (:meth:`SumoRun.summary`),
+    published together once complete."""
+    out_dir = make_dir(Path(out_dir))
+    with FileSet() as files:
+        write_vehicle_rows(out_dir / "vehicles.csv", run.vehicles, files)
+        if run.trace:
+            write_trace_csv(out_dir / "trace.csv", run, files)
+        with files.open(out_dir / "summary.json") as f:
+            json.dump(run.summary(), f, indent=2)
+            f.write("\n")

@@ -15,9 +15,11 @@ import time
 
 from shared.bus.zenoh_bus import ZenohBus, zenoh_config
 from shared.config import RunConfig
+from shared.model.params import ConfigError
 from shared.runtime.cli_args import common_arguments, log_level, resolve_common, setup_logging
 from shared.runtime.loop import Stopped, serve, stop_on_signals
 from shared.runtime.readiness import wait_for_endpoint, wait_for_ready
+from shared.runtime.settings import check_url
 
 from .core import DEFAULT_HOST_TIMEOUT_S, ClockCore, RunAborted
 
@@ -46,7 +48,7 @@ if __name__ == "__main__":
     common_arguments(ap)
     ap.add_argument(
         "--wait-for",
-        default=os.environ.get("ROWSIM_WAIT_FOR") or None,
+        default=None,
         metavar="URL",
         help="before the run, wait until this URL answers ready, e.g. the metrics API's "
         "http://metrics_api:8000/api/v1/ready, so that it sees the whole run (env ROWSIM_WAIT_FOR)",
@@ -66,17 +68,23 @@ if __name__ == "__main__":
     args = ap.parse_args()
     if not args.host_timeout_s > 0:
         ap.error("--host-timeout-s must be > 0")
-    setup_logging(log_level(args))
+    setup_logging(log_level(args, ap))
     config, connect, run_id = resolve_common(ap, args)
+    wait_for = args.wait_for or os.environ.get("ROWSIM_WAIT_FOR", "").strip() or None
+    if wait_for:
+        try:
+            check_url("--wait-for" if args.wait_for else "ROWSIM_WAIT_FOR", wait_for)
+        except ConfigError as exc:
+            ap.exit(2, f"{ap.prog}: error: {exc}\n")
     hosts = config.agents if args.hosts is None else args.hosts
     if hosts < 1:
         ap.exit(2, f"{ap.prog}: error: --hosts must be at least 1, got {hosts}\n")
     stop_on_signals()
     log = logging.getLogger("rowsim.clock")
     try:
-        if args.wait_for:
-            log.info("waiting for %s", args.wait_for)
-            wait_for_ready(args.wait_for)
+        if wait_for:
+            log.info("waiting for %s", wait_for)
+            wait_for_ready(wait_for)
         wait_for_endpoint(connect)
         log.info("run %s: %s, waiting for %d agent processes on %s", run_id, config.strategy, hosts, connect)
         main(config, connect, run_id, hosts, host_timeout_s=args.host_timeout_s)

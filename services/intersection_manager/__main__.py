@@ -31,7 +31,7 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser(prog="python -m services.intersection_manager", description=__doc__)
     common_arguments(ap)
     args = ap.parse_args()
-    setup_logging(log_level(args))
+    setup_logging(log_level(args, ap))
     config, connect, run_id = resolve_common(ap, args)
     log = logging.getLogger("rowsim.intersection_manager")
     if REGISTRY[config.strategy].manager is None:

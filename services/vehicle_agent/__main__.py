@@ -32,7 +32,7 @@ if __name__ == "__main__":
     common_arguments(ap)
     ap.add_argument("--host-id", default=None, help="this process's name (default: hostname-pid)")
     args = ap.parse_args()
-    setup_logging(log_level(args))
+    setup_logging(log_level(args, ap))
     config, connect, run_id = resolve_common(ap, args)
     host_id = args.host_id or f"{socket.gethostname()}-{os.getpid()}"
     stop_on_signals()

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 from collections import defaultdict
@@ -12,6 +13,7 @@ from pathlib import Path as FsPath
 import numpy as np
 
 from shared.model.geometry import World
+from shared.results.files import FileSet, make_dir, open_in
 from shared.results.metrics import VehicleRow, per_vehicle, summarize_vehicles
 from shared.results.result import RunResult
 from shared.strategies import REGISTRY
@@ -78,13 +80,14 @@ def build_summary(rec: RunResult, wall_s: float | None = None, transport: str = 
     }
 
 
-def write_vehicles(path: FsPath, rec: RunResult) -> None:
-    write_vehicle_rows(path, rec.vehicles.values())
+def write_vehicles(path: FsPath, rec: RunResult, files: FileSet | None = None) -> None:
+    write_vehicle_rows(path, rec.vehicles.values(), files)
 
 
-def write_vehicle_rows(path: FsPath, vehicles: Iterable[VehicleRow]) -> None:
-    """``vehicles.csv``: one row per vehicle, by id (times s, lengths m)."""
-    with open(path, "w", newline="") as f:
+def write_vehicle_rows(path: FsPath, vehicles: Iterable[VehicleRow], files: FileSet | None = None) -> None:
+    """``vehicles.csv``: one row per vehicle, by id (times s, lengths m); written atomically, or
+    staged in ``files`` (``shared.results.files``)."""
+    with open_in(files, path, newline="") as f:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(VEHICLE_COLUMNS)
         for r in sorted(vehicles, key=lambda r: r.vehicle_id):
@@ -103,8 +106,9 @@ def write_vehicle_rows(path: FsPath, vehicles: Iterable[VehicleRow]) -> None:
             )
 
 
-def write_trace(path: FsPath, rec: RunResult) -> None:
-    """Body-centre pose of every vehicle on the road at every tick (SPEC §1 coordinates)."""
+def write_trace(path: FsPath, rec: RunResult, files: FileSet | None = None) -> None:
+    """Body-centre pose of every vehicle on the road at every tick (SPEC §1 coordinates); written
+    atomically, or staged in ``files``."""
     rows = rec.trace or ()
     paths = World(rec.config.model).paths
     n = len(rows)
@@ -115,7 +119,7 @@ def write_trace(path: FsPath, rec: RunResult) -> None:
     for key, idx in groups.items():
         gx, gy, gh = paths[key].body_pose([rows[i].s_m for i in idx])
         x[idx], y[idx], h[idx] = gx, gy, gh
-    with open(path, "w", newline="") as f:
+    with open_in(files, path, newline="") as f:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(TRACE_COLUMNS)
         for i, r in enumerate(rows):
@@ -132,12 +136,18 @@ def write_trace(path: FsPath, rec: RunResult) -> None:
             )
 
 
-def write_outputs(out_dir: FsPath, rec: RunResult, summary: dict) -> None:
-    out_dir = FsPath(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    with open(out_dir / "summary.json", "w") as f:
-        json.dump(summary, f, indent=2, sort_keys=False)
-        f.write("\n")
-    write_vehicles(out_dir / "vehicles.csv", rec)
-    if rec.trace is not None:
-        write_trace(out_dir / "trace.csv", rec)
+def write_outputs(out_dir: FsPath, rec: RunResult, summary: dict, files: FileSet | None = None) -> None:
+    """The run's folder: ``vehicles.csv``, ``trace.csv`` if the trace was kept, and
+    ``summary.json`` last (the mark of a complete folder), all published together once all are
+    complete (``shared.results.files``); staged in ``files`` if given, for its owner to publish.
+    :class:`~shared.results.files.ResultsNotWritten` naming the file if one cannot be written."""
+    out_dir = make_dir(FsPath(out_dir))
+    with contextlib.ExitStack() as stack:
+        if files is None:
+            files = stack.enter_context(FileSet())
+        write_vehicles(out_dir / "vehicles.csv", rec, files)
+        if rec.trace is not None:
+            write_trace(out_dir / "trace.csv", rec, files)
+        with files.open(out_dir / "summary.json") as f:
+            json.dump(summary, f, indent=2, sort_keys=False)
+            f.write("\n")

@@ -8,10 +8,11 @@ import json
 import logging
 import os
 import sys
+from typing import NoReturn
 
 from shared.config import RunConfig
 from shared.model.params import ConfigError
-from shared.runtime.settings import VARIABLES, check_endpoint, check_run_id, run_config_from_env
+from shared.runtime.settings import VARIABLES, check_endpoint, check_log_level, check_run_id, run_config_from_env
 
 
 def common_arguments(parser: argparse.ArgumentParser) -> None:
@@ -55,9 +56,29 @@ def config_from_json(text: str) -> RunConfig:
         raise ConfigError(f"bad --config-json: {exc}") from None
 
 
-def log_level(args: argparse.Namespace) -> str:
-    return args.log_level or os.environ.get("ROWSIM_LOG_LEVEL") or VARIABLES["ROWSIM_LOG_LEVEL"][0]
+def log_level(args: argparse.Namespace, parser: argparse.ArgumentParser | None = None) -> str:
+    """The level of ``--log-level``, else of ``ROWSIM_LOG_LEVEL``; a bad one exits with code 2
+    naming where it came from."""
+    name, value = ("--log-level", args.log_level) if args.log_level else ("ROWSIM_LOG_LEVEL", None)
+    value = value or os.environ.get("ROWSIM_LOG_LEVEL", "").strip() or VARIABLES["ROWSIM_LOG_LEVEL"][0]
+    try:
+        return check_log_level(name, value)
+    except ConfigError as exc:
+        _exit_2(parser, str(exc))
 
 
 def setup_logging(level: str) -> None:
-    logging.basicConfig(level=level.upper(), stream=sys.stderr, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    """Log to stderr at ``level``; a level that is not one exits with code 2 (a service's
+    ``--log-level``, which defaults to ``ROWSIM_LOG_LEVEL``) rather than a traceback."""
+    try:
+        level = check_log_level("--log-level (default $ROWSIM_LOG_LEVEL)", level)
+    except ConfigError as exc:
+        _exit_2(None, str(exc))
+    logging.basicConfig(level=level, stream=sys.stderr, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+
+
+def _exit_2(parser: argparse.ArgumentParser | None, message: str) -> NoReturn:
+    if parser is not None:
+        parser.exit(2, f"{parser.prog}: error: {message}\n")
+    print(f"{os.path.basename(sys.argv[0])}: error: {message}", file=sys.stderr)
+    sys.exit(2)

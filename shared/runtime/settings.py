@@ -8,13 +8,16 @@ and compose's default ``restart: "no"`` keeps a misconfigured container from loo
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import re
+import urllib.parse
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 from shared.config import RunConfig
+from shared.model.bounds import check_value
 from shared.model.params import ConfigError
 from shared.strategies import REGISTRY
 
@@ -42,7 +45,9 @@ def _get(env: Mapping[str, str], name: str) -> str:
     return value if value else VARIABLES[name][0]
 
 
-def _parse(env: Mapping[str, str], name: str, kind: Callable[[str], object], what: str):
+def _parse(env: Mapping[str, str], name: str, kind: Callable[[str], object], what: str, field: str = ""):
+    """The value of variable ``name``; with ``field``, checked against that ``RunConfig`` field's
+    range (``shared.model.bounds``), the error naming the variable."""
     raw = _get(env, name)
     try:
         value = kind(raw)
@@ -50,6 +55,31 @@ def _parse(env: Mapping[str, str], name: str, kind: Callable[[str], object], wha
         raise ConfigError(f"{name}={raw!r}: not {what}") from None
     if isinstance(value, float) and not math.isfinite(value):
         raise ConfigError(f"{name}={raw!r}: not {what}")
+    if field:
+        try:
+            check_value(field, RUN_FIELDS[field], value)
+        except ConfigError as exc:
+            raise ConfigError(f"{name}={raw!r}: {exc}") from None
+    return value
+
+
+RUN_FIELDS = {f.name: f for f in dataclasses.fields(RunConfig)}
+LOG_LEVELS = ("DEBUG", "INFO", "WARNING", "ERROR")
+
+
+def check_log_level(name: str, value: str) -> str:
+    """``value`` as a logging level name (upper case); :class:`ConfigError` naming ``name``."""
+    level = value.strip().upper()
+    if level not in LOG_LEVELS:
+        raise ConfigError(f"{name}={value!r}: one of {', '.join(LOG_LEVELS)}")
+    return level
+
+
+def check_url(name: str, value: str) -> str:
+    """``value`` if it is an http(s) URL with a host; :class:`ConfigError` naming ``name``."""
+    parts = urllib.parse.urlsplit(value)
+    if parts.scheme not in ("http", "https") or not parts.hostname:
+        raise ConfigError(f"{name}={value!r}: not an http(s) URL like http://metrics_api:8000/api/v1/ready")
     return value
 
 
@@ -79,11 +109,11 @@ def run_config_from_env(env: Mapping[str, str] | None = None) -> RunConfig:
     env = os.environ if env is None else env
     cfg = RunConfig(
         strategy=_get(env, "ROWSIM_STRATEGY"),
-        rate_veh_per_lane_h=_parse(env, "ROWSIM_RATE", float, "a number"),
-        duration_s=_parse(env, "ROWSIM_DURATION", float, "a number of seconds"),
-        seed=_parse(env, "ROWSIM_SEED", int, "an integer"),
-        agents=_parse(env, "ROWSIM_AGENTS", int, "an integer"),
-        max_drain_s=_parse(env, "ROWSIM_MAX_DRAIN", float, "a number of seconds"),
+        rate_veh_per_lane_h=_parse(env, "ROWSIM_RATE", float, "a number", "rate_veh_per_lane_h"),
+        duration_s=_parse(env, "ROWSIM_DURATION", float, "a number of seconds", "duration_s"),
+        seed=_parse(env, "ROWSIM_SEED", int, "an integer", "seed"),
+        agents=_parse(env, "ROWSIM_AGENTS", int, "an integer", "agents"),
+        max_drain_s=_parse(env, "ROWSIM_MAX_DRAIN", float, "a number of seconds", "max_drain_s"),
     )
     try:
         return check_stack_strategy("ROWSIM_STRATEGY", cfg.validate())
@@ -109,9 +139,7 @@ def settings_from_env(env: Mapping[str, str] | None = None) -> Settings:
     port = _parse(env, "ROWSIM_PORT", int, "a port number")
     if not 0 < port < 65536:
         raise ConfigError(f"ROWSIM_PORT={port}: a port is 1–65535")
-    level = _get(env, "ROWSIM_LOG_LEVEL").upper()
-    if level not in ("DEBUG", "INFO", "WARNING", "ERROR"):
-        raise ConfigError(f"ROWSIM_LOG_LEVEL={level!r}: one of DEBUG, INFO, WARNING, ERROR")
+    level = check_log_level("ROWSIM_LOG_LEVEL", _get(env, "ROWSIM_LOG_LEVEL"))
     return Settings(
         router=check_endpoint("ROWSIM_ROUTER", _get(env, "ROWSIM_ROUTER")),
         run_id=check_run_id("ROWSIM_RUN_ID", _get(env, "ROWSIM_RUN_ID")),
