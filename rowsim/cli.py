@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
+import signal
 import sys
 import uuid
 from pathlib import Path
@@ -17,6 +18,7 @@ from pathlib import Path
 from shared.config import RunConfig, param_names, parse_param, split_flat
 from shared.model.params import ConfigError
 from shared.results.files import BadDestination, check_db, check_out_dir
+from shared.runtime.loop import Stopped, stop_on_signals
 from shared.strategies import REGISTRY
 
 EXIT_UNSAFE = 3
@@ -92,6 +94,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     except (ConfigError, TypeError, BadDestination) as exc:
         print(f"rowsim run: error: {exc}", file=sys.stderr)
         return 2
+    stop_on_signals((signal.SIGTERM, signal.SIGHUP))  # as SIGINT: unwind, stopping every child
     trace = args.trace if args.trace is not None else config.duration_s < 600
     keep_trace = trace or bool(args.db)  # the store keeps the run's replay, even without trace.csv
     out_dir = Path(args.out)
@@ -105,6 +108,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print("rowsim run: interrupted", file=sys.stderr)
         return 130
+    except Stopped as why:  # SIGTERM, SIGHUP: the run's processes are stopped on the way out
+        print(f"rowsim run: stopped by {why}", file=sys.stderr)
+        return why.exit_code
     except SumoMissing as exc:  # a SUMO baseline without the optional sumo extra
         print(f"rowsim run: error: {exc}", file=sys.stderr)
         return 2
@@ -157,6 +163,8 @@ def keep_run(played, out_dir: Path, trace: bool, db: str | None) -> list[str]:
 def cmd_sweep(args: argparse.Namespace) -> int:
     from .sweep import Sweep, SweepConflict, parse_rates, parse_strategies, run_sweep, seeds_up_to
 
+    stop_on_signals((signal.SIGTERM, signal.SIGHUP))  # as SIGINT: the worker processes are stopped
+
     try:
         strategies, rates, seeds = parse_strategies(args.strategies), parse_rates(args.rates), seeds_up_to(args.seeds)
         base = RunConfig(
@@ -177,7 +185,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             f"rowsim sweep: interrupted; the same command resumes it ({out / 'runs.csv'} holds the runs so far)",
             file=sys.stderr,
         )
-        return 130
+        return result.interrupted
     print(f"rowsim sweep: {result.cells} runs in {out}; {out / 'runs.csv'} (rowsim report {out} plots them)")
     for cell, error in result.failed:
         print(f"rowsim sweep: FAILED run {cell.label()}: {error}", file=sys.stderr)
@@ -383,7 +391,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    return args.func(args)
+    try:
+        return args.func(args)
+    except Stopped as why:  # a signal outside a run (while writing its files, between sweeps' steps)
+        print(f"rowsim {args.command}: stopped by {why}", file=sys.stderr)
+        return why.exit_code
 
 
 if __name__ == "__main__":

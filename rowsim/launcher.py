@@ -105,9 +105,11 @@ def run_distributed(
     endpoint = router_endpoint or f"tcp/127.0.0.1:{port or free_port()}"
     rec = Recorder(config, run_id, keep_trace=keep_trace)
     env = service_env()
-    router = [start_router(endpoint, env)] if router_endpoint is None else []
+    router: list[subprocess.Popen] = []
     procs: list[subprocess.Popen] = []
-    try:
+    try:  # whatever stops the run (its end, a failure, a signal: Stopped), the finally stops its processes
+        if router_endpoint is None:
+            router.append(start_router(endpoint, env))
         with ZenohBus(zenoh_config("client", connect=[endpoint])) as bus:
             rec.subscribe(bus)
             cmds = service_commands(config, endpoint, run_id, host_timeout_s=host_timeout_s)
@@ -137,7 +139,14 @@ def spawn(cmds: list[list[str]], env: dict[str, str], own_group: bool = False) -
     """Start each command; ``own_group``: each in a process group of its own, so that a terminal's
     Ctrl-C reaches only this process, which then stops them in order (:func:`stop_processes`)."""
     # subprocess execs a fresh interpreter at once: no Python-level fork of a session
-    return [subprocess.Popen(cmd, env=env, process_group=0 if own_group else None) for cmd in cmds]
+    procs: list[subprocess.Popen] = []
+    try:
+        for cmd in cmds:
+            procs.append(subprocess.Popen(cmd, env=env, process_group=0 if own_group else None))
+    except BaseException:  # a signal (or a failed start) half-way: none of them is left behind
+        stop_processes(procs)
+        raise
+    return procs
 
 
 def start_router(endpoint: str, env: dict[str, str] | None = None, own_group: bool = False) -> subprocess.Popen:
@@ -150,7 +159,11 @@ def start_router(endpoint: str, env: dict[str, str] | None = None, own_group: bo
         process_group=0 if own_group else None,
     )
     assert router.stdout is not None  # stdout=PIPE
-    line = router.stdout.readline()  # the router says when it listens: a handshake, not a sleep
+    try:
+        line = router.stdout.readline()  # the router says when it listens: a handshake, not a sleep
+    except BaseException:  # a signal while waiting: the router is not left behind
+        stop_processes([router])
+        raise
     if "listening" not in line:
         stop_processes([router])
         raise RunFailed(f"the Zenoh router did not start on {endpoint} (exit code {router.poll()})")
@@ -183,6 +196,9 @@ def start_metrics_service(
     except TimeoutError:
         stop_processes([proc])
         raise RunFailed(f"the metrics service did not become ready in {ready_timeout_s:.0f} s") from None
+    except BaseException:  # a signal while waiting: the service is not left behind
+        stop_processes([proc])
+        raise
     return proc
 
 

@@ -3,7 +3,7 @@
 A Zenoh router, the metrics service watching it, then a demo run (the clock, the vehicle agents
 and, for a strategy with one — AIM —, the intersection manager, started as ``rowsim run`` starts
 them: ``launcher.service_commands``); the metrics service keeps serving after the run
-until SIGINT (Ctrl-C) or SIGTERM, which stop every process and wait for it. The services run in
+until SIGINT (Ctrl-C), SIGTERM or SIGHUP, which stop every process and wait for it (exit 0). The services run in
 process groups of their own, so that a terminal's Ctrl-C reaches only ``rowsim up``, which stops them
 in order: the clients of the router first, the router last.
 """

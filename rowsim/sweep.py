@@ -29,6 +29,7 @@ from pathlib import Path
 from shared.config import RunConfig
 from shared.model.params import ConfigError
 from shared.results.files import write_text
+from shared.runtime.loop import Stopped
 from shared.strategies import REGISTRY
 
 from . import runs_csv
@@ -172,7 +173,8 @@ class SweepResult:
     skipped: int  # already done before this invocation
     failed: tuple[tuple[Cell, str], ...]
     unsafe: tuple[Cell, ...]
-    interrupted: bool = False
+    #: 0, or the exit code of the signal that interrupted it (128 + its number: SIGINT 130)
+    interrupted: int = 0
     #: baseline runs (SUMO's) in which rowsim's checker found violations: findings, not failures
     findings: tuple[Cell, ...] = ()
 
@@ -256,7 +258,7 @@ def run_sweep(sweep: Sweep, out_dir: Path, jobs: int | None = None, stream=sys.s
     # the busiest cells first, so that the last ones to finish are short
     todo = sorted((c for c in sweep.cells() if c not in done), key=lambda c: -c.rate_veh_per_lane_h)
     bar = SweepProgress(total=len(sweep.cells()), skipped=len(done), workers=min(jobs, len(todo)), stream=stream)
-    failed, unsafe, interrupted = [], [c for c in done if not _safe(out_dir / c.folder)], False
+    failed, unsafe, interrupted = [], [c for c in done if not _safe(out_dir / c.folder)], 0
     findings = [c for c in unsafe if _is_baseline(c)]
     unsafe = [c for c in unsafe if not _is_baseline(c)]
     if todo:
@@ -264,10 +266,7 @@ def run_sweep(sweep: Sweep, out_dir: Path, jobs: int | None = None, stream=sys.s
             (out_dir / c.folder).parent.mkdir(parents=True, exist_ok=True)
         spawn = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=spawn) as pool:
-            futures = {
-                pool.submit(run_cell, (sweep.config(c).to_dict(), str(out_dir / c.folder), sweep.keep_trace)): c
-                for c in todo
-            }
+            futures: dict = {}
 
             def collect(fut) -> None:
                 cell = futures[fut]
@@ -284,11 +283,14 @@ def run_sweep(sweep: Sweep, out_dir: Path, jobs: int | None = None, stream=sys.s
                 bar.finished(cell.label(), res["summary"])
 
             try:
+                for c in todo:
+                    job = (sweep.config(c).to_dict(), str(out_dir / c.folder), sweep.keep_trace)
+                    futures[pool.submit(run_cell, job)] = c
                 for fut in as_completed(futures):
                     collect(fut)
-            except KeyboardInterrupt:  # runs in progress are lost; finished ones are complete on disk
-                interrupted = True
-                bar.note("interrupted: stopping the worker processes")
+            except (KeyboardInterrupt, Stopped) as why:  # runs in progress are lost; finished ones are on disk
+                interrupted = getattr(why, "exit_code", 130)  # SIGINT 130, SIGTERM 143, SIGHUP 129
+                bar.note(f"interrupted by {why or 'SIGINT'}: stopping the worker processes")
                 _terminate_workers(pool)
     write_runs_csv(out_dir, sweep)
     return SweepResult(len(sweep.cells()), len(done), tuple(failed), tuple(unsafe), interrupted, tuple(findings))

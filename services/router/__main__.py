@@ -1,4 +1,4 @@
-"""``python -m services.router --listen tcp/127.0.0.1:7447``: a Zenoh router until SIGTERM/SIGINT."""
+"""``python -m services.router --listen tcp/127.0.0.1:7447``: a Zenoh router until SIGTERM, SIGINT or SIGHUP."""
 
 from __future__ import annotations
 
@@ -25,6 +25,6 @@ if __name__ == "__main__":
     ap.add_argument("--listen", action="append", required=True, help="endpoint, e.g. tcp/0.0.0.0:7447 (repeatable)")
     args = ap.parse_args()
     stop = threading.Event()
-    for sig in (signal.SIGTERM, signal.SIGINT):
+    for sig in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP):
         signal.signal(sig, lambda *_: stop.set())
     main(args.listen, stop)

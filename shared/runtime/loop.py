@@ -40,15 +40,29 @@ def serve(bus: Bus, node: Node, idle_timeout_s: float = 120.0) -> None:
 
 
 class Stopped(Exception):
-    """SIGTERM or SIGINT arrived: unwind (closing the Zenoh session on the way) and exit 0."""
+    """SIGTERM, SIGHUP or SIGINT arrived: unwind (closing the Zenoh session and stopping child
+    processes on the way) and exit."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+    @property
+    def exit_code(self) -> int:
+        """The shell's convention for a process ended by the signal: 128 + its number."""
+        return 128 + self.signum
 
 
-def stop_on_signals() -> None:
-    """Turn SIGTERM and SIGINT into :class:`Stopped` in the main thread, so that ``with`` blocks
-    close their sessions (a container's ``docker stop``, ``rowsim up``'s Ctrl-C)."""
+def stop_on_signals(signals: tuple[int, ...] = (signal.SIGTERM, signal.SIGHUP, signal.SIGINT)) -> None:
+    """Turn ``signals`` into :class:`Stopped` in the main thread, so that ``with`` blocks close
+    their sessions and ``finally`` blocks stop their child processes (a container's ``docker
+    stop``, ``rowsim up``'s Ctrl-C, a closed terminal's SIGHUP). Raised once: the same signals
+    arriving again while the process unwinds are ignored, so that its clean-up runs to the end."""
 
     def stop(signum, _frame):
-        raise Stopped(signal.Signals(signum).name)
+        for sig in signals:
+            signal.signal(sig, signal.SIG_IGN)
+        raise Stopped(signum)
 
-    for sig in (signal.SIGTERM, signal.SIGINT):
+    for sig in signals:
         signal.signal(sig, stop)
