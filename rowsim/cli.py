@@ -51,6 +51,11 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
     ).validate()
 
 
+def env_or_option(variable: str, value: str, option: str) -> str:
+    """What to call a setting in an error: the variable it came from if that holds it, else the option."""
+    return variable if os.environ.get(variable) == value else option
+
+
 def print_summary(s: dict, out_dir: Path, stream=sys.stdout, written: bool = True) -> None:
     def f(x, spec=".2f"):
         return "—" if x is None else format(x, spec)
@@ -90,7 +95,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         config = config_from_args(args)
         check_out_dir(Path(args.out))  # before the run, so that it is not computed to be lost
         if args.db:
-            check_db(Path(args.db))
+            check_db(Path(args.db), env_or_option("ROWSIM_DB", args.db, "--db"))
     except (ConfigError, TypeError, BadDestination) as exc:
         print(f"rowsim run: error: {exc}", file=sys.stderr)
         return 2
@@ -235,9 +240,12 @@ def cmd_metrics_api(args: argparse.Namespace) -> int:
     from shared.runtime.settings import check_endpoint, check_log_level
 
     try:
-        check_db(Path(args.db))
+        check_db(Path(args.db), env_or_option("ROWSIM_DB", args.db, "--db"))
         if args.connect:
-            check_endpoint("--connect (default $ROWSIM_ROUTER)", args.connect)
+            name = env_or_option(
+                "ROWSIM_ROUTER", args.connect, env_or_option("ROWSIM_ZENOH", args.connect, "--connect")
+            )
+            check_endpoint(name, args.connect)
         args.log_level = check_log_level("--log-level", args.log_level)
     except (BadDestination, ConfigError) as exc:
         print(f"rowsim metrics-api: error: {exc}", file=sys.stderr)

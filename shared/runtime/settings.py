@@ -107,8 +107,11 @@ def check_run_id(name: str, value: str) -> str:
 
 def run_config_from_env(env: Mapping[str, str] | None = None) -> RunConfig:
     env = os.environ if env is None else env
+    strategy = _get(env, "ROWSIM_STRATEGY")
+    if strategy not in REGISTRY:
+        raise ConfigError(f"ROWSIM_STRATEGY={strategy!r}: unknown strategy; choose one of {', '.join(REGISTRY)}")
     cfg = RunConfig(
-        strategy=_get(env, "ROWSIM_STRATEGY"),
+        strategy=strategy,
         rate_veh_per_lane_h=_parse(env, "ROWSIM_RATE", float, "a number", "rate_veh_per_lane_h"),
         duration_s=_parse(env, "ROWSIM_DURATION", float, "a number of seconds", "duration_s"),
         seed=_parse(env, "ROWSIM_SEED", int, "an integer", "seed"),
