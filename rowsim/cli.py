@@ -2,15 +2,17 @@
 
 Exit codes: 0 a safe run; 2 a bad argument; 3 the run finished but broke the safety invariant
 (SPEC §8) — its results are written and marked unsafe; 1 the run itself failed. ``rowsim sweep``
-says the same of its runs (3 if any was unsafe, 1 if any failed; 130 when interrupted).
+says the same of its runs (3 if any was unsafe, 1 if any failed). A run whose results cannot be
+written after it is exit 1 (its figures printed, the file named). Stopped by a signal: 128 + its
+number (130 SIGINT, 143 SIGTERM, 129 SIGHUP); `rowsim up` exits 0 on each, a stack stopped on request.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import os
-import signal
 import sys
 import uuid
 from pathlib import Path
@@ -18,7 +20,7 @@ from pathlib import Path
 from shared.config import RunConfig, param_names, parse_param, split_flat
 from shared.model.params import ConfigError
 from shared.results.files import BadDestination, check_db, check_out_dir
-from shared.runtime.loop import Stopped, stop_on_signals
+from shared.runtime.loop import Stopped, stopped_by
 from shared.strategies import REGISTRY
 
 EXIT_UNSAFE = 3
@@ -99,7 +101,6 @@ def cmd_run(args: argparse.Namespace) -> int:
     except (ConfigError, TypeError, BadDestination) as exc:
         print(f"rowsim run: error: {exc}", file=sys.stderr)
         return 2
-    stop_on_signals((signal.SIGTERM, signal.SIGHUP))  # as SIGINT: unwind, stopping every child
     trace = args.trace if args.trace is not None else config.duration_s < 600
     keep_trace = trace or bool(args.db)  # the store keeps the run's replay, even without trace.csv
     out_dir = Path(args.out)
@@ -167,8 +168,6 @@ def keep_run(played, out_dir: Path, trace: bool, db: str | None) -> list[str]:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     from .sweep import Sweep, SweepConflict, parse_rates, parse_strategies, run_sweep, seeds_up_to
-
-    stop_on_signals((signal.SIGTERM, signal.SIGHUP))  # as SIGINT: the worker processes are stopped
 
     try:
         strategies, rates, seeds = parse_strategies(args.strategies), parse_rates(args.rates), seeds_up_to(args.seeds)
@@ -399,11 +398,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    try:
-        return args.func(args)
-    except Stopped as why:  # a signal outside a run (while writing its files, between sweeps' steps)
-        print(f"rowsim {args.command}: stopped by {why}", file=sys.stderr)
-        return why.exit_code
+    # SIGTERM and SIGHUP unwind a run or a sweep as SIGINT does, stopping every child process on
+    # the way (``rowsim up`` and the metrics service handle their signals themselves)
+    with stopped_by() if args.command in ("run", "sweep", "report") else contextlib.nullcontext():
+        try:
+            return args.func(args)
+        except Stopped as why:  # a signal outside a run (while writing its files, say)
+            print(f"rowsim {args.command}: stopped by {why}", file=sys.stderr)
+            return why.exit_code
 
 
 if __name__ == "__main__":

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import time
+from collections.abc import Iterator
 from typing import Protocol
 
 from shared.bus import Bus, Delivery
@@ -66,3 +68,16 @@ def stop_on_signals(signals: tuple[int, ...] = (signal.SIGTERM, signal.SIGHUP, s
 
     for sig in signals:
         signal.signal(sig, stop)
+
+
+@contextlib.contextmanager
+def stopped_by(signals: tuple[int, ...] = (signal.SIGTERM, signal.SIGHUP)) -> Iterator[None]:
+    """:func:`stop_on_signals` for the duration of a ``with`` block (a command of the CLI, which
+    may run inside a test's process), then the handlers that were there before."""
+    previous = {sig: signal.getsignal(sig) for sig in signals}
+    stop_on_signals(signals)
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
