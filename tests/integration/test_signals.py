@@ -9,6 +9,7 @@ sweep (143 SIGTERM, 129 SIGHUP), 0 for ``rowsim up`` (a stack stopped on request
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -71,6 +72,14 @@ def wait_for_tree(proc: subprocess.Popen, wanted: dict[str, int], timeout_s: flo
     raise AssertionError(f"not every child started: wanted {wanted}, have {list(tree(proc.pid).values())}")
 
 
+def wait_for_log(proc: subprocess.Popen, cwd: Path, pattern: re.Pattern, timeout_s: float = 120.0) -> None:
+    """Until the command's output (``cwd/output.log``) matches ``pattern``."""
+    deadline = time.monotonic() + timeout_s
+    while not pattern.search((cwd / "output.log").read_text()):
+        assert proc.poll() is None and time.monotonic() < deadline, (cwd / "output.log").read_text()
+        time.sleep(0.2)
+
+
 def stop_and_check(proc: subprocess.Popen, cwd: Path, sig: int, expected_code: int, linger_s: float = 0.0) -> str:
     """Send ``sig`` to the command started in ``cwd``, wait for it, check its exit code and that
     its tree is gone; returns what it printed. ``linger_s``: how long a child not waited for may take to notice
@@ -117,12 +126,13 @@ def start(*args: str, cwd: Path) -> subprocess.Popen:
 def test_a_signal_to_rowsim_run_stops_the_router_clock_agents_and_manager(tmp_path, sig):
     proc = start(
         "run", "--strategy", "aim", "--rate", "400", "--duration", "3000", "--agents", "2",
-        "--out", str(tmp_path / "run"), "--no-db", "--quiet", cwd=tmp_path,
+        "--out", str(tmp_path / "run"), "--no-db", cwd=tmp_path,
     )  # fmt: skip
     wait_for_tree(
         proc,
         {"services.router": 1, "services.clock": 1, "services.vehicle_agent": 2, "services.intersection_manager": 1},
     )
+    wait_for_log(proc, tmp_path, re.compile(r"t = +[1-9][0-9.]* s \(demand\)"))  # ticking: mid-run
     err = stop_and_check(proc, tmp_path, sig, 128 + sig)
     assert f"stopped by {signal.Signals(sig).name}" in err
     assert not (tmp_path / "run" / "summary.json").exists()  # a run cut short is not presented as one
@@ -151,5 +161,6 @@ def test_a_signal_to_rowsim_up_stops_the_whole_stack(tmp_path, sig):
     wait_for_tree(
         proc, {"services.router": 1, "services.metrics_api": 1, "services.clock": 1, "services.vehicle_agent": 2}
     )
+    wait_for_log(proc, tmp_path, re.compile(r"demo run \S+ started"))
     err = stop_and_check(proc, tmp_path, sig, 0)
     assert f"{signal.Signals(sig).name}: stopping" in err
