@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import importlib
 import os
+import signal
 import subprocess
 from pathlib import Path
 
@@ -52,10 +53,34 @@ def environment() -> dict[str, str]:
     return env
 
 
+#: prctl(2) option: the signal the calling process gets when its parent dies
+PR_SET_PDEATHSIG = 1
+
+
+def die_with_parent() -> None:
+    """In a SUMO child, before it execs (``preexec_fn``): the kernel kills it when the process that
+    started it dies, even by a signal that gives no chance to clean up (a sweep's worker stopped
+    by SIGTERM), so that no ``sumo`` outlives the run it belongs to. Linux only; a no-op elsewhere."""
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    except (OSError, AttributeError):
+        pass
+
+
 def run_tool(name: str, args: list[str], cwd: Path, timeout_s: float | None = None) -> subprocess.CompletedProcess:
     """Run a SUMO tool in ``cwd``; raise :class:`SumoFailed` with its output if it fails."""
     cmd = [str(binary(name)), *args]
-    proc = subprocess.run(cmd, cwd=cwd, env=environment(), capture_output=True, text=True, timeout=timeout_s)
+    proc = subprocess.run(
+        cmd,
+        cwd=cwd,
+        env=environment(),
+        capture_output=True,
+        text=True,
+        timeout=timeout_s,
+        preexec_fn=die_with_parent,
+    )
     if proc.returncode != 0:
         tail = (proc.stderr or proc.stdout)[-3000:]
         raise SumoFailed(f"{name} exited with {proc.returncode} in {cwd}:\n{tail}")

@@ -28,7 +28,7 @@ from shared.model.geometry import World
 from shared.model.params import ModelParams
 from shared.results.metrics import VehicleRow, summarize_vehicles
 
-from .binaries import SumoFailed, binary, environment, sumo_version
+from .binaries import SumoFailed, binary, die_with_parent, environment, sumo_version
 from .convert import Converter, TraceRow
 from .demand import write_routes
 from .network import JUNCTION_TYPES, build_network, geometry_params
@@ -195,7 +195,13 @@ def _run_in(
     end_limit = duration_s + max_drain_s
     t0 = time.perf_counter()
     proc = subprocess.run(
-        sumo_command(end_limit, seed), cwd=work, env=environment(), capture_output=True, text=True, timeout=timeout_s
+        sumo_command(end_limit, seed),
+        cwd=work,
+        env=environment(),
+        capture_output=True,
+        text=True,
+        timeout=timeout_s,
+        preexec_fn=die_with_parent,  # no sumo left running if this process is killed
     )
     sumo_wall = time.perf_counter() - t0
     log = (work / "sumo.log").read_text() if (work / "sumo.log").exists() else proc.stdout + proc.stderr

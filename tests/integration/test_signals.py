@@ -80,19 +80,23 @@ def wait_for_log(proc: subprocess.Popen, cwd: Path, pattern: re.Pattern, timeout
         time.sleep(0.2)
 
 
-def stop_and_check(proc: subprocess.Popen, cwd: Path, sig: int, expected_code: int, linger_s: float = 0.0) -> str:
+def stop_and_check(
+    proc: subprocess.Popen, cwd: Path, sig: int, expected_code: int, linger_s: float = 0.0, at_once: str = ""
+) -> str:
     """Send ``sig`` to the command started in ``cwd``, wait for it, check its exit code and that
-    its tree is gone; returns what it printed. ``linger_s``: how long a child not waited for may take to notice
-    (multiprocessing's resource tracker, which exits when its pipe closes)."""
+    its tree is gone; returns what it printed. ``linger_s``: how long a child not waited for may
+    take to notice (multiprocessing's resource tracker, which exits when its pipe closes), except
+    those whose command line holds ``at_once``, which must be gone when the command has exited."""
     before = tree(proc.pid)
     left: list[str] = []
     try:
         proc.send_signal(sig)
         proc.wait(timeout=60)
+        left = [cmd for k, cmd in before.items() if at_once and at_once in cmd and alive(k)]
         deadline = time.monotonic() + linger_s
         while any(alive(k) for k in before) and time.monotonic() < deadline:
             time.sleep(0.1)
-        left = [cmd for k, cmd in before.items() if alive(k)]
+        left += [cmd for k, cmd in before.items() if alive(k) and cmd not in left]
     finally:  # whatever happened, leave nothing behind
         if proc.poll() is None:
             proc.kill()
@@ -102,7 +106,7 @@ def stop_and_check(proc: subprocess.Popen, cwd: Path, sig: int, expected_code: i
                 os.kill(k[0], signal.SIGKILL)
     printed = (cwd / "output.log").read_text()  # see start()
     assert proc.returncode == expected_code, printed
-    assert left == [], f"left running after {signal.Signals(sig).name}: {left}"
+    assert left == [], f"left running after {signal.Signals(sig).name}: {left}; it printed: {printed}"
     return printed
 
 
@@ -147,9 +151,9 @@ def test_a_signal_to_rowsim_sweep_stops_its_workers(tmp_path, sig):
     )  # fmt: skip
     wait_for_tree(proc, {"multiprocessing.spawn": 2})
     err = stop_and_check(proc, tmp_path, sig, 128 + sig, linger_s=10.0)
-    assert f"interrupted by {signal.Signals(sig).name}" in err
-    assert not list(out.glob("*/*/*/summary.json"))  # the cells in progress are lost, not half-written
-    assert (out / "runs.csv").read_text().count("\n") == 1  # the header alone: no finished run
+    assert f"interrupted by {signal.Signals(sig).name}" in err, err
+    assert not list(out.glob("*/*/*/summary.json")), err  # the cells in progress are lost, not half-written
+    assert (out / "runs.csv").read_text().count("\n") == 1, err  # the header alone: no finished run
 
 
 @pytest.mark.parametrize("sig", SIGNALS, ids=lambda s: s.name)
@@ -164,3 +168,21 @@ def test_a_signal_to_rowsim_up_stops_the_whole_stack(tmp_path, sig):
     wait_for_log(proc, tmp_path, re.compile(r"demo run \S+ started"))
     err = stop_and_check(proc, tmp_path, sig, 0)
     assert f"{signal.Signals(sig).name}: stopping" in err
+
+
+def _sumo_available() -> bool:
+    from rowsim.sumo.binaries import sumo_available
+
+    return sumo_available()
+
+
+@pytest.mark.skipif(not _sumo_available(), reason="needs the sumo extra")
+def test_a_signal_to_a_sweep_leaves_no_sumo_behind(tmp_path):
+    """A SUMO cell's ``sumo`` is a grandchild: its worker dies at once on SIGTERM, and the kernel
+    kills the ``sumo`` with it (``rowsim.sumo.binaries.die_with_parent``)."""
+    proc = start(
+        "sweep", "--strategies", "sumo_priority", "--rates", "800", "--seeds", "1", "--duration", "3600",
+        "--jobs", "1", "--out", str(tmp_path / "sweep"), cwd=tmp_path,
+    )  # fmt: skip
+    wait_for_tree(proc, {"multiprocessing.spawn": 1, "--route-files=demand.rou.xml": 1})  # sumo itself
+    stop_and_check(proc, tmp_path, signal.SIGTERM, 128 + signal.SIGTERM, linger_s=10.0, at_once="demand.rou.xml")
