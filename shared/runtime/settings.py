@@ -57,13 +57,12 @@ def _parse(env: Mapping[str, str], name: str, kind: Callable[[str], object], wha
         raise ConfigError(f"{name}={raw!r}: not {what}")
     if field:
         try:
-            check_value(field, RUN_FIELDS[field], value)
+            check_value(field, next(f for f in dataclasses.fields(RunConfig) if f.name == field), value)
         except ConfigError as exc:
             raise ConfigError(f"{name}={raw!r}: {exc}") from None
     return value
 
 
-RUN_FIELDS = {f.name: f for f in dataclasses.fields(RunConfig)}
 LOG_LEVELS = ("DEBUG", "INFO", "WARNING", "ERROR")
 
 
