@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from shared.config import RunConfig
+from shared.results.files import write_text
 
 from . import channel_report, figures, paper, runs_csv, tables
 from .sweep import RUNS_FILE, SETTINGS_FILE
@@ -207,5 +208,5 @@ def write_report(sweep_dir: Path | list[Path], out_dir: Path | None = None) -> W
     files = figures.draw_all(tables.cells(channel_report.main_rows(rows)[0]), out_dir)
     files += channel_report.draw(rows, out_dir)
     report = out_dir / REPORT_FILE
-    report.write_text(markdown(sweep_dir, rows, tuple(p.name for p in files)))
+    write_text(report, markdown(sweep_dir, rows, tuple(p.name for p in files)))
     return Written((*files, report), sum(len(c.unsafe_runs) for c in cs if not c.baseline))

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import time
+from collections.abc import Iterator
 from typing import Protocol
 
 from shared.bus import Bus, Delivery
@@ -40,15 +42,42 @@ def serve(bus: Bus, node: Node, idle_timeout_s: float = 120.0) -> None:
 
 
 class Stopped(Exception):
-    """SIGTERM or SIGINT arrived: unwind (closing the Zenoh session on the way) and exit 0."""
+    """SIGTERM, SIGHUP or SIGINT arrived: unwind (closing the Zenoh session and stopping child
+    processes on the way) and exit."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+    @property
+    def exit_code(self) -> int:
+        """The shell's convention for a process ended by the signal: 128 + its number."""
+        return 128 + self.signum
 
 
-def stop_on_signals() -> None:
-    """Turn SIGTERM and SIGINT into :class:`Stopped` in the main thread, so that ``with`` blocks
-    close their sessions (a container's ``docker stop``, ``rowsim up``'s Ctrl-C)."""
+def stop_on_signals(signals: tuple[int, ...] = (signal.SIGTERM, signal.SIGHUP, signal.SIGINT)) -> None:
+    """Turn ``signals`` into :class:`Stopped` in the main thread, so that ``with`` blocks close
+    their sessions and ``finally`` blocks stop their child processes (a container's ``docker
+    stop``, ``rowsim up``'s Ctrl-C, a closed terminal's SIGHUP). Raised once: the same signals
+    arriving again while the process unwinds are ignored, so that its clean-up runs to the end."""
 
     def stop(signum, _frame):
-        raise Stopped(signal.Signals(signum).name)
+        for sig in signals:
+            signal.signal(sig, signal.SIG_IGN)
+        raise Stopped(signum)
 
-    for sig in (signal.SIGTERM, signal.SIGINT):
+    for sig in signals:
         signal.signal(sig, stop)
+
+
+@contextlib.contextmanager
+def stopped_by(signals: tuple[int, ...] = (signal.SIGTERM, signal.SIGHUP)) -> Iterator[None]:
+    """:func:`stop_on_signals` for the duration of a ``with`` block (a command of the CLI, which
+    may run inside a test's process), then the handlers that were there before."""
+    previous = {sig: signal.getsignal(sig) for sig in signals}
+    stop_on_signals(signals)
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
