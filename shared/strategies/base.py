@@ -47,6 +47,9 @@ class Outgoing(NamedTuple):
 
     receivers: tuple[int, ...]
     body: Body
+    #: a copy of something sent before, sent again because its answer (or its effect) is overdue —
+    #: counted apart by the channel's counts; never on the wire
+    retransmit: bool = False
 
     @property
     def kind(self) -> str:

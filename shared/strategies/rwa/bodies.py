@@ -11,7 +11,8 @@ from shared.strategies.rwa.areas import Area
 
 NO_CONFLICT = -1  # the "first" of a pair that does not conflict
 #: how a pair was decided, as a row_assign says (an Area value or one of the rules before the areas)
-HOWS = (*(a.value for a in Area), "in_junction", "committed", "none")
+#: ("granted", "refused", "deadlock": an order re-sent after it changed, when the first assignment was lost)
+HOWS = (*(a.value for a in Area), "in_junction", "committed", "none", "granted", "refused", "deadlock")
 
 
 @dataclass(frozen=True)

@@ -95,6 +95,7 @@ class Relation:
     area: str
     pending: bool = False  # a request or its answer is on its way: the first above is provisional
     cleared: bool = False  # the first has left its conflict zone: the pair is over
+    since: int = -1  # the tick this order was set (a release keeps it)
 
     @property
     def binds(self) -> bool:
@@ -106,11 +107,17 @@ class RwaMemory:
     intents: dict[int, str] = field(default_factory=dict)  # others' movements, learned over V2V
     asked: frozenset[int] = frozenset()  # vehicles this one sent an intent query to
     relations: dict[int, Relation] = field(default_factory=dict)
+    #: partner → (what this vehicle waits for from it, the tick it began waiting or last asked again)
+    waits: dict[int, tuple[str, int]] = field(default_factory=dict)
+    #: partner this vehicle overrode → (the tick of the override, partner past its line the tick after)
+    overrides: dict[int, tuple[int, bool]] = field(default_factory=dict)
+    #: deadlock winner → the tick this vehicle saw it win over it (its override is due the tick after)
+    expected: dict[int, int] = field(default_factory=dict)
 
 
 # what a checkpoint may carry of this strategy's memory (shared.protocol.statecodec); bump on field changes
-register(Relation, "rwa.relation", version=1)
-register(RwaMemory, "rwa.memory", version=1)
+register(Relation, "rwa.relation", version=2)
+register(RwaMemory, "rwa.memory", version=2)
 register(Area, "rwa.area", version=1)
 
 
@@ -122,6 +129,9 @@ class RwaStrategy:
         self.model = world.params
         self.params = params
         self.table = conflict_table(world.params)
+        dt = world.params.dt_s
+        self.reply_ticks = round(params.reply_timeout_s / dt)  # the time-outs in ticks
+        self.release_ticks = round(params.release_timeout_s / dt)
 
     # --- geometry of a pair ---------------------------------------------------------------
     def conflict(self, lane_a: int, mv_a: str, lane_b: int, mv_b: str) -> Conflict | None:
@@ -213,56 +223,112 @@ class RwaStrategy:
     ) -> Decision:
         mem: RwaMemory = memory or RwaMemory()
         t = _Work(ego, view, dict(mem.intents), dict(mem.relations), set(mem.asked))
+        t.overrides, t.expected = dict(mem.overrides), dict(mem.expected)
         for m in inbox:  # 1. what the others said
             self._hear(t, m, rng)
+        self._missing_deadlock_messages(t, inbox)  # 1b. an override or a refusal that did not come
         self._decide_pairs(t)  # 2. pairs this vehicle decides
         self._forget_and_release(t)  # 3. vehicles gone; pairs this one has cleared
         is_head, resolved, note = self._talk(t)  # 4. a lane head talks to the junction and the heads
-        accel = self._accel(t, is_head, resolved)  # 5. acceleration
-        memory_out = RwaMemory(t.intents, frozenset(t.asked), t.relations)
+        waits = self._time_outs(t, mem.waits)  # 5. answers overdue: ask again; releases overdue: expire
+        accel = self._accel(t, is_head, resolved)  # 6. acceleration
+        memory_out = RwaMemory(t.intents, frozenset(t.asked), t.relations, waits, t.overrides, t.expected)
         return Decision(accel_mps2=accel, messages=tuple(t.out), memory=memory_out, note=note)
 
     def _hear(self, t: _Work, m: Message, rng: np.random.Generator) -> None:
-        """Take one message in; :class:`MessageError` for one that cannot be part of a pair."""
+        """Take one message in; :class:`MessageError` for one that cannot be part of a pair.
+
+        Every message may come twice (a retransmission) or late: an intention is taken again, a
+        query answered again; a reply to a pair already decided is a retransmitted one (the
+        assignment was lost) and gets the pair's current order again; an assignment for a pair
+        this vehicle already holds an order for, an override already applied, are old news."""
         me, x, body = t.ego.vehicle_id, m.sender, m.body
         if x == me:
             raise MessageError(f"a {m.kind} from this vehicle itself")
         if not isinstance(body, (IntentQuery, IntentReply)) and x not in t.intents:
             # every other message of a pair comes after both intentions were exchanged
             raise MessageError(f"a {m.kind} from vehicle {x}, whose intention this one does not know")
-        relations = t.relations
+        rel = t.relations.get(x)
         if isinstance(body, IntentQuery):
             t.intents[x] = body.movement
             t.send(x, IntentReply(t.ego.path.movement))
         elif isinstance(body, IntentReply):
             t.intents[x] = body.movement
-            t.to_decide.append(x)
+            if rel is not None:  # it asks again: the assignment was lost
+                t.send(x, RowAssign(rel.first, rel.area), retransmit=True)
+                if rel.cleared:
+                    t.send(x, Release(), retransmit=True)
+            elif x not in t.to_decide:
+                t.to_decide.append(x)
         elif isinstance(body, RowAssign):
-            first, how = body.first, body.how
-            if first not in (me, x, NO_CONFLICT):
-                raise MessageError(f"a row_assign from vehicle {x} naming vehicle {first} first")
-            negotiate = how == Area.NEGOTIATION.value and first == x
-            relations[x] = Relation(first, how, pending=negotiate)
-            if negotiate:  # I am B, in A's negotiation area: ask
-                t.send(x, RowRequest())
+            if body.first not in (me, x, NO_CONFLICT):
+                raise MessageError(f"a row_assign from vehicle {x} naming vehicle {body.first} first")
+            if rel is None:
+                negotiate = body.how == Area.NEGOTIATION.value and body.first == x
+                t.set(x, Relation(body.first, body.how, pending=negotiate))
+                if negotiate:  # I am B, in A's negotiation area: ask
+                    t.send(x, RowRequest())
         elif isinstance(body, RowRequest):
-            granted = bool(rng.random() < self.params.accept_probability)
-            relations[x] = Relation(x if granted else me, "granted" if granted else "refused")
-            t.send(x, RowReply(granted))
+            self._answer_request(t, x, rel, rng)
         elif isinstance(body, RowReply):
-            granted = body.granted
-            relations[x] = Relation(me if granted else x, "granted" if granted else "refused")
+            if rel is None or rel.pending or rel.area not in ("granted", "refused"):  # else a duplicate
+                t.set(x, Relation(me if body.granted else x, "granted" if body.granted else "refused"))
         elif isinstance(body, Release):
-            if x in relations:
-                relations[x] = replace(relations[x], cleared=True)
+            if rel is not None:
+                t.relations[x] = replace(rel, cleared=True)
         elif isinstance(body, RowOverride):
-            if not before_line(t.ego):  # too late: already inside, it goes first
-                relations[x] = Relation(me, "in_junction")
-                t.send(x, RowOverrideRefused())
-            else:
-                relations[x] = Relation(x, "deadlock")
+            t.expected.pop(x, None)
+            if rel is None or (rel.first, rel.area) != (x, "deadlock"):
+                self._overridden(t, x)
         elif isinstance(body, RowOverrideRefused):
-            relations[x] = Relation(x, "in_junction")
+            t.overrides.pop(x, None)
+            t.set(x, Relation(x, "in_junction"))
+
+    def _answer_request(self, t: _Work, x: int, rel: Relation | None, rng: np.random.Generator) -> None:
+        """A's answer to B's request: drawn once (a retransmitted request gets the same answer
+        again); refused, whatever the draw, once A can no longer stop before its conflict zone."""
+        me = t.ego.vehicle_id
+        if rel is not None and rel.area in ("granted", "refused") and not rel.pending:
+            t.send(x, RowReply(rel.area == "granted"), retransmit=True)
+            return
+        granted = bool(rng.random() < self.params.accept_probability)
+        if granted:
+            r = t.view.records.get(x)
+            c = None if r is None else self.conflict(t.ego.path.lane_in, t.ego.path.movement, r.lane_in, t.intents[x])
+            granted = c is not None and not self.committed_to_zone(t.ego.s_m, t.ego.speed_mps, c.a_interval[0])
+        t.set(x, Relation(x if granted else me, "granted" if granted else "refused"))
+        t.send(x, RowReply(granted))
+
+    def _overridden(self, t: _Work, x: int) -> None:
+        """``x`` broke a deadlock over this vehicle: it yields, or refuses if already inside."""
+        if not before_line(t.ego):  # too late: already inside, it goes first
+            t.set(x, Relation(t.ego.vehicle_id, "in_junction"))
+            t.send(x, RowOverrideRefused())
+        else:
+            t.set(x, Relation(x, "deadlock"))
+
+    def _missing_deadlock_messages(self, t: _Work, inbox: Sequence[Message]) -> None:
+        """Every vehicle sees the same frame, so a deadlock break is known at both ends without
+        its messages: an override that was due in this inbox and did not come is applied as if it
+        had; a refusal due in this inbox (the overridden vehicle was past its line the tick after
+        the override, where it decided) and not come is taken as given. Over an ideal channel
+        both always come, so neither stands in for anything there."""
+        tick, came = t.ego.tick, {(m.sender, m.kind) for m in inbox}
+        for w, seen in list(t.expected.items()):
+            if seen < tick - 1:
+                del t.expected[w]
+            elif seen == tick - 1:
+                del t.expected[w]
+                if (w, ROW_OVERRIDE) not in came and w in t.intents:
+                    self._overridden(t, w)
+        for x, (sent, past) in list(t.overrides.items()):
+            if tick == sent + 1:
+                r = t.view.records.get(x)
+                t.overrides[x] = (sent, r is not None and r.past_line)
+            elif tick >= sent + 2:
+                del t.overrides[x]
+                if past and (x, OVERRIDE_REFUSED) not in came:
+                    t.set(x, Relation(x, "in_junction"))
 
     def _decide_pairs(self, t: _Work) -> None:
         """Decide the pairs whose intentions came in answer to this vehicle's queries."""
@@ -274,7 +340,7 @@ class RwaStrategy:
                 continue
             first, how = self.decide_pair(me, mine, x, (r.lane_in, t.intents[x], r.s_m, r.speed_mps))
             negotiate = how == Area.NEGOTIATION.value
-            t.relations[x] = Relation(first, how, pending=negotiate and first == x)
+            t.set(x, Relation(first, how, pending=negotiate and first == x))
             t.send(x, RowAssign(first, how))
             if negotiate and first == x:  # the decider itself is B: ask at once
                 t.send(x, RowRequest())
@@ -319,11 +385,61 @@ class RwaStrategy:
         if winner == me:  # the winner goes first over the standing partners, and tells them
             for x, rel in list(t.relations.items()):
                 if x in standing and rel.binds and rel.first != me:
-                    t.relations[x] = Relation(me, "deadlock")
+                    t.set(x, Relation(me, "deadlock"))
                     t.send(x, RowOverride())
+                    t.overrides[x] = (t.ego.tick, False)
                     note = "deadlock_break"
+        elif winner is not None and me in standing:  # the winner's override is due next tick
+            held = t.relations.get(winner)
+            # an order set two ticks ago or more is known alike at both ends (over an ideal channel)
+            if held is not None and held.binds and held.first != winner and held.since <= t.ego.tick - 2:
+                t.expected[winner] = t.ego.tick
         resolved = all(x in t.relations and not t.relations[x].pending for x in partners)
         return is_head, resolved, note
+
+    def _time_outs(self, t: _Work, before: dict[int, tuple[str, int]]) -> dict[int, tuple[str, int]]:
+        """What this vehicle waits for from each partner, since when; what is overdue is asked for
+        again (a retransmission) — an intention (``intent_query``), an assignment (this vehicle's
+        ``intent_reply`` again: the decider answers it with the pair's order), an answer to a
+        request (``row_request``) — and a release overdue, once the sensors show the first past
+        its conflict zone, is taken as given. Returns the waits to remember."""
+        tick, view = t.ego.tick, t.view
+        waits: dict[int, tuple[str, int]] = {}
+        for x in sorted(set(t.asked) | set(t.intents) | set(t.relations)):
+            rel, r = t.relations.get(x), view.records.get(x)
+            if r is None:
+                continue
+            if x in t.asked and x not in t.intents:
+                what: str = INTENT_REPLY
+            elif rel is None and x in t.intents and x not in t.asked:
+                what = ROW_ASSIGN
+            elif rel is not None and rel.pending:
+                what = ROW_REPLY
+            elif rel is not None and rel.binds and rel.first == x and self._left_zone(t, x):
+                what = RELEASE
+            else:
+                continue
+            was = before.get(x)
+            since = was[1] if was is not None and was[0] == what else tick
+            if tick - since >= (self.release_ticks if what == RELEASE else self.reply_ticks):
+                since = tick
+                if rel is not None and what == RELEASE:
+                    t.relations[x] = replace(rel, cleared=True)
+                    continue
+                body: Body = {
+                    INTENT_REPLY: IntentQuery(t.ego.path.movement),
+                    ROW_ASSIGN: IntentReply(t.ego.path.movement),
+                    ROW_REPLY: RowRequest(),
+                }[what]
+                t.send(x, body, retransmit=True)
+            waits[x] = (what, since)
+        return waits
+
+    def _left_zone(self, t: _Work, x: int) -> bool:
+        """The sensors show ``x``'s front past its conflict zone with this vehicle."""
+        r = t.view.records[x]
+        c = self.conflict(t.ego.path.lane_in, t.ego.path.movement, r.lane_in, t.intents.get(x, ""))
+        return c is None or r.s_m >= c.b_interval[1]
 
     def _accel(self, t: _Work, is_head: bool, resolved: bool) -> float:
         """Car following, behind the first of every pair it is second of, and at the stop line
@@ -363,6 +479,12 @@ class _Work:
     asked: set[int]
     out: list[Outgoing] = field(default_factory=list)
     to_decide: list[int] = field(default_factory=list)  # vehicles whose intention came in reply
+    overrides: dict[int, tuple[int, bool]] = field(default_factory=dict)
+    expected: dict[int, int] = field(default_factory=dict)
 
-    def send(self, to: int, body: Body) -> None:
-        self.out.append(Outgoing((to,), body))
+    def send(self, to: int, body: Body, retransmit: bool = False) -> None:
+        self.out.append(Outgoing((to,), body, retransmit))
+
+    def set(self, x: int, rel: Relation) -> None:
+        """This vehicle's order with ``x`` is now ``rel``, as of this tick."""
+        self.relations[x] = replace(rel, since=self.ego.tick)
