@@ -34,6 +34,10 @@ class AimParams:
     #: Step of arc length at which the inflated body is swept over the tiles when the tables are
     #: built; every tile's arc-length interval is rounded outward by one step (m) [rowsim].
     sample_m: float = 0.01
+    #: The channel's worst delay a vehicle allows for each way (ticks) [rowsim; issue 14]: it waits
+    #: 2 + 2 × this many ticks for an answer, proposes the arrival of the state it will be in then,
+    #: and takes an answer that comes any time up to then. 0: the ideal channel's two ticks.
+    channel_delay_ticks: int = 0
 
     def grid_size(self, model: ModelParams) -> int:
         """Tiles along one side of the junction square."""
@@ -45,6 +49,8 @@ class AimParams:
             value = getattr(self, f.name)
             if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
                 raise ConfigError(f"aim_{f.name} must be a finite number, got {value!r}")
+        if not isinstance(self.channel_delay_ticks, int) or not 0 <= self.channel_delay_ticks <= 20:
+            raise ConfigError(f"aim_channel_delay_ticks must be an integer in [0, 20], got {self.channel_delay_ticks}")
         positive = ("tile_m", "retry_interval_s", "request_horizon_m", "sample_m")
         bad = [f"aim_{n}" for n in positive if not getattr(self, n) > 0]
         if bad:

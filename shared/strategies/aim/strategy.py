@@ -72,9 +72,11 @@ class AimMemory:
     expect_s_m: float = 0.0  # pending: the state predicted for the tick the answer is read (m) ...
     expect_speed_mps: float = 0.0  # ... (m/s)
     losses: int = 0  # answers lost in a row (each doubles the wait before the next request)
+    #: pending: the answer come before the tick it is due ("confirm", "reject"; "" none yet)
+    early: str = ""
 
 
-register(AimMemory, "aim.memory", version=1)
+register(AimMemory, "aim.memory", version=2)
 
 
 class AimStrategy:
@@ -85,6 +87,8 @@ class AimStrategy:
         self.model = world.params
         self.params = params.validate(world.params)
         self.retry_ticks = math.ceil(params.retry_interval_s / self.model.dt_s - 1e-9)
+        #: a request of tick j is settled in tick j + this (its answer may come any time from j + 2)
+        self.answer_ticks = ANSWER_TICKS + 2 * params.channel_delay_ticks
 
     def decide(
         self, ego: Ego, view: Perception, inbox: Sequence[Message], memory: Any, rng: np.random.Generator
@@ -93,8 +97,12 @@ class AimStrategy:
         answer = self._answer(ego, mem, inbox)
         follow = follow_accel(ego, view, self.model)
         out: list[Body] = []
-        if mem.phase == PENDING and ego.tick >= mem.sent_tick + ANSWER_TICKS:
+        if mem.phase == PENDING and ego.tick >= mem.sent_tick + self.answer_ticks:
+            if answer is None and mem.early:  # it came early (the channel was quicker than allowed for)
+                answer = AimConfirm(mem.arrival_s, mem.arrival_speed_mps) if mem.early == "confirm" else AimReject("")
             mem = self._settle(ego, mem, answer, out)
+        elif answer is not None:
+            mem = replace(mem, early="confirm" if isinstance(answer, AimConfirm) else "reject")
         if mem.phase == RESERVED:
             accel, mem = self._reserved(ego, view, mem, follow, out)
             if mem.phase == RESERVED or mem.phase == DONE:
@@ -116,7 +124,9 @@ class AimStrategy:
         for m in inbox:
             if m.sender != MANAGER_ID or not isinstance(m.body, AimConfirm | AimReject):
                 raise MessageError(f"a vehicle takes only the manager's answers, got a {m.kind} from {m.sender}")
-            if mem.phase != PENDING or ego.tick != mem.sent_tick + ANSWER_TICKS or answer is not None:
+            due = mem.sent_tick + ANSWER_TICKS <= ego.tick <= mem.sent_tick + self.answer_ticks
+            waiting = mem.phase == PENDING and due
+            if not waiting or answer is not None or mem.early:
                 raise MessageError(f"vehicle {ego.vehicle_id} has no request waiting for this {m.kind}")
             if isinstance(m.body, AimConfirm) and (m.body.arrival_s, m.body.arrival_speed_mps) != (
                 mem.arrival_s,
@@ -131,11 +141,11 @@ class AimStrategy:
         if answer is None:  # lost (either way): counts as rejected; free what a lost answer may have booked
             out.append(AimDone(DONE_CANCEL))
             wait = self.retry_ticks << min(mem.losses, MAX_BACKOFF)
-            return replace(mem, phase=IDLE, next_request_tick=mem.sent_tick + wait, losses=mem.losses + 1)
-        retry = replace(mem, phase=IDLE, next_request_tick=mem.sent_tick + self.retry_ticks, losses=0)
+            return replace(mem, phase=IDLE, next_request_tick=mem.sent_tick + wait, losses=mem.losses + 1, early="")
+        retry = replace(mem, phase=IDLE, next_request_tick=mem.sent_tick + self.retry_ticks, losses=0, early="")
         if isinstance(answer, AimConfirm):
             if (ego.s_m, ego.speed_mps) == (mem.expect_s_m, mem.expect_speed_mps):
-                return replace(mem, phase=RESERVED, losses=0)
+                return replace(mem, phase=RESERVED, losses=0, early="")
             out.append(AimDone(DONE_CANCEL))  # car following bound while waiting: not what was proposed
         return retry
 
@@ -185,12 +195,13 @@ class AimStrategy:
         """Send the request of driving freely from the state the answer will find (see the module)."""
         p, path = self.model, ego.path
         v_lim = path.speed_limit_mps
-        s1, v1 = kin.tick_update(ego.s_m, ego.speed_mps, accel, v_lim, p)
-        a1 = kin.accel_to_stop_comfortably(s1, v1, path.s_entry, 0.0, p)  # what it drives while waiting
-        s2, v2 = kin.tick_update(s1, v1, a1, v_lim, p)
-        t_answer = (ego.tick + ANSWER_TICKS - 1) * p.dt_s  # start of tick j + 2, as the agent computes it
+        s2, v2 = kin.tick_update(ego.s_m, ego.speed_mps, accel, v_lim, p)
+        for _ in range(self.answer_ticks - 1):  # what it drives while waiting
+            a1 = kin.accel_to_stop_comfortably(s2, v2, path.s_entry, 0.0, p)
+            s2, v2 = kin.tick_update(s2, v2, a1, v_lim, p)
+        t_answer = (ego.tick + self.answer_ticks - 1) * p.dt_s  # start of the settling tick, as the agent computes it
         d = max(0.0, path.s_entry - s2)
         arrival_s = t_answer + kin.earliest_arrival_s(d, v2, v_lim, p.accel_max_mps2)
         arrival_v = min(v_lim, math.sqrt(v2 * v2 + 2.0 * p.accel_max_mps2 * d))
         out.append(AimRequest(arrival_s, arrival_v, path.lane_in, path.movement))
-        return AimMemory(PENDING, ego.tick, mem.next_request_tick, arrival_s, arrival_v, s2, v2, mem.losses)
+        return AimMemory(PENDING, ego.tick, mem.next_request_tick, arrival_s, arrival_v, s2, v2, mem.losses, "")

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 from shared.model.params import ConfigError, ModelParams
 
-_INTEGERS = ("subzone_grid", "iterations", "max_per_lane", "exact_up_to")
+_INTEGERS = ("subzone_grid", "iterations", "max_per_lane", "exact_up_to", "channel_delay_ticks")
 _POSITIVE = (
     "subzone_grid",
     "subzone_interval_s",
@@ -42,6 +42,10 @@ class MctsParams:
     #: conflict zones need; holding vehicles to them cost 30-40 % more delay (docs/model.md). With
     #: it off the plan fixes the order and each vehicle goes as early as that order allows.]
     track_entry_times: bool = False
+    #: The channel's worst delay the rounds allow for (ticks) [rowsim; issue 14]: the planner waits
+    #: this long for a round's late states before it plans, and a plan is due this much later
+    #: again (the committed look-ahead grows by both). 0: the ideal channel's timing.
+    channel_delay_ticks: int = 0
 
     def validate(self, model: ModelParams) -> MctsParams:
         """Itself, checked (``model``: the parameters it is used with); :class:`ConfigError` if out of range."""
@@ -58,4 +62,6 @@ class MctsParams:
             raise ConfigError(f"mcts_rollout_greedy_prob must be in [0, 1], got {self.rollout_greedy_prob}")
         if round(self.replan_period_s / model.dt_s) < 2:
             raise ConfigError("mcts_replan_period_s must be at least two ticks: a round takes two ticks to deliver")
+        if not 0 <= self.channel_delay_ticks < round(self.replan_period_s / model.dt_s) - 1:
+            raise ConfigError("mcts_channel_delay_ticks must be >= 0 and leave a tick before the next round")
         return self

@@ -87,6 +87,8 @@ class MctsMemory(NamedTuple):
     #: (round, own state or None): the round this vehicle was elected to plan, -1 if none
     pending: tuple[int, Share | None] = (-1, None)
     part: MyPart | None = None  # this vehicle's part of ``plan``, kept up to date
+    joined: int = -1  # the last round this vehicle took part in (its plan is due PLAN_LATENCY_TICKS later)
+    shares: tuple[Share, ...] = ()  # the planner: states of its round come so far (late ones wait)
 
 
 # what a checkpoint may carry of this strategy's memory (agent takeover, shared.protocol.statecodec)
@@ -94,7 +96,7 @@ register(Slot, "mcts.slot", version=1)
 register(Plan, "mcts.plan", version=1)
 register(Share, "mcts.share", version=1)
 register(MyPart, "mcts.mypart", version=1)
-register(MctsMemory, "mcts.memory", version=2)  # 2: no ``malformed`` count (the agent drops bad messages)
+register(MctsMemory, "mcts.memory", version=3)  # 3: ``joined``, ``shares`` (a lossy, late channel)
 
 
 class MctsStrategy:
@@ -107,6 +109,9 @@ class MctsStrategy:
         self.table = conflict_table(world.params)
         self.crossing = Crossing(world.params, params.subzone_grid)
         self.period_ticks = int(round(params.replan_period_s / world.params.dt_s))
+        delay = params.channel_delay_ticks
+        self.plan_tick = 1 + delay  # a round's planner plans this many ticks after the round
+        self.due_ticks = PLAN_LATENCY_TICKS + 2 * delay  # a round's plan is due this many ticks after it
         # past this front position a movement's body can no longer touch anyone's conflict zone
         self.clear_s = {
             key: max(
@@ -128,7 +133,7 @@ class MctsStrategy:
     def problem(self, shares: Sequence[Share], t_s: float, previous: Plan | None) -> Problem:
         """The scheduling problem of one round, from states taken at ``t_s``."""
         p = self.model
-        lookahead = PLAN_LATENCY_TICKS * p.dt_s
+        lookahead = self.due_ticks * p.dt_s
         by_lane: dict[int, list[tuple[Share, Vehicle, bool]]] = {lane: [] for lane in INBOUND_LANES}
         for sh in shares:
             path = self.world.path(sh.lane_in, sh.movement)
@@ -195,24 +200,60 @@ class MctsStrategy:
         path = ego.path
         mem: MctsMemory = memory or MctsMemory()
         out: list[Outgoing] = []
-        # 1. what arrived: the newest plan, and the states of a round this vehicle plans
-        plan, shares = self._hear(ego, inbox, mem.plan)
-        # 2. plan the round this vehicle was elected for
+        # 1. what arrived: the newest plan, and the states of the round this vehicle plans
         pending, own = mem.pending
-        if pending == ego.tick - 1:
-            plan = self._plan_round(ego, view, pending, [*shares, *(() if own is None else (own,))], plan, rng, out)
+        plan, shares = self._hear(ego, inbox, mem.plan, pending)
+        collected = (*mem.shares, *shares)
+        # 2. plan the round this vehicle was elected for (once its late states had their time)
+        if pending >= 0 and ego.tick >= pending + self.plan_tick:
+            everyone = self._carried([*collected, *(() if own is None else (own,))], view, plan)
+            plan = self._plan_round(ego, view, pending, everyone, plan, rng, out)
+            pending, own, collected = -1, None, ()
+        joined = mem.joined
         # 3. a round starts: share state and intention with the planner (elected from the frame)
-        pending, own = self._join_round(ego, view, out) if ego.tick % self.period_ticks == 0 else (-1, None)
+        if ego.tick % self.period_ticks == 0:
+            sent = len(out)
+            pending, own = self._join_round(ego, view, out)
+            collected = ()
+            if len(out) > sent or own is not None:  # it takes part: a plan of this round is due
+                joined = ego.tick
         # 4. drive
         accel = follow_accel(ego, view, self.model)
         part = mem.part if plan is mem.plan and mem.part is not None else self.my_part(ego, plan)
         if not self.cleared(path.lane_in, path.movement, ego.s_m):
             a, part = self.plan_accel(ego, view, part)
             accel = min(accel, a)
-        return Decision(accel_mps2=accel, messages=tuple(out), memory=MctsMemory(plan, (pending, own), part))
+            if self._plan_missing(ego, plan, joined) and before_line(ego):  # no current plan: wait at the line
+                accel = min(accel, stop_line_accel(ego, self.world))
+        memory_out = MctsMemory(plan, (pending, own), part, joined, tuple(collected))
+        return Decision(accel_mps2=accel, messages=tuple(out), memory=memory_out)
 
-    def _hear(self, ego: Ego, inbox: Sequence[Message], plan: Plan | None) -> tuple[Plan | None, list[Share]]:
-        """The newest plan of a past round, and the states shared for the round of the last tick."""
+    def _plan_missing(self, ego: Ego, plan: Plan | None, joined: int) -> bool:
+        """The plan of the last round this vehicle took part in is due and not here (lost, or
+        late): the order it holds may no longer be everyone's, so it covers nothing any more."""
+        return joined >= 0 and ego.tick >= joined + self.due_ticks and (plan is None or plan.round_tick < joined)
+
+    def _carried(self, shares: list[Share], view: Perception, previous: Plan | None) -> list[Share]:
+        """A round's states, and for every vehicle of the previous plan whose state did not come
+        (lost) but the sensors still see short of clearing its zones, its state as sensed with the
+        intention of its slot: a committed vehicle must keep its place whatever the channel did.
+        Over an ideal channel every such vehicle's state comes, and this adds nothing."""
+        if previous is None:
+            return shares
+        have = {sh.vehicle_id for sh in shares}
+        for slot in previous.slots:
+            r = view.records.get(slot.vehicle_id)
+            if slot.vehicle_id in have or r is None or self.cleared(slot.lane_in, slot.movement, r.s_m):
+                continue
+            shares.append(Share(slot.vehicle_id, slot.lane_in, slot.movement, r.s_m, r.speed_mps))
+        return shares
+
+    def _hear(
+        self, ego: Ego, inbox: Sequence[Message], plan: Plan | None, pending: int
+    ) -> tuple[Plan | None, list[Share]]:
+        """The newest plan of a past round, and the states shared for the round this vehicle
+        plans (``pending``; -1 none) — a late plan of an older round than the one held, or a state
+        of another round, is old news."""
         shares: list[Share] = []
         for m in inbox:
             body = m.body
@@ -220,7 +261,7 @@ class MctsStrategy:
                 if body.round_tick < ego.tick and (plan is None or body.round_tick > plan.round_tick):
                     plan = Plan(body.round_tick, body.slots)
             elif isinstance(body, StateShare):
-                if body.round_tick == ego.tick - 1:
+                if body.round_tick == pending and ego.tick - 1 >= pending:
                     shares.append(Share(m.sender, body.lane_in, body.movement, body.s_m, body.speed_mps))
         return plan, shares
 
