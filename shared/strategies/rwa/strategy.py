@@ -255,9 +255,9 @@ class RwaStrategy:
         elif isinstance(body, IntentReply):
             t.intents[x] = body.movement
             if rel is not None:  # it asks again: the assignment was lost
-                t.send(x, RowAssign(rel.first, rel.area), retransmit=True)
+                t.send(x, RowAssign(rel.first, rel.area), retransmission=True)
                 if rel.cleared:
-                    t.send(x, Release(), retransmit=True)
+                    t.send(x, Release(), retransmission=True)
             elif x not in t.to_decide:
                 t.to_decide.append(x)
         elif isinstance(body, RowAssign):
@@ -289,7 +289,7 @@ class RwaStrategy:
         again); refused, whatever the draw, once A can no longer stop before its conflict zone."""
         me = t.ego.vehicle_id
         if rel is not None and rel.area in ("granted", "refused") and not rel.pending:
-            t.send(x, RowReply(rel.area == "granted"), retransmit=True)
+            t.send(x, RowReply(rel.area == "granted"), retransmission=True)
             return
         granted = bool(rng.random() < self.params.accept_probability)
         if granted:
@@ -431,7 +431,7 @@ class RwaStrategy:
                     ROW_ASSIGN: IntentReply(t.ego.path.movement),
                     ROW_REPLY: RowRequest(),
                 }[what]
-                t.send(x, body, retransmit=True)
+                t.send(x, body, retransmission=True)
             waits[x] = (what, since)
         return waits
 
@@ -482,8 +482,8 @@ class _Work:
     overrides: dict[int, tuple[int, bool]] = field(default_factory=dict)
     expected: dict[int, int] = field(default_factory=dict)
 
-    def send(self, to: int, body: Body, retransmit: bool = False) -> None:
-        self.out.append(Outgoing((to,), body, retransmit))
+    def send(self, to: int, body: Body, retransmission: bool = False) -> None:
+        self.out.append(Outgoing((to,), body, retransmission))
 
     def set(self, x: int, rel: Relation) -> None:
         """This vehicle's order with ``x`` is now ``rel``, as of this tick."""
