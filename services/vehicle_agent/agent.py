@@ -179,7 +179,7 @@ class VehicleAgent:
         self, tick: int, t_start: float, view: Perception, inbox: Sequence[V2X], cache: DecodeCache | None = None
     ) -> StepResult:
         """Decide and move over the tick [t_start, t_start + dt]. ``cache``: decoded bodies shared
-        by the agents a host steps in one tick (keyed by (sender, seq))."""
+        by the agents a host steps in one tick (keyed by (tick sent, sender, seq))."""
         p = self.params
         path = self.path
         dt = p.dt_s
