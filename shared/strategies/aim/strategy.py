@@ -88,6 +88,7 @@ class AimStrategy:
         self.params = params.validate(world.params)
         self.retry_ticks = math.ceil(params.retry_interval_s / self.model.dt_s - 1e-9)
         #: a request of tick j is settled in tick j + this (its answer may come any time from j + 2)
+        self.delay_ticks = params.channel_delay_ticks
         self.answer_ticks = ANSWER_TICKS + 2 * params.channel_delay_ticks
 
     def decide(
@@ -107,6 +108,8 @@ class AimStrategy:
             accel, mem = self._reserved(ego, view, mem, follow, out)
             if mem.phase == RESERVED or mem.phase == DONE:
                 return self._decision(accel, out, mem)
+        if out:  # a cancel: the next request must not reach the manager before it (a late channel)
+            mem = replace(mem, next_request_tick=max(mem.next_request_tick, ego.tick + 1 + self.delay_ticks))
         if mem.phase == DONE or not before_line(ego):
             return self._decision(follow, out, mem)
         accel = min(follow, stop_line_accel(ego, self.world))
