@@ -33,8 +33,8 @@ log = logging.getLogger("rowsim.vehicle_agent")
 AGENT_STATE_VERSION = 1
 NO_BODIES: Mapping[str, type[Body]] = MappingProxyType({})
 
-#: what a host may share between its agents in one tick: each message decoded once, by (tick sent,
-#: sender, seq) — a late channel puts messages of several ticks, with the same (sender, seq), in one inbox
+#: what a host may share between its agents in one tick: each message decoded once, by
+#: (tick sent, sender, seq) — a delaying channel puts messages of several ticks in one inbox
 DecodeCache = MutableMapping[tuple[int, int, int], Message | MessageError]
 
 
@@ -137,7 +137,7 @@ class VehicleAgent:
             got = cache.get(key) if cache is not None else None
             if got is None:
                 try:
-                    got = Message(m.sender, m.seq, decode_body(m.kind, m.body, self.bodies))
+                    got = Message(m.sender, m.seq, decode_body(m.kind, m.body, self.bodies), m.tick)
                 except MessageError as exc:
                     got = exc
                 if cache is not None:
@@ -179,7 +179,7 @@ class VehicleAgent:
         self, tick: int, t_start: float, view: Perception, inbox: Sequence[V2X], cache: DecodeCache | None = None
     ) -> StepResult:
         """Decide and move over the tick [t_start, t_start + dt]. ``cache``: decoded bodies shared
-        by the agents a host steps in one tick (keyed by (tick sent, sender, seq))."""
+        by the agents a host steps in one tick (keyed by (sender, seq))."""
         p = self.params
         path = self.path
         dt = p.dt_s
