@@ -104,6 +104,15 @@ def table(rows: list[dict]) -> str:
     return "\n".join(out) + "\n"
 
 
+def _key(row: dict) -> tuple:
+    names = ("strategy", "rate", "loss", "burst_ticks", "latency_ticks", "jitter_ticks", "duration_s")
+    return tuple(row[n] for n in names)
+
+
+def _key_of(run: tuple) -> tuple:
+    return tuple(run)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--duration", type=float, default=120.0)
@@ -111,17 +120,24 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", default="bench/channel_safety.json")
     ap.add_argument("--table", help="print the table of an earlier --out file and stop")
+    ap.add_argument("--reuse", help="an earlier --out file: its runs of --reuse-strategies are not run again")
+    ap.add_argument("--reuse-strategies", default="", help="comma-separated strategies whose earlier runs stand")
     a = ap.parse_args()
     if a.table:
         print(table(json.loads(Path(a.table).read_text())["runs"]), end="")
         return
     runs = [(*g, a.duration) for g in grid([float(x) for x in a.rates.split(",")])]
     rows = []
+    if a.reuse:
+        keep = set(a.reuse_strategies.split(","))
+        old = {_key(r): r for r in json.loads(Path(a.reuse).read_text())["runs"] if r["strategy"] in keep}
+        rows = [old[_key_of(r)] for r in runs if _key_of(r) in old]
+        runs = [r for r in runs if _key_of(r) not in old]
     t0 = time.time()
     with Pool(a.jobs) as pool:
         for row in pool.imap_unordered(one, runs):
             rows.append(row)
-            print(f"[{len(rows)}/{len(runs)} {time.time() - t0:.0f} s] {json.dumps(row)}", file=sys.stderr, flush=True)
+            print(f"[{len(rows)} {time.time() - t0:.0f} s] {json.dumps(row)}", file=sys.stderr, flush=True)
             Path(a.out).write_text(json.dumps({"command": " ".join(sys.argv), "runs": rows}, indent=1) + "\n")
     print(table(rows), end="")
 

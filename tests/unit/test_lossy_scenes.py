@@ -8,6 +8,7 @@ whose ideal-channel trace is known message by message; each test first checks th
 message really is in the ideal run, so that it can fail.
 """
 
+import math
 from dataclasses import replace
 
 import pytest
@@ -16,8 +17,16 @@ from test_rwa_scene import SCENE
 from rowsim.inprocess import run_inprocess
 from shared.config import RunConfig, default_strategy_params
 from shared.model.channel import ChannelParams
+from shared.model.geometry import World
+from shared.model.params import ModelParams
+from shared.model.perception import Perception
+from shared.model.records import VehicleRecord
 from shared.protocol.bodies import RETRANSMISSION_SUFFIX
 from shared.protocol.messages import decode
+from shared.strategies import REGISTRY, make_strategy
+from shared.strategies.aim.bodies import AimConfirm, AimDone, AimReject, AimRequest
+from shared.strategies.aim.params import AimParams
+from shared.strategies.base import Ego, Message
 from shared.strategies.mcts.strategy import MctsStrategy
 from shared.strategies.rwa.params import RwaParams
 from shared.strategies.rwa.strategy import RwaStrategy
@@ -177,3 +186,39 @@ def test_aim_late_answers_need_the_delay_allowance():
     assert stuck.safe and all(r.enter_junction_s is None for r in stuck.vehicles.values())
     ok = run_inprocess(aim_config(2, 2), arrivals=SCENE)
     assert ok.safe and all(r.exit_s is not None for r in ok.vehicles.values())
+
+
+def test_aim_lost_release_holds_tiles_only_until_the_reservation_has_crossed():
+    """Vehicle 1's ``aim_done exit`` is lost: its booking blocks a crossing request for the same
+    time, and expires once its last tile interval (its crossing, with buffers) is over."""
+    world = World(ModelParams())
+    manager = REGISTRY["aim"].manager(world, AimParams())
+    (ok,) = manager.serve(40, 3.9, [Message(1, 0, AimRequest(5.0, 10.0, 1, "S"))]).messages
+    assert ok.body == AimConfirm(5.0, 10.0)
+    held = manager.grid.reservation(1)
+    end = max(t.t_out for t in held.tiles)  # the reservation's last tile interval ends here (s)
+    crossing = Message(3, 0, AimRequest(5.0, 10.0, 3, "S"))
+    (no,) = manager.serve(41, 4.0, [crossing]).messages
+    assert no.body == AimReject("tile_conflict")
+    # no release ever comes; after the end of its intervals the booking is gone
+    tick = math.ceil(end / DT) + 1
+    later = Message(3, 0, AimRequest(tick * DT + 1.0, 10.0, 3, "S"))
+    (yes,) = manager.serve(tick, tick * DT, [later]).messages
+    assert manager.grid.reservation(1) is None and isinstance(yes.body, AimConfirm)
+
+
+def test_aim_a_cancel_is_not_overtaken_by_the_next_request():
+    """With aim_channel_delay_ticks = 3 a cancel may take 4 ticks to reach the manager and a
+    request only 1: after a cancel, no request for 1 + 3 ticks (with 0: the next tick)."""
+    world = World(ModelParams())
+    path = world.path(1, "S")
+    view = Perception([VehicleRecord(0, 1, "S", 150.0, 10.0, 0.0, None)], world)
+    for delay in (0, 3):
+        strategy = make_strategy("aim", world, AimParams(channel_delay_ticks=delay))
+        ego = Ego(0, path, 150.0, 10.0, 9.9, 100)
+        mem = strategy.decide(ego, view, [], None, None).memory
+        settle = 100 + 2 + 2 * delay
+        later = ego._replace(s_m=mem.expect_s_m, speed_mps=mem.expect_speed_mps, tick=settle, t_s=(settle - 1) * DT)
+        d = strategy.decide(later, view, [], mem, None)  # no answer: cancelled
+        assert [m.body for m in d.messages] == [AimDone("cancel")]
+        assert d.memory.next_request_tick >= settle + 1 + delay

@@ -87,7 +87,7 @@ class MctsMemory(NamedTuple):
     #: (round, own state or None): the round this vehicle was elected to plan, -1 if none
     pending: tuple[int, Share | None] = (-1, None)
     part: MyPart | None = None  # this vehicle's part of ``plan``, kept up to date
-    joined: int = -1  # the last round this vehicle took part in (its plan is due PLAN_LATENCY_TICKS later)
+    joined: int = -1  # the first round this vehicle took part in (it takes part in every one until it clears)
     shares: tuple[Share, ...] = ()  # the planner: states of its round come so far (late ones wait)
 
 
@@ -215,7 +215,7 @@ class MctsStrategy:
             sent = len(out)
             pending, own = self._join_round(ego, view, out)
             collected = ()
-            if len(out) > sent or own is not None:  # it takes part: a plan of this round is due
+            if (len(out) > sent or own is not None) and joined < 0:  # it takes part from now on
                 joined = ego.tick
         # 4. drive
         accel = follow_accel(ego, view, self.model)
@@ -229,9 +229,11 @@ class MctsStrategy:
         return Decision(accel_mps2=accel, messages=tuple(out), memory=memory_out)
 
     def _plan_missing(self, ego: Ego, plan: Plan | None, joined: int) -> bool:
-        """The plan of the last round this vehicle took part in is due and not here (lost, or
-        late): the order it holds may no longer be everyone's, so it covers nothing any more."""
-        return joined >= 0 and ego.tick >= joined + self.due_ticks and (plan is None or plan.round_tick < joined)
+        """The plan of the newest round that is due (this vehicle takes part in every round from
+        ``joined`` until it clears) is not here — lost, or late: the order it holds may no longer
+        be everyone's, so it covers nothing any more."""
+        due = (ego.tick - self.due_ticks) // self.period_ticks * self.period_ticks  # newest round due
+        return 0 <= joined <= due and (plan is None or plan.round_tick < due)
 
     def _carried(self, shares: list[Share], view: Perception, previous: Plan | None) -> list[Share]:
         """A round's states, and for every vehicle of the previous plan whose state did not come
