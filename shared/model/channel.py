@@ -37,6 +37,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 from shared.model.geometry import World
+from shared.model.bounds import bounded, check_bounds
 from shared.model.params import ConfigError
 from shared.model.records import VehicleRecord
 
@@ -54,15 +55,15 @@ XY = tuple[float, float]
 class ChannelParams:
     """The V2X channel's parameters (flat names on the command line: ``--param v2x_loss=0.1``)."""
 
-    v2x_loss: float = 0.0  # probability a message is lost to one receiver (the mean, with bursts)
-    v2x_burst_ticks: float = 0.0  # mean burst length of the loss (ticks, >= 1); 0: independent losses
+    v2x_loss: float = bounded(0.0, 0.0, 0.99)  # probability a message is lost to one receiver (the mean, with bursts)
+    v2x_burst_ticks: float = bounded(0.0, 0.0, 1e6)  # mean burst length of the loss (ticks, >= 1); 0: independent losses
     #: packet reception ratio against distance: flat pairs m0, prr0, m1, prr1, … (m increasing); () none
     v2x_prr_table: tuple[float, ...] = ()
-    v2x_range_m: float = 0.0  # receivers farther than this never get a message; 0: no limit
-    v2x_latency_ticks: int = 0  # fixed delay on top of the usual next tick (ticks)
-    v2x_jitter_ticks: int = 0  # plus a uniform delay of 0 … this many ticks (a draw per receiver)
-    v2x_security_bytes: int = 0  # per-message security overhead (IEEE 1609.2: ~70–140 B), in the byte counts
-    v2x_capacity_bps: float = 6e6  # channel capacity for the load figures (bit/s; ITS-G5 at 10 MHz: 6 Mbit/s)
+    v2x_range_m: float = bounded(0.0, 0.0, 1e5)  # receivers farther than this never get a message; 0: no limit
+    v2x_latency_ticks: int = bounded(0, 0, 100)  # fixed delay on top of the usual next tick (ticks)
+    v2x_jitter_ticks: int = bounded(0, 0, 100)  # plus a uniform delay of 0 … this many ticks (a draw per receiver)
+    v2x_security_bytes: int = bounded(0, 0, 4096)  # per-message security overhead (IEEE 1609.2: ~70–140 B), in the byte counts
+    v2x_capacity_bps: float = bounded(6e6, 1e3, 1e10)  # channel capacity for the load figures (bit/s; ITS-G5 at 10 MHz: 6 Mbit/s)
 
     @property
     def ideal(self) -> bool:
@@ -82,6 +83,7 @@ class ChannelParams:
 
     def validate(self) -> ChannelParams:
         """Itself, checked; :class:`ConfigError` naming the parameter if out of range."""
+        check_bounds(self)  # the ranges first (docs/parameters.md), then what ties them together
         for name in ("v2x_loss", "v2x_burst_ticks", "v2x_range_m", "v2x_capacity_bps"):
             v = getattr(self, name)
             _check(_is_number(v) and math.isfinite(v), name, "a finite number", v)

@@ -21,13 +21,14 @@ from shared.model.bounds import (
     kind_of,
     unbounded_fields,
 )
+from shared.model.channel import ChannelParams
 from shared.model.params import ModelParams
 from shared.strategies import REGISTRY
 
 ROOT = Path(__file__).resolve().parents[2]
 
 #: (flat-name prefix, dataclass) of every parameter set a run holds
-SETS = [("", RunConfig), ("", ModelParams), *((f"{name}_", spec.params) for name, spec in REGISTRY.items())]
+SETS = [("", RunConfig), ("", ModelParams), ("", ChannelParams), *((f"{name}_", spec.params) for name, spec in REGISTRY.items())]
 
 
 def bounded_flat_fields() -> list[tuple[str, str, dataclasses.Field]]:

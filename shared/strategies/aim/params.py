@@ -34,6 +34,10 @@ class AimParams:
     #: Step of arc length at which the inflated body is swept over the tiles when the tables are
     #: built; every tile's arc-length interval is rounded outward by one step (m) [rowsim].
     sample_m: float = bounded(0.01, 0.001, 1.0)
+    #: The channel's worst delay a vehicle allows for each way (ticks) [rowsim; issue 14]: it waits
+    #: 2 + 2 × this many ticks for an answer, proposes the arrival of the state it will be in then,
+    #: and takes an answer that comes any time up to then. 0: the ideal channel's two ticks.
+    channel_delay_ticks: int = bounded(0, 0, 20)
 
     def grid_size(self, model: ModelParams) -> int:
         """Tiles along one side of the junction square."""

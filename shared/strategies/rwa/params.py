@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from shared.model.bounds import bounded, check_bounds
-from shared.model.params import ModelParams
+from shared.model.params import ConfigError, ModelParams
 
 
 @dataclass(frozen=True)
@@ -16,8 +16,18 @@ class RwaParams:
     deadlock_wait_s: float = bounded(1.0, 0.0, 600.0, low_open=True)
     #: A yielding vehicle may wait this far short of its own conflict zone (m) [rowsim].
     zone_margin_m: float = bounded(0.5, 0.0, 20.0, low_open=True)
+    #: A reply that matters (an intention, an assignment, a request's answer) not in after this
+    #: long is asked for again, marked as a retransmission (s) [rowsim; issue 14]. Over an ideal
+    #: channel every answer is in two ticks after its question, so it never fires there.
+    reply_timeout_s: float = bounded(0.4, 0.0, 60.0, low_open=True)
+    #: The second of a pair whose first has left its conflict zone (by sensing) and whose
+    #: ``release`` has not come after this long takes the pair as released (s) [rowsim; issue 14].
+    release_timeout_s: float = bounded(0.3, 0.0, 60.0, low_open=True)
 
     def validate(self, model: ModelParams) -> RwaParams:
         """Itself, checked (``model``: the parameters it is used with); :class:`ConfigError` if out of range."""
         check_bounds(self, "rwa_")
+        if min(self.reply_timeout_s, self.release_timeout_s) < 3 * model.dt_s - 1e-9:
+            # an answer takes two ticks over the ideal channel: a shorter time-out would fire there
+            raise ConfigError("rwa_reply_timeout_s and rwa_release_timeout_s must be at least three ticks")
         return self
