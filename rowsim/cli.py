@@ -1,7 +1,9 @@
 """``rowsim``: the command-line tool.
 
 Exit codes: 0 a safe run; 2 a bad argument; 3 the run finished but broke the safety invariant
-(SPEC §8) — its results are written and marked unsafe; 1 the run itself failed. ``rowsim sweep``
+(SPEC §8) — its results are written and marked unsafe; 4 the run finished but saw protocol
+violations (a message a process was not allowed to send: its results are written, marked, and not
+to be trusted); 1 the run itself failed. ``rowsim sweep``
 says the same of its runs (3 if any was unsafe, 1 if any failed; 130 when interrupted).
 """
 
@@ -19,6 +21,7 @@ from shared.model.params import ConfigError
 from shared.strategies import REGISTRY
 
 EXIT_UNSAFE = 3
+EXIT_VIOLATIONS = 4
 
 
 def _param_overrides(pairs: list[str]) -> dict:
@@ -69,6 +72,7 @@ def print_summary(s: dict, out_dir: Path, stream=sys.stdout) -> None:
         ("V2X per vehicle", f"{s['v2x_messages_per_vehicle']:.2f} messages, {s['v2x_bytes_per_vehicle']:.1f} bytes"),
         *((key.replace("_", " "), str(s[key])) for key in REGISTRY[s["strategy"]].counts),
         ("safety", "OK" if safe["safe"] else f"FAILED {safe['violations']}"),
+        *[("protocol violations", f"{n} — NOT TRUSTED") for n in [violations_of(s)] if n],
         *(
             [("reference: across lanes", f"{safe['cross_lane']} (expected: movements on bridges)")]
             if "cross_lane" in safe
@@ -119,6 +123,14 @@ def cmd_run(args: argparse.Namespace) -> int:
         finally:
             store.close()
     print_summary(summary, out_dir)
+    if violations_of(summary):
+        print(
+            f"rowsim run: PROTOCOL VIOLATIONS — {violations_of(summary)} message(s) the stack must not believe "
+            f"{summary['protocol_violations']['by_kind']}; first: {summary['protocol_violations']['first'][:3]}; "
+            "the results are not to be trusted",
+            file=sys.stderr,
+        )
+        return EXIT_VIOLATIONS
     if not summary["safe"]["safe"]:
         print(
             f"rowsim run: UNSAFE RUN — the safety invariant was broken: {summary['safe']['violations']}; "
@@ -128,6 +140,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         )
         return EXIT_UNSAFE
     return 0
+
+
+def violations_of(summary: dict) -> int:
+    """How many protocol violations a run's summary reports (none in a SUMO baseline's)."""
+    return summary.get("protocol_violations", {}).get("total", 0)
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:

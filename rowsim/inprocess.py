@@ -78,7 +78,9 @@ def run_inprocess(
     net.pump(handlers, done=done)
     bar.close()
     if not rec.done:
+        seen = rec.violations()
         raise RuntimeError(
             "the in-process run stopped before its end (a node is waiting for a message that never came)"
+            + (f"; the recorder saw {seen['total']} protocol violation(s) {seen['by_kind']}" if seen["total"] else "")
         )
     return rec.result()

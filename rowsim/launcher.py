@@ -192,6 +192,16 @@ def process_name(p: subprocess.Popen) -> str:
     return str(args[2]) if isinstance(args, (list, tuple)) and len(args) > 2 else str(args)
 
 
+def seen(rec: Recorder) -> str:
+    """The protocol violations the recorder saw, for a failed run's message ("" if none)."""
+    v = rec.violations()
+    return (
+        f"; the recorder saw {v['total']} protocol violation(s) {v['by_kind']}, first: {v['first'][:2]}"
+        if v["total"]
+        else ""
+    )
+
+
 def _record(
     bus,
     rec: Recorder,
@@ -235,13 +245,13 @@ def _record(
         fence()
         for p in vital:
             if p.poll() not in (None, 0):
-                raise RunFailed(f"service {process_name(p)} exited with code {p.returncode}")
+                raise RunFailed(f"service {process_name(p)} exited with code {p.returncode}{seen(rec)}")
         for hid, p in agents.items():  # the clock has the others take over its vehicles
             if p.poll() not in (None, 0) and hid not in reported:
                 reported.add(hid)
                 print(f"rowsim: agent process {hid} exited with code {p.returncode}", file=sys.stderr)
         if time.monotonic() - last_change > stall_timeout_s:
-            raise RunFailed(f"no tick completed for {stall_timeout_s:.0f} s (last: tick {rec.last_tick})")
+            raise RunFailed(f"no tick completed for {stall_timeout_s:.0f} s (last: tick {rec.last_tick}){seen(rec)}")
     bar.close()
     # V2X messages of the last tick may still be on their way (no order across publishers)
     deadline = time.monotonic() + 5.0

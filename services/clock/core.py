@@ -36,6 +36,7 @@ from shared.config import RunConfig
 from shared.model.demand import Arrival, generate
 from shared.model.geometry import World
 from shared.model.point_queue import PointQueues
+from shared.protocol.acceptance import Acceptance
 from shared.protocol.messages import (
     ArrivalInfo,
     Checkpoint,
@@ -50,6 +51,7 @@ from shared.protocol.messages import (
 )
 from shared.protocol.topics import MANAGER_HOST, Topics
 from shared.strategies import REGISTRY
+from shared.strategies.base import MANAGER_ID
 
 log = logging.getLogger("rowsim.clock")
 
@@ -116,6 +118,8 @@ class ClockCore:
         self.takeovers = 0
         self.done = False
         self.malformed = 0
+        #: the acceptance rules (it knows the current tick: a frame of a later one is a violation)
+        self.accept = Acceptance(self.topics, log, MANAGER_ID, future_ticks=0)
 
     def start(self) -> None:
         self.bus.subscribe(self.topics.frames)
@@ -138,22 +142,26 @@ class ClockCore:
             return
         if self.tick is None or self.done:
             return
+        seen = self.accept.violations.total
+        for m, _ in self.accept.admit(d.topic, msg, d.payload):  # what the acceptance rules let through
+            self._take(m)
+        if self._complete():
+            self._finish_tick()
+        if self.accept.violations.total > seen:
+            self.done = True
+            raise RunAborted(f"{self.accept.violations.describe()}: the run's results cannot be trusted")
+
+    def _take(self, msg) -> None:
+        assert self.tick is not None  # only asked once the first tick is out
         if isinstance(msg, Frame):
-            if msg.tick != self.tick.tick or msg.host not in self.holder:
-                if msg.tick > self.tick.tick or (msg.host not in self.tick.hosts and msg.host not in self.failed):
-                    log.warning("ignored a frame of tick %d from %s", msg.tick, msg.host)
-                else:
-                    log.info("ignored a late frame of tick %d from %s", msg.tick, msg.host)
+            if msg.tick != self.tick.tick:
+                log.info("ignored a late frame of tick %d from %s", msg.tick, msg.host)
                 return
             self.frames.setdefault(msg.host, msg)  # a redone frame is the same frame
         elif isinstance(msg, Checkpoint):
             if msg.tick != self.tick.tick or self.holder.get(msg.host) != msg.sender:
                 return  # of a failed process, or of a part since handed to another
             self.ckpts[msg.host] = msg
-        else:
-            return
-        if self._complete():
-            self._finish_tick()
 
     def _liveliness(self, d: Liveliness) -> None:
         """An agent process appeared (the run starts once enough have) or vanished (it failed)."""
@@ -239,6 +247,7 @@ class ClockCore:
             self._arm(part)
             self.takeovers += 1
             log.warning("tick %d: %s takes over the part of %s", k, adopter, part)
+            self.accept.adopt(k, part, adopter)
             self.bus.publish(self.topics.takeover, encode(Takeover(k, part, host, adopter, self.base.get(part, ()))))
 
     def _arm(self, part: str) -> None:
@@ -258,6 +267,8 @@ class ClockCore:
             self.base = {h: tuple(b) for h, b in base.items()}
         cfg = self.config
         k = tick.tick
+        self.accept.close(k)
+        self.accept.forget_before(k)
         if k >= cfg.n_demand_ticks and ((not records and self.queues.empty) or k >= cfg.n_max_ticks):
             drained = not records and self.queues.empty
             self.done = True
@@ -288,4 +299,6 @@ class ClockCore:
         self.frames, self.ckpts, self.deadline = {}, {}, {}
         for h in hosts:
             self._arm(h)
-        self.bus.publish(self.topics.tick, encode(self.tick))
+        payload = encode(self.tick)
+        self.accept.sent_tick(self.tick, payload)
+        self.bus.publish(self.topics.tick, payload)

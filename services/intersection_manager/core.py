@@ -25,9 +25,11 @@ from shared.bus import Bus, Delivery
 from shared.config import RunConfig
 from shared.model.geometry import World
 from shared.model.records import V2X_DROPPED, VehicleEvent
+from shared.protocol.acceptance import Acceptance
 from shared.protocol.bodies import decode_body
 from shared.protocol.fields import MessageError
 from shared.protocol.messages import V2X, Checkpoint, End, Frame, Tick, decode_or_log, encode
+from shared.protocol.messages import Message as WireMessage
 from shared.protocol.sequence import InSequence
 from shared.protocol.statecodec import pack_states
 from shared.protocol.topics import MANAGER_HOST, Topics
@@ -69,9 +71,11 @@ class ManagerNode:
         self.done = False
         self.malformed = 0
         self.dropped = 0
+        self.accept = Acceptance(self.topics, log, MANAGER_ID)
 
     def start(self) -> None:
-        for prefix in (self.topics.tick, self.topics.end, self.topics.frames, self.topics.v2x):
+        # takeovers only for the acceptance rules: an adopter publishes its adopted part's messages
+        for prefix in (self.topics.tick, self.topics.end, self.topics.frames, self.topics.v2x, self.topics.takeover):
             self.bus.subscribe(prefix)
         self.bus.declare_alive(self.topics.alive_of(MANAGER_HOST))
 
@@ -82,6 +86,14 @@ class ManagerNode:
         if msg is None:
             self.malformed += 1
             return
+        for m, _ in self.accept.admit(d.topic, msg, d.payload):  # what the acceptance rules let through
+            if isinstance(m, End):
+                self.done = True
+                return
+            self._take(m)
+        self._advance()
+
+    def _take(self, msg: WireMessage) -> None:
         keep_from = self.next_tick - 1
         if isinstance(msg, Tick):
             if msg.tick >= self.next_tick:
@@ -93,12 +105,10 @@ class ManagerNode:
             if msg.tick >= keep_from and self.v2x_counted[msg.tick].add(msg.sender, msg.seq):
                 if MANAGER_ID in msg.receivers:
                     self.inbox[msg.tick][(msg.sender, msg.seq)] = msg
-        elif isinstance(msg, End):
-            self.done = True
-            return
-        self._advance()
 
     def _ready(self, tick: Tick) -> bool:
+        if tick.tick - 1 in self.accept.contradicted or tick.tick in self.accept.contradicted:
+            return False  # which copy is true cannot be told: never serve on it (the run fails)
         frames = self.frames.get(tick.tick - 1, set())
         v2x = self.v2x_counted.get(tick.tick - 1)
         return (
@@ -122,6 +132,8 @@ class ManagerNode:
             self.listed = tick.hosts
             for table in (self.frames, self.v2x_counted, self.inbox):
                 table.pop(tick.tick - 1, None)
+            self.accept.close(tick.tick - 1)
+            self.accept.forget_before(tick.tick - 1)
             self.next_tick += 1
 
     def _read(self, k: int) -> tuple[list[Message], list[VehicleEvent]]:
@@ -150,7 +162,7 @@ class ManagerNode:
             if self.silent_to.intersection(out.receivers):
                 continue
             m = V2X(out.kind, k, MANAGER_ID, out.receivers, seq, out.body.to_wire())
-            self.bus.publish(self.topics.v2x_of(m.kind, MANAGER_ID), encode(m))
+            self.bus.publish(self.topics.v2x_of(MANAGER_HOST, m.kind, MANAGER_ID), encode(m))
             seq += 1
         frame = Frame(k, MANAGER_HOST, (), tuple(events), seq)
         self.bus.publish(self.topics.frame(MANAGER_HOST), encode(frame))

@@ -27,11 +27,13 @@ from shared.config import RunConfig
 from shared.model.geometry import World
 from shared.model.perception import Perception
 from shared.model.records import VehicleEvent, VehicleRecord
-from shared.protocol.messages import V2X, Checkpoint, End, Frame, Takeover, Tick, decode_or_log, encode
+from shared.protocol.acceptance import Acceptance, Violations
+from shared.protocol.messages import V2X, Checkpoint, End, Frame, Message, Takeover, Tick, decode_or_log, encode
 from shared.protocol.sequence import InSequence
 from shared.protocol.statecodec import StateError, pack_states, unpack_states
 from shared.protocol.topics import MANAGER_HOST, Topics
 from shared.strategies import REGISTRY, make_strategy
+from shared.strategies.base import MANAGER_ID
 
 from .agent import DecodeCache, VehicleAgent
 
@@ -66,6 +68,12 @@ class AgentHost:
         self.done = False
         self.removed = False  # declared failed by the clock: its output no longer counts
         self.malformed = 0
+        self.accept = Acceptance(self.topics, log, MANAGER_ID)
+
+    @property
+    def violations(self) -> Violations:
+        """The protocol violations this process saw (never acted upon)."""
+        return self.accept.violations
 
     def start(self) -> None:
         for prefix in (self.topics.tick, self.topics.end, self.topics.frames, self.topics.v2x, self.topics.takeover):
@@ -79,6 +87,13 @@ class AgentHost:
         if msg is None:
             self.malformed += 1
             return
+        for m, _ in self.accept.admit(d.topic, msg, d.payload):  # what the acceptance rules let through
+            if self._take(m):
+                return
+        self._advance()
+
+    def _take(self, msg: Message) -> bool:
+        """Keep an accepted message; True if the process is done with the run."""
         keep_from = self.next_tick - 2  # tick k-1 is kept until tick k+1, in case k must be redone
         if isinstance(msg, Tick):
             if msg.tick >= self.next_tick:
@@ -92,13 +107,13 @@ class AgentHost:
         elif isinstance(msg, Takeover):
             if msg.failed == self.host_id:
                 self._stop(f"declared failed at tick {msg.tick}")
-                return
+                return True
             if msg.adopter == self.host_id and msg.tick >= self.next_tick - 1:
                 self.takeovers[msg.tick].append(msg)
         elif isinstance(msg, End):
             self.done = True
-            return
-        self._advance()
+            return True
+        return False
 
     def _stop(self, why: str) -> None:
         log.error("agent process %s leaves the run: %s", self.host_id, why)
@@ -107,6 +122,8 @@ class AgentHost:
 
     def _ready(self, tick: Tick) -> bool:
         prev = tick.tick - 1
+        if prev in self.accept.contradicted or tick.tick in self.accept.contradicted:
+            return False  # which copy is true cannot be told: never step on it (the run fails)
         listed = self.stepped[prev].hosts if prev in self.stepped else ()
         frames = self.frames.get(prev, {})
         v2x = self.v2x_counted.get(prev)
@@ -130,6 +147,8 @@ class AgentHost:
                 self.frames.pop(tick.tick - 2, None)
                 self.v2x.pop(tick.tick - 2, None)
                 self.v2x_counted.pop(tick.tick - 2, None)
+                self.accept.close(tick.tick - 1)
+                self.accept.forget_before(tick.tick - 2)
                 self.next_tick += 1
                 continue
             # a takeover of tick k is redone once this process has stepped k itself
@@ -206,10 +225,10 @@ class AgentHost:
                 records.append(agent.record())
         records.sort(key=lambda r: r.vehicle_id)
         for m in outbox:
-            self.bus.publish(self.topics.v2x_of(m.kind, m.sender), encode(m))
+            self.bus.publish(self.topics.v2x_of(self.host_id, m.kind, m.sender), encode(m))
         self.bus.publish(
-            self.topics.frame(identity), encode(Frame(k, identity, tuple(records), tuple(events), len(outbox)))
+            self.topics.frame(self.host_id), encode(Frame(k, identity, tuple(records), tuple(events), len(outbox)))
         )
         if self.checkpoints:
             blob = pack_states(agents[vid].state() for vid in sorted(agents))
-            self.bus.publish(self.topics.checkpoint(identity), encode(Checkpoint(k, identity, self.host_id, blob)))
+            self.bus.publish(self.topics.checkpoint(self.host_id), encode(Checkpoint(k, identity, self.host_id, blob)))

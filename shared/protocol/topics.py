@@ -1,9 +1,12 @@
 """The key layout of a run on the bus: one place that builds keys and reads them back.
 
 Every key of run ``R`` is ``ROOT/R/<channel>[/<rest>]``; channels: ``info``, ``tick``, ``end``
-(control), ``frame/<process>`` (sensing), ``v2x/<kind>/<sender>``, ``ckpt/<process>`` and
-``takeover`` (recovery), ``alive/<process>`` (liveliness). Subscribing to :data:`ROOT` sees every
-run; :func:`parse` reads a key back.
+(control, the clock's), ``frame/<process>`` (sensing), ``v2x/<process>/<kind>/<sender>``,
+``ckpt/<process>`` and ``takeover`` (recovery), ``alive/<process>`` (liveliness). Every key a
+process writes names that process (its Zenoh user, so that the router's access control can make
+keys unforgeable): an adopter redoing a failed process's part publishes under its own keys, the
+payload saying whose part it is (:mod:`shared.protocol.acceptance`). Subscribing to :data:`ROOT`
+sees every run; :func:`parse` reads a key back.
 """
 
 from __future__ import annotations
@@ -26,6 +29,11 @@ class Key(NamedTuple):
     run_id: str
     channel: str
     rest: str  # "" when the key ends at the channel
+
+    @property
+    def publisher(self) -> str:
+        """The process a frame, V2X, checkpoint or liveliness key names ("" on a control key)."""
+        return self.rest.split("/", 1)[0] if self.channel in (FRAME, V2X, CKPT, ALIVE) else ""
 
 
 def parse(topic: str) -> Key | None:
@@ -56,8 +64,9 @@ class Topics:
     def frame(self, host: str) -> str:
         return f"{self.frames}/{host}"
 
-    def v2x_of(self, kind: str, sender: int) -> str:
-        return f"{self.v2x}/{kind}/{sender}"
+    def v2x_of(self, publisher: str, kind: str, sender: int) -> str:
+        """The key of a V2X message of vehicle ``sender``, published by the process ``publisher``."""
+        return f"{self.v2x}/{publisher}/{kind}/{sender}"
 
     def checkpoint(self, host: str) -> str:
         return f"{self.checkpoints}/{host}"

@@ -53,6 +53,9 @@ def build_summary(rec: RunResult, wall_s: float | None = None, transport: str = 
         **traffic,
         "end_s": round(end_s, 6),
         "safe": rec.safety,
+        # what that verdict was computed from; a run with protocol violations is not to be trusted
+        "safety_basis": rec.safety_basis,
+        "protocol_violations": rec.protocol_violations,
         # a reference run (the overpass floor) is never unsafe for what its bridges let through
         "reference": REGISTRY[cfg.strategy].reference,
         # each strategy's counted junction-entry notes (every summary has every strategy's keys)

@@ -29,6 +29,7 @@ from shared.bus import Delivery, Liveliness
 from shared.config import RunConfig
 from shared.model.geometry import World
 from shared.model.records import V2X_DROPPED, VehicleRecord
+from shared.protocol.acceptance import Acceptance
 from shared.protocol.messages import V2X, End, Frame, RunInfo, Takeover, Tick, decode_or_log
 from shared.protocol.sequence import InSequence
 from shared.protocol.topics import Topics
@@ -36,6 +37,7 @@ from shared.results.metrics import VehicleRow
 from shared.results.result import Count, RunProgress, RunResult, TraceRow, V2XRow
 from shared.results.safety import SafetyChecker
 from shared.strategies import REGISTRY
+from shared.strategies.base import MANAGER_ID
 
 log = logging.getLogger("rowsim.recorder")
 packb = msgpack.Packer(use_bin_type=True).pack
@@ -77,6 +79,8 @@ class Recorder:
         self.v2x_duplicates = 0
         self.takeovers: list[Takeover] = []
         self._ckpt_prefix = self.topics.checkpoints + "/"
+        self.accept = Acceptance(self.topics, log, MANAGER_ID)
+        self.frames_of: set[str] = set()  # the processes whose frames the safety checker was fed
 
     def result(self) -> RunResult:
         """What the run produced so far, as a value (copies: recording on does not change it)."""
@@ -98,7 +102,25 @@ class Recorder:
             failed_hosts=tuple(self.failed_hosts),
             trace=tuple(self.trace) if self.keep_trace else None,
             v2x_log=tuple(self.v2x_log) if self.keep_v2x else None,
+            protocol_violations=self.violations(),
+            safety_basis=self.safety_basis(),
         )
+
+    def violations(self) -> dict:
+        """The protocol violations seen (``shared.protocol.acceptance``): total, by kind, the first
+        few; once the run is over, what is still held and was never accepted counts too."""
+        return self.accept.violations.to_dict(self.accept.held_reasons() if self.done else None)
+
+    def safety_basis(self) -> dict:
+        """What the safety verdict was computed from: whose frames, how many ticks, and whether
+        any protocol violation makes it untrustworthy."""
+        total = self.violations()["total"]
+        return {
+            "frames_of": sorted(self.frames_of),
+            "ticks": self.safety.ticks_checked,
+            "protocol_violations": total,
+            "trusted": total == 0,
+        }
 
     def progress(self) -> RunProgress:
         """The figures of a progress line, without copying anything."""
@@ -130,11 +152,17 @@ class Recorder:
         if msg is None:
             self.malformed += 1
             return
-        size = len(d.payload)
+        for m, payload in self.accept.admit(d.topic, msg, d.payload):  # what the acceptance rules let through
+            self._take(m, len(payload))
+        self._advance()
+        # V2X messages of an open tick t are judged by the frames of t-1: keep those
+        self.accept.forget_before(min(self._v2x_expected, default=self.last_tick + 1) - 1)
+
+    def _take(self, msg, size: int) -> None:
+        """Keep an accepted message of ``size`` bytes on the wire."""
         if isinstance(msg, V2X):
             self._count_v2x(msg, size)
-            return
-        if isinstance(msg, Tick):
+        elif isinstance(msg, Tick):
             self.transport["tick"].add(size)
             self._ticks.setdefault(msg.tick, msg)
         elif isinstance(msg, Frame):
@@ -148,7 +176,6 @@ class Recorder:
             self.end = msg
         elif isinstance(msg, RunInfo):
             self.transport["info"].add(size)
-        self._advance()
 
     def _count_v2x(self, msg: V2X, size: int) -> None:
         k = msg.tick
@@ -171,6 +198,7 @@ class Recorder:
         seen = self._v2x_seen.get(k)
         if k in self._v2x_expected and (seen.count if seen is not None else 0) >= self._v2x_expected[k]:
             self._v2x_closed.add(k)
+            self.accept.close(k)
             self._v2x_seen.pop(k, None)
             del self._v2x_expected[k]
 
@@ -225,6 +253,7 @@ class Recorder:
         self._v2x_expected[tick.tick] = sum(frame.v2x_sent for frame, _ in frames)
         self._close_v2x(tick.tick)
         for frame, size in frames:
+            self.frames_of.add(frame.host)
             self.transport["frame"].add(size)
             self.sensing.messages += len(frame.records)
             self.sensing.bytes += sum(len(packb(r)) for r in frame.records)

@@ -10,12 +10,17 @@ recorder goes on without changing it.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 from shared.config import RunConfig
 from shared.protocol.messages import End
 from shared.results.metrics import VehicleRow
+
+
+def no_violations() -> dict:
+    """The protocol violations of a run that had none (or none that can be seen: SUMO's)."""
+    return {"total": 0, "by_kind": {}, "first": []}
 
 
 @dataclass
@@ -88,6 +93,10 @@ class RunResult:
     failed_hosts: tuple[str, ...]  # agent processes the clock declared failed, in order
     trace: tuple[TraceRow, ...] | None  # every vehicle's state at every tick; None unless kept
     v2x_log: tuple[V2XRow, ...] | None = None  # every V2X message counted, in arrival order; None unless kept
+    #: protocol violations the recorder saw (shared.protocol.acceptance): total, by_kind, first
+    protocol_violations: dict = field(default_factory=no_violations)
+    #: what the safety verdict was computed from: frames_of (processes), ticks, protocol_violations, trusted
+    safety_basis: dict = field(default_factory=dict)
 
     @property
     def done(self) -> bool:

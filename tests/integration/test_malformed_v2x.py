@@ -148,7 +148,7 @@ class Attacker:
             sender = MADE_UP + i if made_up or i % 2 else real[i % len(real)]
             self.seq += 1
             forged = V2X(kind, tick + LEAD, sender, (receiver,), self.seq, body)
-            self.bus.publish(self.topics.v2x_of(kind, sender), encode(forged))
+            self.bus.publish(self.topics.v2x_of("agent-0", kind, sender), encode(forged))
             self.sent[kind] += 1
 
 

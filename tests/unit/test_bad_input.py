@@ -35,7 +35,7 @@ def test_garbage_on_every_channel_changes_nothing():
     channels = (
         topics.tick,
         topics.frame("agent-0"),
-        topics.v2x_of("intent_query", 1),
+        topics.v2x_of("agent-0", "intent_query", 1),
         topics.end,
         topics.checkpoint("agent-0"),
         topics.takeover,

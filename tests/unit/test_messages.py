@@ -99,7 +99,8 @@ def test_topics_parse_reads_back_every_key_it_builds():
     assert t.run_id == "run-1" and t.root == f"{topics.ROOT}/run-1"
     assert topics.parse(t.info) == ("run-1", topics.INFO, "")
     assert topics.parse(t.frame("agent-0")) == ("run-1", topics.FRAME, "agent-0")
-    assert topics.parse(t.v2x_of("plan", 7)) == topics.Key("run-1", topics.V2X, "plan/7")
+    assert topics.parse(t.v2x_of("agent-1", "plan", 7)) == topics.Key("run-1", topics.V2X, "agent-1/plan/7")
+    assert topics.parse(t.v2x_of("agent-1", "plan", 7)).publisher == "agent-1"
     assert topics.parse(t.alive_of("h")).channel == topics.ALIVE
     for other in ("rowsim", "rowsim/run-1", "other/run-1/tick", "rowsim//tick", "rowsim/run-1/", "test/alive/pub"):
         assert topics.parse(other) is None, other

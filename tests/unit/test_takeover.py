@@ -189,7 +189,8 @@ def test_takeover_of_a_takeover(reference, tmp_path):
     h.die_when("agent-1", 120)
     # agent-1's part (index 1) goes to sorted survivors [agent-0, agent-2][1 % 2] = agent-2, which
     # redoes it after its own step of 120 (its next tick is then 121) and dies publishing its frame
-    h.die_when("agent-2", 121, on_topic="/frame/agent-1")
+    # (under its own key: the first frame it publishes once its next tick is 121 is the redone one)
+    h.die_when("agent-2", 121, on_topic="/frame/agent-2")
     h.pump()
     assert h.clock.failed == ["agent-1", "agent-2"]
     out, summary = finish(h, tmp_path, "kill2")
