@@ -44,7 +44,7 @@ from shared.protocol.topics import V2X as V2X_CHANNEL
 CLOCK = "clock"
 #: Ticks beyond the last ``Tick`` seen from which a frame or V2X message may honestly arrive
 #: early (Zenoh gives no order across publishers); anything later is from the future.
-FUTURE_TICKS = 5
+FUTURE_TICKS = 20
 
 KEY_MISMATCH = "key_mismatch"  # the key's channel, publisher, kind or sender disagree with the payload
 UNAUTHORIZED = "unauthorized"  # a part of X published by a process neither X nor its adopter

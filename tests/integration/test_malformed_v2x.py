@@ -7,8 +7,10 @@ An attacker node watches the frames to learn who is on the road and, at a few ti
 forged ``V2X`` envelopes: one receiver each, a vehicle far enough from its exit to still be on the
 road when the message is read (the message carries a tick ``LEAD`` ticks ahead, so that it is in
 every host before the tick it belongs to is stepped, whatever the transport's timing), from a
-sender that is a real vehicle or a made-up one, with sequence numbers from 10 000 up so that no
-forged message takes the place of a real one kept by (sender, sequence).
+sender that is a real vehicle — published under the key of the process hosting it — or a made-up
+one, with sequence numbers from 10 000 up so that no forged message takes the place of a real one
+kept by (sender, sequence). A made-up sender is nobody's vehicle: its messages are never accepted
+(issue 17: protocol violations, counted); a real sender's reach their receivers, which drop them.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from rowsim.inprocess import run_inprocess
 from rowsim.launcher import run_distributed
 from shared.bus.zenoh_bus import ZenohBus, zenoh_config
 from shared.config import RunConfig
+from shared.protocol.acceptance import FUTURE_TICKS
 from shared.protocol.messages import V2X, Frame, Tick, decode, encode
 from shared.protocol.topics import Topics
 from shared.results.outputs import build_summary
@@ -32,7 +35,7 @@ from shared.strategies import REGISTRY
 
 pytestmark = [pytest.mark.integration]
 
-LEAD = 100  # ticks between the tick a forged message is sent at and the tick it claims
+LEAD = FUTURE_TICKS - 5  # ticks between the tick a forged message is sent at and the tick it claims
 FIRE_AT = (120, 220, 320, 420)  # ticks at which the attacker sends a batch
 MADE_UP = 900_000  # sender ids from here on are no vehicle's
 FAR_FROM_EXIT_M = 150.0  # s below this: still on the road LEAD ticks later (paths are >= 296 m)
@@ -118,7 +121,9 @@ class Attacker:
         self.todo = forgeries(strategy)
         self.batches = [self.todo[i :: len(FIRE_AT)] for i in range(len(FIRE_AT))]
         self.frames: dict[int, dict[int, float]] = {}  # tick -> vehicle -> s, as the frames say
-        self.sent: Counter[str] = Counter()
+        self.host_of: dict[int, str] = {}  # vehicle -> the process whose frame last had it
+        self.sent: Counter[str] = Counter()  # by kind, from real senders (their receivers drop them)
+        self.unhosted = 0  # sent from made-up senders (never accepted)
         self.seq = 10_000
         bus.subscribe(self.topics.tick)
         bus.subscribe(self.topics.frames)
@@ -129,6 +134,7 @@ class Attacker:
         msg = decode(d.payload)
         if isinstance(msg, Frame):
             self.frames.setdefault(msg.tick, {}).update({r.vehicle_id: r.s_m for r in msg.records})
+            self.host_of.update({r.vehicle_id: msg.host for r in msg.records})
         elif isinstance(msg, Tick):
             if msg.tick in FIRE_AT:
                 self.fire(msg.tick, self.batches[FIRE_AT.index(msg.tick)])
@@ -144,12 +150,16 @@ class Attacker:
         assert len(targets) >= 2, f"nobody to forge messages to at tick {tick}"
         for i, (kind, body, made_up) in enumerate(batch):
             receiver = targets[i % len(targets)]
-            real = [v for v, _ in on_road if v != receiver]
+            real = [v for v in targets if v != receiver]  # on the road LEAD ticks later too
             sender = MADE_UP + i if made_up or i % 2 else real[i % len(real)]
             self.seq += 1
             forged = V2X(kind, tick + LEAD, sender, (receiver,), self.seq, body)
-            self.bus.publish(self.topics.v2x_of("agent-0", kind, sender), encode(forged))
-            self.sent[kind] += 1
+            publisher = self.host_of.get(sender, "agent-0")
+            self.bus.publish(self.topics.v2x_of(publisher, kind, sender), encode(forged))
+            if sender >= MADE_UP:
+                self.unhosted += 1
+            else:
+                self.sent[kind] += 1
 
 
 def vehicles(rec) -> list[tuple]:
@@ -161,15 +171,18 @@ def vehicles(rec) -> list[tuple]:
 
 def assert_dropped_and_nothing_else(rec, attacker: Attacker, clean) -> dict:
     summary = build_summary(rec, wall_s=0.0, transport="test")
-    assert sum(attacker.sent.values()) == len(attacker.todo)
+    assert sum(attacker.sent.values()) + attacker.unhosted == len(attacker.todo)
+    assert attacker.unhosted > 0 and attacker.sent
     assert summary["v2x_dropped"] == dict(sorted(attacker.sent.items()))
-    assert summary["v2x_dropped_total"] == len(attacker.todo)
-    assert summary["safe"]["safe"], summary["safe"]  # what decides `rowsim run`'s exit code: 0
+    assert summary["v2x_dropped_total"] == sum(attacker.sent.values())
+    # a made-up sender's messages are never accepted: protocol violations (`rowsim run` exits 4)
+    assert summary["protocol_violations"]["by_kind"] == {"unhosted_sender": attacker.unhosted}
+    assert summary["safe"]["safe"], summary["safe"]
     assert vehicles(rec) == vehicles(clean)  # a dropped message changes nothing
     clean_summary = build_summary(clean, wall_s=0.0, transport="test")
     assert clean_summary["v2x_dropped_total"] == 0
-    # forged messages did cross the bus: counted as V2X, and not reported by any frame
-    assert summary["checks"]["v2x_observed"] == clean_summary["checks"]["v2x_observed"] + len(attacker.todo)
+    # forged messages of real senders did cross the bus: counted as V2X, and not reported by any frame
+    assert summary["checks"]["v2x_observed"] == clean_summary["checks"]["v2x_observed"] + sum(attacker.sent.values())
     assert summary["checks"]["v2x_reported"] == clean_summary["checks"]["v2x_reported"]
     return summary
 

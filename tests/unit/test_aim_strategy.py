@@ -13,7 +13,7 @@ from shared.model import kinematics as kin
 from shared.model.demand import Arrival
 from shared.model.perception import Perception
 from shared.model.records import VehicleRecord
-from shared.protocol.messages import V2X, Tick, decode, encode
+from shared.protocol.messages import V2X, Frame, Tick, decode, encode
 from shared.protocol.topics import Topics
 from shared.results.outputs import build_summary
 from shared.strategies import REGISTRY, make_strategy
@@ -213,15 +213,22 @@ def test_malformed_requests_to_the_manager_are_dropped_and_counted():
     ]
 
     def attacker(bus):
+        # from a real vehicle, under the key of its process (a made-up sender is never accepted:
+        # tests/integration/test_forged_frames.py), ten ticks ahead: in before the manager serves it
         topics = Topics("local")
         bus.subscribe(topics.tick)
+        bus.subscribe(topics.frames)
+        last: list = []
 
         def handle(d):
             msg = decode(d.payload)
+            if isinstance(msg, Frame) and msg.records:
+                last[:] = msg.records
             if isinstance(msg, Tick) and msg.tick == 30:
+                sender = min(last, key=lambda r: r.s_m).vehicle_id  # on the road ten ticks later
                 for seq, (kind, body) in enumerate(forged, start=10_000):
-                    m = V2X(kind, 130, 900_000, (MANAGER_ID,), seq, body)
-                    bus.publish(topics.v2x_of(kind, 900_000), encode(m))
+                    m = V2X(kind, 40, sender, (MANAGER_ID,), seq, body)
+                    bus.publish(topics.v2x_of("agent-0", kind, sender), encode(m))
 
         return handle
 
