@@ -22,6 +22,11 @@ liveliness too before tick 1, lists it in every tick after the agent processes (
 waits for its frame and its V2X messages), and waits for its frame and (empty) checkpoint like
 any part's. It never assigns it vehicles and never hands it to a takeover: if its token vanishes,
 or it alone is late past ``host_timeout_s``, the run fails (:class:`RunAborted`).
+
+What it believes (issue 17): frames and checkpoints pass the acceptance rules of
+:mod:`shared.protocol.acceptance` (a part only from its process or the adopter the clock named; no
+frame of a tick it has not sent; no second, different frame of a part). It knows the lockstep
+itself, so any protocol violation it sees fails the run at once (:class:`RunAborted` naming it).
 """
 
 from __future__ import annotations

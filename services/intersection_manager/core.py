@@ -12,7 +12,9 @@ how many V2X messages it sent — so that the clock's, the agents' and the recor
 count its messages like any process's. Then, when the run keeps checkpoints, an empty
 ``Checkpoint k`` (the clock waits for one from every part; the manager's state is never taken
 over: its failure fails the run). Bad input never stops it: a malformed payload is counted
-(``malformed``), a body that does not decode is a counted drop.
+(``malformed``), a body that does not decode is a counted drop. What it receives passes the
+acceptance rules of :mod:`shared.protocol.acceptance` first (issue 17); on a contradicted tick it
+does not serve.
 """
 
 from __future__ import annotations

@@ -15,6 +15,15 @@ messages are kept by (sender, sequence): a redone message replaces nothing and c
 barrier counts a sender's messages only in sequence (:mod:`shared.protocol.sequence`), so that a
 message no frame reported cannot stand in for one still on its way. A
 process that learns it has been declared failed (a tick without it, or a takeover of it) stops.
+
+What it believes (issue 17): everything it receives goes through the acceptance rules of
+:mod:`shared.protocol.acceptance` first — a part of a process only from that process or its
+adopter, V2X messages only from vehicles their publisher hosts, ticks in turn — so the barrier
+counts only accepted messages. It publishes under its own keys (``frame/<it>``,
+``v2x/<it>/<kind>/<sender>``, ``ckpt/<it>``), a redone part too (the payload says whose part it
+is). A protocol violation is counted (``violations``) and never acted upon; on a tick with two
+different frames of one part, or two different ``Tick`` messages, it does not step (which copy
+is true cannot be told; the clock fails the run).
 """
 
 from __future__ import annotations

@@ -15,6 +15,12 @@ and frames arrive twice, identical: a V2X message is counted once per (tick, sen
 :mod:`shared.protocol.sequence`), and a tick's frames are the first one of each process its
 ``Tick`` lists. Checkpoints are simulation control for the clock; the recorder does not
 subscribe to them.
+
+Everything it counts has passed the acceptance rules of :mod:`shared.protocol.acceptance` (issue
+17): a forged message is never counted nor fed to the safety checker; it is a protocol violation,
+counted by kind (``RunResult.protocol_violations``), and ``RunResult.safety_basis`` says what the
+safety verdict was computed from (whose frames, how many ticks) and whether any violation makes it
+untrustworthy.
 """
 
 from __future__ import annotations

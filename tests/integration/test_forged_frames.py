@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable
+from typing import Any
 
 import pytest
 
@@ -38,7 +39,7 @@ from shared.strategies.mcts.bodies import PlanBody, Slot
 
 pytestmark = [pytest.mark.integration]
 
-CFG = dict(rate_veh_per_lane_h=500, duration_s=30, seed=5, max_drain_s=30, agents=2)
+CFG: dict[str, Any] = dict(rate_veh_per_lane_h=500, duration_s=30, seed=5, max_drain_s=30, agents=2)
 FIRE_AT = 80  # the tick at whose Tick the forger strikes (vehicles are on the road by then)
 MADE_UP = 900_000  # sender ids from here on are no vehicle's
 RUN = "forged"
