@@ -295,3 +295,31 @@ def test_release_spam_over_zenoh_is_not_believed(router):
     violations = summary["protocol_violations"]  # what reached the recorder before it forgot the tick
     assert set(violations["by_kind"]) == {"unhosted_sender"} and 0 < violations["total"] <= SPAM, violations
     assert summary["safety_basis"]["trusted"] is False
+
+
+def test_rowsim_run_with_a_violation_exits_4_naming_it(tmp_path, monkeypatch, capsys):
+    """``rowsim run`` (in-process) with the forged ``Tick k+3`` injected: the results are written,
+    summary.json reports the violation, and the command fails loudly, as an unsafe run does."""
+    import json
+
+    import rowsim.inprocess
+    from rowsim.cli import EXIT_VIOLATIONS, main
+
+    real = rowsim.inprocess.run_inprocess
+
+    def with_forger(config, **kw):
+        def node(bus):
+            return Forger(bus, tick_k_plus_3_listing_one_host, kw["run_id"]).handle
+
+        return real(config, nodes=[node], **kw)
+
+    monkeypatch.setattr(rowsim.inprocess, "run_inprocess", with_forger)
+    out = tmp_path / "run"
+    args = ["--strategy", "rss", "--rate", "500", "--duration", "30", "--seed", "5", "--agents", "2"]
+    code = main(["run", "--out", str(out), "--transport", "inprocess", "--max-drain", "30", "--quiet", *args])
+    assert code == EXIT_VIOLATIONS == 4
+    err = capsys.readouterr().err
+    assert "PROTOCOL VIOLATIONS" in err and "tick_out_of_turn" in err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["protocol_violations"]["by_kind"] == {"tick_out_of_turn": 1}
+    assert summary["safety_basis"]["trusted"] is False and summary["safe"]["safe"]
