@@ -43,8 +43,13 @@ from shared.protocol.topics import V2X as V2X_CHANNEL
 #: The name the control channels' publisher goes by (its Zenoh user, see docs/architecture.md).
 CLOCK = "clock"
 #: Ticks beyond the last ``Tick`` seen from which a frame or V2X message may honestly arrive
-#: early (Zenoh gives no order across publishers); anything later is from the future.
+#: early at a process of the lockstep (Zenoh gives no order across publishers, but the clock
+#: cannot get a tick ahead of a process that has not sent its frame: one tick is the most);
+#: anything later is from the future.
 FUTURE_TICKS = 20
+#: The same for a passive watcher (the recorder), which the lockstep does not wait for: over Zenoh
+#: its ``Tick`` messages were seen 21 ticks behind the frames (a 120 s run, 2 busy cores).
+WATCHER_FUTURE_TICKS = 1_000
 
 KEY_MISMATCH = "key_mismatch"  # the key's channel, publisher, kind or sender disagree with the payload
 UNAUTHORIZED = "unauthorized"  # a part of X published by a process neither X nor its adopter
@@ -55,6 +60,7 @@ CONTRADICTING_V2X = "contradicting_v2x"  # a second, different message of one (t
 TICK_OUT_OF_TURN = "tick_out_of_turn"  # a Tick that is not the next one
 CONTRADICTING_TICK = "contradicting_tick"  # a second, different Tick of a number
 FUTURE_TICK = "future_tick"  # a frame or V2X message of a tick far beyond the last Tick
+HELD_OVERFLOW = "held_overflow"  # more messages waiting to be judged than MAX_HELD (a flood)
 LATE = "late"  # a new frame or V2X message of a tick its node has closed (more than was reported)
 
 _CHANNEL_TYPES: dict[str, type] = {
@@ -66,6 +72,9 @@ _CHANNEL_TYPES: dict[str, type] = {
     V2X_CHANNEL: V2X,
     CKPT: Checkpoint,
 }
+#: Messages a node holds at most while they wait to be judged (an honest run holds a few, briefly:
+#: those that arrive before the Tick, frame or Takeover that decides them); beyond, a violation.
+MAX_HELD = 100_000
 _LOGGED_PER_KIND = 10  # violations logged in full per kind; then one in every 1000
 
 
@@ -136,6 +145,7 @@ class Acceptance:
         self._v2x: dict[int, dict[tuple[int, int], bytes]] = defaultdict(dict)
         self._held: dict[int, _Held] = defaultdict(_Held)
         self._closed: set[int] = set()
+        self._n_held = 0
 
     # --- what arrives -------------------------------------------------------------------------
     def admit(self, topic: str, msg: Message, payload: bytes) -> list[tuple[Message, bytes]]:
@@ -231,7 +241,7 @@ class Acceptance:
             self.violations.add(UNLISTED_FRAME, f"a frame of {m.host} for tick {t}, which does not list it")
             return []
         if tick is None or not self._may_publish(publisher, t, m.host):
-            self._held[t].frames.append((publisher, m, payload))  # the Tick or the Takeover may still come
+            self._hold(publisher, m, payload)  # the Tick or the Takeover may still come
             return []
         have = self._frames[t].get(m.host)
         if have is not None:
@@ -281,7 +291,7 @@ class Acceptance:
     def _v2x_msg(self, publisher: str, m: V2X, payload: bytes) -> list[tuple[Message, bytes]]:
         t = m.tick
         if not self._hosts(publisher, t, m.sender):
-            self._held[t].v2x.append((publisher, m, payload))  # the frames or the Takeover may still come
+            self._hold(publisher, m, payload)  # the frames or the Takeover may still come
             return []
         key = (m.sender, m.seq)
         have = self._v2x[t].get(key)
@@ -307,6 +317,7 @@ class Acceptance:
             return []
         frames, v2x = held.frames, held.v2x
         held.frames, held.v2x = [], []
+        self._n_held -= len(frames) + len(v2x)
         out: list[tuple[Message, bytes]] = []
         for publisher, f, payload in frames:
             out += self._frame(publisher, f, payload)
@@ -315,6 +326,19 @@ class Acceptance:
         if not held.frames and not held.v2x:
             self._held.pop(t, None)
         return out
+
+    def _hold(self, publisher: str, m: Frame | V2X, payload: bytes) -> None:
+        if self._n_held >= MAX_HELD:
+            self.violations.add(
+                HELD_OVERFLOW, f"{MAX_HELD} messages already wait to be judged; dropped one of tick {m.tick}"
+            )
+            return
+        self._n_held += 1
+        held = self._held[m.tick]
+        if isinstance(m, Frame):
+            held.frames.append((publisher, m, payload))
+        else:
+            held.v2x.append((publisher, m, payload))
 
     def _reason(self, publisher: str, m: Frame | V2X) -> str:
         """Why a message still held when its tick is closed was never accepted."""
@@ -340,6 +364,7 @@ class Acceptance:
             return
         for k in sorted(k for k in self._held if k < t):
             held = self._held.pop(k)
+            self._n_held -= len(held.frames) + len(held.v2x)
             for publisher, f, _ in held.frames:
                 self._final(publisher, f)
             for publisher, m, _ in held.v2x:

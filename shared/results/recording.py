@@ -35,7 +35,7 @@ from shared.bus import Delivery, Liveliness
 from shared.config import RunConfig
 from shared.model.geometry import World
 from shared.model.records import V2X_DROPPED, VehicleRecord
-from shared.protocol.acceptance import Acceptance
+from shared.protocol.acceptance import WATCHER_FUTURE_TICKS, Acceptance
 from shared.protocol.messages import V2X, End, Frame, RunInfo, Takeover, Tick, decode_or_log
 from shared.protocol.sequence import InSequence
 from shared.protocol.topics import Topics
@@ -85,7 +85,7 @@ class Recorder:
         self.v2x_duplicates = 0
         self.takeovers: list[Takeover] = []
         self._ckpt_prefix = self.topics.checkpoints + "/"
-        self.accept = Acceptance(self.topics, log, MANAGER_ID)
+        self.accept = Acceptance(self.topics, log, MANAGER_ID, future_ticks=WATCHER_FUTURE_TICKS)
         self.frames_of: set[str] = set()  # the processes whose frames the safety checker was fed
 
     def result(self) -> RunResult:

@@ -117,7 +117,7 @@ def empty_frames_for_every_future_tick(f: Forger, tick: Tick) -> None:
 
 
 FRAME_FORGERIES = {
-    "future-frames": (future_frames_of_agent_0, "future_tick"),
+    "future-frames": (future_frames_of_agent_0, "contradicting_frame"),  # the recorder holds 1000 ticks ahead
     "overlapping-copy": (overlapping_copy, "contradicting_frame"),
     "empty-future-frames": (empty_frames_for_every_future_tick, "contradicting_frame"),
 }

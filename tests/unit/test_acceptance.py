@@ -181,3 +181,15 @@ def test_an_agent_host_never_steps_on_a_contradicted_tick():
     deliver(T.tick, Tick(2, 0.2, ("agent-0", "agent-1"), (), (), 2, 0))
     assert host.next_tick == 2 and host.violations.by_kind["contradicting_frame"] == 1
     assert 2 in host.ticks, "it stepped tick 2 on a contradicted tick 1"
+
+
+def test_a_flood_of_messages_waiting_to_be_judged_is_capped(monkeypatch):
+    import shared.protocol.acceptance as acceptance
+
+    monkeypatch.setattr(acceptance, "MAX_HELD", 3)
+    a = fresh()
+    feed(a, tick(1), tick(2))
+    feed(a, *(v2x(2, 900_000, "agent-0", seq=i) for i in range(5)))  # nobody's vehicle: held, then dropped
+    assert dict(a.violations.by_kind) == {"held_overflow": 2}
+    a.forget_before(3)
+    assert dict(a.violations.by_kind) == {"held_overflow": 2, "unhosted_sender": 3}
