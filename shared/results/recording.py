@@ -47,6 +47,8 @@ from shared.strategies.base import MANAGER_ID
 
 log = logging.getLogger("rowsim.recorder")
 packb = msgpack.Packer(use_bin_type=True).pack
+#: Ticks the recorder's acceptance rules keep beyond what judging a V2X message needs
+FORGET_AFTER_TICKS = 5
 
 
 class Recorder:
@@ -161,8 +163,9 @@ class Recorder:
         for m, payload in self.accept.admit(d.topic, msg, d.payload):  # what the acceptance rules let through
             self._take(m, len(payload))
         self._advance()
-        # V2X messages of an open tick t are judged by the frames of t-1: keep those
-        self.accept.forget_before(min(self._v2x_expected, default=self.last_tick + 1) - 1)
+        # V2X messages of an open tick t are judged by the frames of t-1: keep those, and a few
+        # ticks more for a redone copy whose Takeover is late (what is held is judged when forgotten)
+        self.accept.forget_before(min(self._v2x_expected, default=self.last_tick + 1) - 1 - FORGET_AFTER_TICKS)
 
     def _take(self, msg, size: int) -> None:
         """Keep an accepted message of ``size`` bytes on the wire."""
