@@ -323,3 +323,39 @@ def test_rowsim_run_with_a_violation_exits_4_naming_it(tmp_path, monkeypatch, ca
     summary = json.loads((out / "summary.json").read_text())
     assert summary["protocol_violations"]["by_kind"] == {"tick_out_of_turn": 1}
     assert summary["safety_basis"]["trusted"] is False and summary["safe"]["safe"]
+
+
+def future_frames_and_one_far_ahead(f: Forger, tick: Tick) -> None:
+    """As :func:`future_frames_of_agent_0`, and one frame beyond the recorder's horizon: the
+    recorder sees a violation whenever the clock stops the run."""
+    future_frames_of_agent_0(f, tick)
+    f.publish(f.topics.frame("agent-0"), Frame(tick.tick + 5_000, "agent-0", (), (), 0))
+
+
+@pytest.mark.slow
+def test_future_frames_over_zenoh_fail_the_run_naming_the_violations(router):
+    """Over real Zenoh (no access control): the clock aborts (exit 1) and the failure names what
+    the recorder saw."""
+    from rowsim.launcher import RunFailed
+
+    cfg = RunConfig(strategy="rss", **CFG)
+    stop = threading.Event()
+    run_id = "forged-frames-zenoh"
+    with ZenohBus(zenoh_config("client", connect=[router])) as bus:
+        forger = Forger(bus, future_frames_and_one_far_ahead, run_id)
+
+        def listen():
+            while not stop.is_set():
+                d = bus.receive(timeout_s=0.1)
+                if d is not None:
+                    forger.handle(d)
+
+        thread = threading.Thread(target=listen, daemon=True)
+        thread.start()
+        try:
+            with pytest.raises(RunFailed, match=r"clock exited with code 1.*protocol violation"):
+                run_distributed(cfg, router_endpoint=router, run_id=run_id, stall_timeout_s=60)
+        finally:
+            stop.set()
+            thread.join(timeout=5)
+    assert forger.struck
