@@ -13,7 +13,8 @@ Each finding of the issue is replayed by a forger node with a bus endpoint of it
   its publisher does not host, RWA ``release`` spam from an unhosted sender: never believed — the
   run's results are those of the clean run — and counted, so ``rowsim run`` exits 4;
 - the release spam over real Zenoh (no access control), where it used to inflate the V2X count the
-  hosts wait for: the barrier counts only accepted messages, so the results are the clean run's.
+  hosts wait for: the barrier counts only accepted messages, so the results are the clean run's;
+  and forged future frames over real Zenoh: the clock aborts, the run fails naming the violations.
 """
 
 from __future__ import annotations
