@@ -63,7 +63,7 @@ def markdown() -> str:
     out = HEADER.rstrip("\n").split("\n")
     out += _table("A run's own settings", RunConfig, flag="rowsim run --rate/--duration/--seed/--agents/--max-drain")
     out += _table("The model (`shared/model/params.py`)", ModelParams)
-    out += _table("The V2X channel (`shared/model/channel.py`; docs/model.md, \"V2X channel\")", ChannelParams)
+    out += _table('The V2X channel (`shared/model/channel.py`; docs/model.md, "V2X channel")', ChannelParams)
     for name, spec in REGISTRY.items():
         out += _table(f"`{name}` (`{spec.params.__module__.replace('.', '/')}.py`)", spec.params, f"{name}_")
     return "\n".join(out) + "\n"

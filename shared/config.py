@@ -16,8 +16,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from shared.model.channel import ChannelParams
 from shared.model.bounds import bounded, check_bounds
+from shared.model.channel import ChannelParams
 from shared.model.params import ConfigError, ModelParams
 from shared.strategies import REGISTRY
 

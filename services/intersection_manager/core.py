@@ -12,7 +12,9 @@ how many V2X messages it sent — so that the clock's, the agents' and the recor
 count its messages like any process's. Then, when the run keeps checkpoints, an empty
 ``Checkpoint k`` (the clock waits for one from every part; the manager's state is never taken
 over: its failure fails the run). Bad input never stops it: a malformed payload is counted
-(``malformed``), a body that does not decode is a counted drop.
+(``malformed``), a body that does not decode is a counted drop. What it receives passes the
+acceptance rules of :mod:`shared.protocol.acceptance` first (issue 17); on a contradicted tick it
+does not serve.
 """
 
 from __future__ import annotations
@@ -25,10 +27,12 @@ from shared.bus import Bus, Delivery
 from shared.config import RunConfig
 from shared.model.geometry import World
 from shared.model.records import V2X_DROPPED, VehicleEvent, VehicleRecord
+from shared.protocol.acceptance import Acceptance
 from shared.protocol.bodies import decode_body
 from shared.protocol.delivery import Deliveries
 from shared.protocol.fields import MessageError
 from shared.protocol.messages import V2X, Checkpoint, End, Frame, Tick, decode_or_log, encode
+from shared.protocol.messages import Message as WireMessage
 from shared.protocol.sequence import InSequence
 from shared.protocol.statecodec import pack_states
 from shared.protocol.topics import MANAGER_HOST, Topics
@@ -74,9 +78,11 @@ class ManagerNode:
         self.done = False
         self.malformed = 0
         self.dropped = 0
+        self.accept = Acceptance(self.topics, log, MANAGER_ID)
 
     def start(self) -> None:
-        for prefix in (self.topics.tick, self.topics.end, self.topics.frames, self.topics.v2x):
+        # takeovers only for the acceptance rules: an adopter publishes its adopted part's messages
+        for prefix in (self.topics.tick, self.topics.end, self.topics.frames, self.topics.v2x, self.topics.takeover):
             self.bus.subscribe(prefix)
         self.bus.declare_alive(self.topics.alive_of(MANAGER_HOST))
 
@@ -87,6 +93,14 @@ class ManagerNode:
         if msg is None:
             self.malformed += 1
             return
+        for m, _ in self.accept.admit(d.topic, msg, d.payload):  # what the acceptance rules let through
+            if isinstance(m, End):
+                self.done = True
+                return
+            self._take(m)
+        self._advance()
+
+    def _take(self, msg: WireMessage) -> None:
         keep_from = self.next_tick - 1
         if isinstance(msg, Tick):
             if msg.tick >= self.next_tick:
@@ -100,12 +114,10 @@ class ManagerNode:
             if msg.tick >= keep_from and self.v2x_counted[msg.tick].add(msg.sender, msg.seq):
                 if MANAGER_ID in msg.receivers:
                     self.inbox[msg.tick][(msg.sender, msg.seq)] = msg
-        elif isinstance(msg, End):
-            self.done = True
-            return
-        self._advance()
 
     def _ready(self, tick: Tick) -> bool:
+        if tick.tick - 1 in self.accept.contradicted or tick.tick in self.accept.contradicted:
+            return False  # which copy is true cannot be told: never serve on it (the run fails)
         frames = self.frames.get(tick.tick - 1, set())
         v2x = self.v2x_counted.get(tick.tick - 1)
         return (
@@ -132,6 +144,8 @@ class ManagerNode:
             self.frames.pop(tick.tick - 2, None)  # tick k-1's frames: the channel's positions of tick k+1
             self.records.pop(tick.tick - 2, None)
             self.deliveries.forget_before(tick.tick + 1)
+            self.accept.close(tick.tick - 1)
+            self.accept.forget_before(tick.tick - 1)
             self.next_tick += 1
 
     def _read(self, k: int) -> tuple[list[Message], list[VehicleEvent]]:
@@ -163,7 +177,7 @@ class ManagerNode:
             if self.silent_to.intersection(out.receivers):
                 continue
             m = V2X(out.kind, k, MANAGER_ID, out.receivers, seq, out.body.to_wire())
-            self.bus.publish(self.topics.v2x_of(m.kind, MANAGER_ID), encode(m))
+            self.bus.publish(self.topics.v2x_of(MANAGER_HOST, m.kind, MANAGER_ID), encode(m))
             seq += 1
         frame = Frame(k, MANAGER_HOST, (), tuple(events), seq)
         self.bus.publish(self.topics.frame(MANAGER_HOST), encode(frame))

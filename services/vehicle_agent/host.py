@@ -15,6 +15,15 @@ messages are kept by (sender, sequence): a redone message replaces nothing and c
 barrier counts a sender's messages only in sequence (:mod:`shared.protocol.sequence`), so that a
 message no frame reported cannot stand in for one still on its way. A
 process that learns it has been declared failed (a tick without it, or a takeover of it) stops.
+
+What it believes (issue 17): everything it receives goes through the acceptance rules of
+:mod:`shared.protocol.acceptance` first — a part of a process only from that process or its
+adopter, V2X messages only from vehicles their publisher hosts, ticks in turn — so the barrier
+counts only accepted messages. It publishes under its own keys (``frame/<it>``,
+``v2x/<it>/<kind>/<sender>``, ``ckpt/<it>``), a redone part too (the payload says whose part it
+is). A protocol violation is counted (``violations``) and never acted upon; on a tick with two
+different frames of one part, or two different ``Tick`` messages, it does not step (which copy
+is true cannot be told; the clock fails the run).
 """
 
 from __future__ import annotations
@@ -27,12 +36,14 @@ from shared.config import RunConfig
 from shared.model.geometry import World
 from shared.model.perception import Perception
 from shared.model.records import VehicleEvent, VehicleRecord
+from shared.protocol.acceptance import Acceptance, Violations
 from shared.protocol.delivery import Deliveries
-from shared.protocol.messages import V2X, Checkpoint, End, Frame, Takeover, Tick, decode_or_log, encode
+from shared.protocol.messages import V2X, Checkpoint, End, Frame, Message, Takeover, Tick, decode_or_log, encode
 from shared.protocol.sequence import InSequence
 from shared.protocol.statecodec import StateError, pack_states, unpack_states
 from shared.protocol.topics import MANAGER_HOST, Topics
 from shared.strategies import REGISTRY, make_strategy
+from shared.strategies.base import MANAGER_ID
 
 from .agent import DecodeCache, VehicleAgent
 
@@ -69,6 +80,12 @@ class AgentHost:
         self.done = False
         self.removed = False  # declared failed by the clock: its output no longer counts
         self.malformed = 0
+        self.accept = Acceptance(self.topics, log, MANAGER_ID)
+
+    @property
+    def violations(self) -> Violations:
+        """The protocol violations this process saw (never acted upon)."""
+        return self.accept.violations
 
     def start(self) -> None:
         for prefix in (self.topics.tick, self.topics.end, self.topics.frames, self.topics.v2x, self.topics.takeover):
@@ -82,6 +99,13 @@ class AgentHost:
         if msg is None:
             self.malformed += 1
             return
+        for m, _ in self.accept.admit(d.topic, msg, d.payload):  # what the acceptance rules let through
+            if self._take(m):
+                return
+        self._advance()
+
+    def _take(self, msg: Message) -> bool:
+        """Keep an accepted message; True if the process is done with the run."""
         keep_from = self.next_tick - 2  # tick k-1 is kept until tick k+1, in case k must be redone
         if isinstance(msg, Tick):
             if msg.tick >= self.next_tick:
@@ -95,13 +119,13 @@ class AgentHost:
         elif isinstance(msg, Takeover):
             if msg.failed == self.host_id:
                 self._stop(f"declared failed at tick {msg.tick}")
-                return
+                return True
             if msg.adopter == self.host_id and msg.tick >= self.next_tick - 1:
                 self.takeovers[msg.tick].append(msg)
         elif isinstance(msg, End):
             self.done = True
-            return
-        self._advance()
+            return True
+        return False
 
     def _stop(self, why: str) -> None:
         log.error("agent process %s leaves the run: %s", self.host_id, why)
@@ -110,6 +134,8 @@ class AgentHost:
 
     def _ready(self, tick: Tick) -> bool:
         prev = tick.tick - 1
+        if prev in self.accept.contradicted or tick.tick in self.accept.contradicted:
+            return False  # which copy is true cannot be told: never step on it (the run fails)
         listed = self.stepped[prev].hosts if prev in self.stepped else ()
         frames = self.frames.get(prev, {})
         v2x = self.v2x_counted.get(prev)
@@ -134,6 +160,8 @@ class AgentHost:
                 self.v2x.pop(tick.tick - 2, None)
                 self.v2x_counted.pop(tick.tick - 2, None)
                 self.deliveries.forget_before(tick.tick)  # tick k's are kept in case k must be redone
+                self.accept.close(tick.tick - 1)
+                self.accept.forget_before(tick.tick - 2)
                 self.next_tick += 1
                 continue
             # a takeover of tick k is redone once this process has stepped k itself
@@ -213,10 +241,10 @@ class AgentHost:
                 records.append(agent.record())
         records.sort(key=lambda r: r.vehicle_id)
         for m in outbox:
-            self.bus.publish(self.topics.v2x_of(m.kind, m.sender), encode(m))
+            self.bus.publish(self.topics.v2x_of(self.host_id, m.kind, m.sender), encode(m))
         self.bus.publish(
-            self.topics.frame(identity), encode(Frame(k, identity, tuple(records), tuple(events), len(outbox)))
+            self.topics.frame(self.host_id), encode(Frame(k, identity, tuple(records), tuple(events), len(outbox)))
         )
         if self.checkpoints:
             blob = pack_states(agents[vid].state() for vid in sorted(agents))
-            self.bus.publish(self.topics.checkpoint(identity), encode(Checkpoint(k, identity, self.host_id, blob)))
+            self.bus.publish(self.topics.checkpoint(self.host_id), encode(Checkpoint(k, identity, self.host_id, blob)))

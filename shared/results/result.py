@@ -19,6 +19,11 @@ from shared.results.channel_stats import ChannelSummary
 from shared.results.metrics import VehicleRow
 
 
+def no_violations() -> dict:
+    """The protocol violations of a run that had none (or none that can be seen: SUMO's)."""
+    return {"total": 0, "by_kind": {}, "first": []}
+
+
 @dataclass
 class Count:
     messages: int = 0
@@ -92,6 +97,10 @@ class RunResult:
     channel: ChannelSummary = field(
         default_factory=ChannelSummary
     )  # what the V2X channel did (shared.results.channel_stats)
+    #: protocol violations the recorder saw (shared.protocol.acceptance): total, by_kind, first
+    protocol_violations: dict = field(default_factory=no_violations)
+    #: what the safety verdict was computed from: frames_of (processes), ticks, protocol_violations, trusted
+    safety_basis: dict = field(default_factory=dict)
 
     @property
     def done(self) -> bool:

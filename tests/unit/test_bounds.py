@@ -28,7 +28,12 @@ from shared.strategies import REGISTRY
 ROOT = Path(__file__).resolve().parents[2]
 
 #: (flat-name prefix, dataclass) of every parameter set a run holds
-SETS = [("", RunConfig), ("", ModelParams), ("", ChannelParams), *((f"{name}_", spec.params) for name, spec in REGISTRY.items())]
+SETS = [
+    ("", RunConfig),
+    ("", ModelParams),
+    ("", ChannelParams),
+    *((f"{name}_", spec.params) for name, spec in REGISTRY.items()),
+]
 
 
 def bounded_flat_fields() -> list[tuple[str, str, dataclasses.Field]]:
