@@ -18,17 +18,23 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 import uuid
 from collections.abc import Callable
+from pathlib import Path
 
 from services.clock.core import DEFAULT_HOST_TIMEOUT_S
-from shared.bus.zenoh_bus import ZenohBus, zenoh_config
+from shared.bus import access as bus_access
+from shared.bus.access import Access, Credentials
+from shared.bus.zenoh_bus import BusUnreachable, RouterLost, ZenohBus, zenoh_config
 from shared.config import RunConfig
+from shared.protocol.topics import MANAGER_HOST
 from shared.results.recording import Recorder
 from shared.results.result import RunResult
 from shared.runtime.readiness import wait_for_ready
@@ -81,6 +87,23 @@ def service_commands(
     return cmds
 
 
+def service_users(config: RunConfig) -> list[str]:
+    """The bus user of each of :func:`service_commands`, in their order."""
+    manager = [MANAGER_HOST] if REGISTRY[config.strategy].manager is not None else []
+    return [bus_access.CLOCK, *host_ids(config.agents), *manager]
+
+
+def run_access(config: RunConfig, run_id: str) -> Access:
+    """Fresh credentials for one run: its clock, recorder, metrics service and publishing processes."""
+    return bus_access.generate(run_id, service_users(config)[1:])
+
+
+def shared_access(max_agents: int = 8) -> Access:
+    """Fresh credentials for a router that several runs take turns on (tests, benchmarks): the
+    rules name every run (``*``), agent processes ``agent-0`` … up to ``max_agents`` and the manager."""
+    return bus_access.generate("*", [*host_ids(max_agents), MANAGER_HOST])
+
+
 def run_distributed(
     config: RunConfig,
     keep_trace: bool = False,
@@ -92,26 +115,32 @@ def run_distributed(
     host_timeout_s: float = DEFAULT_HOST_TIMEOUT_S,
     fence_after_s: float = 2.0,
     watch: Watch | None = None,
+    access: Access | None = None,
 ) -> RunResult:
     """Play a run over Zenoh between separate processes; what this process, its recorder, saw.
 
     With ``router_endpoint`` the run joins a router that is already up (where a metrics service
-    may be watching); otherwise it starts its own on ``port`` (default: a free one).
+    may be watching), with the ``access`` that router was started with (users of this run's
+    processes); otherwise it starts its own on ``port`` (default: a free one), with fresh per-run
+    credentials. Each child process gets only its own credentials, in its environment.
     ``host_timeout_s`` is the clock's time-out for an agent process that stops answering;
     ``fence_after_s`` how long a process declared failed may linger before it is killed.
     """
     config.validate()
     run_id = run_id or uuid.uuid4().hex[:12]
     endpoint = router_endpoint or f"tcp/127.0.0.1:{port or free_port()}"
+    if router_endpoint is not None and access is None:
+        raise ValueError("joining a router takes the access it was started with")
+    access = access or run_access(config, run_id)
     rec = Recorder(config, run_id, keep_trace=keep_trace)
     env = service_env()
-    router = [start_router(endpoint, env)] if router_endpoint is None else []
+    router = [start_router(endpoint, env, access=access)] if router_endpoint is None else []
     procs: list[subprocess.Popen] = []
     try:
-        with ZenohBus(zenoh_config("client", connect=[endpoint])) as bus:
+        with _recorder_bus(endpoint, access.credentials(bus_access.RECORDER)) as bus:
             rec.subscribe(bus)
             cmds = service_commands(config, endpoint, run_id, host_timeout_s=host_timeout_s)
-            procs = spawn(cmds, env)
+            procs = spawn(cmds, env, credentials=[access.credentials(u) for u in service_users(config)])
             agents = dict(zip(host_ids(config.agents), procs[1 : 1 + config.agents]))
             _record(
                 bus,
@@ -123,34 +152,62 @@ def run_distributed(
                 watch,
                 fence_after_s,
             )
+    except RouterLost as exc:
+        raise RunFailed(str(exc)) from None
     finally:
         stop_processes(procs)
         stop_processes(router)  # the router last, once its clients have left
     return rec.result()
 
 
+def _recorder_bus(endpoint: str, credentials: Credentials) -> ZenohBus:
+    """The recorder's session; a refused connection is a :class:`RunFailed`."""
+    try:
+        return ZenohBus(zenoh_config("client", connect=[endpoint], credentials=credentials))
+    except BusUnreachable as exc:
+        raise RunFailed(str(exc)) from None
+
+
 def service_env() -> dict[str, str]:
-    return dict(os.environ, PYTHONUNBUFFERED="1")
+    """This process's environment for a child, without any bus credentials (each child is given
+    only its own, by :func:`spawn`)."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith("ROWSIM_BUS_")}
+    return dict(env, PYTHONUNBUFFERED="1")
 
 
-def spawn(cmds: list[list[str]], env: dict[str, str], own_group: bool = False) -> list[subprocess.Popen]:
+def spawn(
+    cmds: list[list[str]],
+    env: dict[str, str],
+    own_group: bool = False,
+    credentials: list[Credentials] | None = None,
+) -> list[subprocess.Popen]:
     """Start each command; ``own_group``: each in a process group of its own, so that a terminal's
-    Ctrl-C reaches only this process, which then stops them in order (:func:`stop_processes`)."""
+    Ctrl-C reaches only this process, which then stops them in order (:func:`stop_processes`);
+    ``credentials``: each command's bus credentials, added to its environment."""
+    envs = [env] * len(cmds) if credentials is None else [dict(env, **c.env()) for c in credentials]
     # subprocess execs a fresh interpreter at once: no Python-level fork of a session
-    return [subprocess.Popen(cmd, env=env, process_group=0 if own_group else None) for cmd in cmds]
+    return [subprocess.Popen(cmd, env=e, process_group=0 if own_group else None) for cmd, e in zip(cmds, envs)]
 
 
-def start_router(endpoint: str, env: dict[str, str] | None = None, own_group: bool = False) -> subprocess.Popen:
-    """A Zenoh router process listening on ``endpoint``; returns once it says it listens."""
-    router = subprocess.Popen(
-        [sys.executable, "-m", "services.router", "--listen", endpoint],
-        env=env or service_env(),
-        stdout=subprocess.PIPE,
-        text=True,
-        process_group=0 if own_group else None,
-    )
-    assert router.stdout is not None  # stdout=PIPE
-    line = router.stdout.readline()  # the router says when it listens: a handshake, not a sleep
+def start_router(
+    endpoint: str, env: dict[str, str] | None = None, own_group: bool = False, *, access: Access
+) -> subprocess.Popen:
+    """A Zenoh router process listening on ``endpoint`` for the users of ``access``; returns once it
+    says it listens. The access file it reads (0600, in a private directory) is gone by then."""
+    private = Path(tempfile.mkdtemp(prefix="rowsim-access-"))  # 0700
+    try:
+        path = access.write(private / "access.json")
+        router = subprocess.Popen(
+            [sys.executable, "-m", "services.router", "--listen", endpoint, "--access", str(path)],
+            env=env or service_env(),
+            stdout=subprocess.PIPE,
+            text=True,
+            process_group=0 if own_group else None,
+        )
+        assert router.stdout is not None  # stdout=PIPE
+        line = router.stdout.readline()  # the router says when it listens: a handshake, not a sleep
+    finally:
+        shutil.rmtree(private, ignore_errors=True)
     if "listening" not in line:
         stop_processes([router])
         raise RunFailed(f"the Zenoh router did not start on {endpoint} (exit code {router.poll()})")
@@ -166,16 +223,17 @@ def start_metrics_service(
     log_level: str | None = None,
     env: dict[str, str] | None = None,
     own_group: bool = False,
+    credentials: Credentials | None = None,
 ) -> subprocess.Popen:
     """The metrics service as a process (``python -m services.metrics_api``), watching the bus of
-    ``router_endpoint`` if given; returned once ``/api/v1/ready`` says so, else stopped and
-    :class:`RunFailed` raised."""
+    ``router_endpoint`` if given, as the user of ``credentials``; returned once ``/api/v1/ready``
+    says so, else stopped and :class:`RunFailed` raised."""
     cmd = [sys.executable, "-m", "services.metrics_api", "--port", str(port), "--host", host, "--db", str(db)]
     if router_endpoint:
         cmd += ["--connect", router_endpoint]
     if log_level:
         cmd += ["--log-level", log_level]
-    (proc,) = spawn([cmd], env or service_env(), own_group=own_group)
+    (proc,) = spawn([cmd], env or service_env(), own_group, None if credentials is None else [credentials])
     try:
         wait_for_ready(f"http://{host}:{port}/api/v1/ready", ready_timeout_s, alive=lambda: proc.poll() is None)
     except RuntimeError:

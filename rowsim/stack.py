@@ -21,8 +21,10 @@ from shared.runtime.loop import Stopped, stop_on_signals
 from .launcher import (
     RunFailed,
     process_name,
+    run_access,
     service_commands,
     service_env,
+    service_users,
     spawn,
     start_metrics_service,
     start_router,
@@ -44,6 +46,7 @@ def up(
     config.validate()
     stop_on_signals()
     env = service_env()
+    access = run_access(config, run_id)  # fresh per-run credentials, each process given its own
     endpoint = f"tcp/127.0.0.1:{router_port}"
     base = f"http://{host}:{api_port}/api/v1"
     router: list[subprocess.Popen] = []
@@ -54,11 +57,25 @@ def up(
         out.flush()
 
     try:
-        router.append(start_router(endpoint, env, own_group=True))
-        api = start_metrics_service(api_port, db, endpoint, host=host, log_level=log_level, env=env, own_group=True)
+        router.append(start_router(endpoint, env, own_group=True, access=access))
+        api = start_metrics_service(
+            api_port,
+            db,
+            endpoint,
+            host=host,
+            log_level=log_level,
+            env=env,
+            own_group=True,
+            credentials=access.credentials("metrics"),
+        )
         procs.append(api)
         say(f"rowsim up: router {endpoint}, metrics API {base}/runs, web view http://{host}:{api_port}/ (store {db})")
-        demo = spawn(service_commands(config, endpoint, run_id, log_level), env, own_group=True)
+        demo = spawn(
+            service_commands(config, endpoint, run_id, log_level),
+            env,
+            own_group=True,
+            credentials=[access.credentials(u) for u in service_users(config)],
+        )
         procs.extend(demo)
         say(
             f"rowsim up: demo run {run_id} started ({config.strategy}, λ = {config.rate_veh_per_lane_h:g}, "

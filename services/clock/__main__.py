@@ -13,6 +13,7 @@ import os
 import sys
 import time
 
+from shared.bus.access import AccessError, Credentials
 from shared.bus.zenoh_bus import ZenohBus, zenoh_config
 from shared.config import RunConfig
 from shared.runtime.cli_args import common_arguments, log_level, resolve_common, setup_logging
@@ -30,7 +31,7 @@ def main(
     linger_s: float = 10.0,
     host_timeout_s: float = DEFAULT_HOST_TIMEOUT_S,
 ) -> None:
-    with ZenohBus(zenoh_config("client", connect=[connect])) as bus:
+    with ZenohBus(zenoh_config("client", connect=[connect], credentials=Credentials.from_env())) as bus:
         clock = ClockCore(config, bus, run_id, expect_hosts=hosts, host_timeout_s=host_timeout_s)
         serve(bus, clock)
         # stay until every agent process has seen End and left, so that End is not lost
@@ -82,6 +83,9 @@ if __name__ == "__main__":
         main(config, connect, run_id, hosts, host_timeout_s=args.host_timeout_s)
     except Stopped as why:
         log.warning("stopped by %s", why)
-    except (TimeoutError, RunAborted) as exc:
+    except (TimeoutError, RunAborted, ConnectionError) as exc:  # ConnectionError: wrong credentials, router lost
         log.error("%s", exc)
         sys.exit(1)
+    except AccessError as exc:
+        log.error("%s", exc)
+        sys.exit(2)

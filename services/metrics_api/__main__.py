@@ -7,6 +7,7 @@ import os
 import sys
 import threading
 
+from shared.bus.access import AccessError
 from shared.model.params import ConfigError
 from shared.runtime.cli_args import setup_logging
 from shared.runtime.loop import Stopped, stop_on_signals
@@ -27,10 +28,11 @@ def main(port: int, db: str, connect: str | None, host: str = "127.0.0.1", log_l
     thread = None
     try:
         if connect:
+            from shared.bus.access import Credentials
             from shared.bus.zenoh_bus import ZenohBus, zenoh_config
 
             wait_for_endpoint(connect, timeout_s=30.0)  # as long as Zenoh's own connect timeout
-            bus = ZenohBus(zenoh_config("client", connect=[connect]))
+            bus = ZenohBus(zenoh_config("client", connect=[connect], credentials=Credentials.from_env()))
             watcher = Watcher(bus, store)
             watcher.start()
             thread = threading.Thread(target=watcher.serve, name="watcher", daemon=True)
@@ -110,4 +112,9 @@ if __name__ == "__main__":
         except ConfigError as exc:
             ap.exit(2, f"{ap.prog}: error: {exc}\n")
     setup_logging(args.log_level)
-    main(args.port, args.db, args.connect, args.host, args.log_level)
+    try:
+        main(args.port, args.db, args.connect, args.host, args.log_level)
+    except AccessError as exc:  # ROWSIM_BUS_USER without ROWSIM_BUS_PASSWORD, or the reverse
+        ap.exit(2, f"{ap.prog}: error: {exc}\n")
+    except ConnectionError as exc:  # the router refused the credentials, or is not there
+        ap.exit(1, f"{ap.prog}: error: {exc}\n")

@@ -13,6 +13,7 @@ import os
 import socket
 import sys
 
+from shared.bus.access import AccessError, Credentials
 from shared.bus.zenoh_bus import ZenohBus, zenoh_config
 from shared.config import RunConfig
 from shared.runtime.cli_args import common_arguments, log_level, resolve_common, setup_logging
@@ -23,7 +24,7 @@ from .host import AgentHost
 
 
 def main(config: RunConfig, connect: str, run_id: str, host_id: str) -> None:
-    with ZenohBus(zenoh_config("client", connect=[connect])) as bus:
+    with ZenohBus(zenoh_config("client", connect=[connect], credentials=Credentials.from_env())) as bus:
         serve(bus, AgentHost(config, bus, run_id, host_id))
 
 
@@ -43,6 +44,9 @@ if __name__ == "__main__":
         main(config, connect, run_id, host_id)
     except Stopped as why:
         log.warning("%s stopped by %s", host_id, why)
-    except TimeoutError as exc:
+    except (TimeoutError, ConnectionError) as exc:  # ConnectionError: wrong credentials, router lost
         log.error("%s", exc)
         sys.exit(1)
+    except AccessError as exc:
+        log.error("%s", exc)
+        sys.exit(2)

@@ -6,22 +6,45 @@ scouting is off and endpoints are explicit ``tcp/127.0.0.1:PORT``; every put use
 and different priorities overtake each other; callbacks only enqueue (a blocking callback stalls
 every subscriber of the session); the session is closed in ``close()``, since a subscriber still
 open at interpreter exit hangs the process. Never ``fork`` after opening a session.
+
+Every session authenticates to the router with its run's credentials (:mod:`shared.bus.access`);
+a client session that loses the router it opened with raises :class:`RouterLost` from
+``receive``: a run cannot resume on a restarted router (docs/architecture.md, "Security").
 """
 
 from __future__ import annotations
 
 import json
 import queue
+import time
 
 import zenoh
 
+from shared.bus.access import PASSWORD_VAR, USER_VAR, Credentials
 from shared.bus.port import Delivery, Liveliness, Sample
 
 
+class RouterLost(ConnectionError):
+    """The session's router went away (died, or restarted: a new router is not the same bus)."""
+
+
+class BusUnreachable(ConnectionError):
+    """The session could not connect: no router there, or it refused these credentials."""
+
+
 def zenoh_config(
-    mode: str = "client", listen: list[str] | None = None, connect: list[str] | None = None
+    mode: str = "client",
+    listen: list[str] | None = None,
+    connect: list[str] | None = None,
+    credentials: Credentials | None = None,
+    dictionary_file: str | None = None,
+    acl: dict | None = None,
 ) -> zenoh.Config:
-    """A Zenoh configuration for loopback use: no multicast scouting, explicit endpoints."""
+    """A Zenoh configuration for loopback use: no multicast scouting, explicit endpoints.
+
+    ``credentials``: the session's user and password (``transport/auth/usrpwd``); a router takes
+    instead the ``dictionary_file`` of every user's password and its ``access_control`` (``acl``).
+    """
     if mode not in ("client", "peer", "router"):
         raise ValueError(f"zenoh mode must be client, peer or router, got {mode!r}")
     cfg = zenoh.Config()
@@ -33,6 +56,14 @@ def zenoh_config(
         cfg.insert_json5("connect/endpoints", json.dumps(connect))
         # keep retrying while the router starts rather than failing at once
         cfg.insert_json5("connect/timeout_ms", "30000")
+    if credentials is not None:
+        cfg.insert_json5(
+            "transport/auth/usrpwd", json.dumps({"user": credentials.user, "password": credentials.password})
+        )
+    if dictionary_file is not None:
+        cfg.insert_json5("transport/auth/usrpwd", json.dumps({"dictionary_file": dictionary_file}))
+    if acl is not None:
+        cfg.insert_json5("access_control", json.dumps(acl))
     return cfg
 
 
@@ -41,9 +72,19 @@ class ZenohBus:
 
     #: Topics published often (ticks, frames) get a declared publisher; the rest use session.put.
     MAX_PUBLISHERS = 32
+    #: how often a wait for a delivery looks whether the router is still the one it opened with, s
+    ROUTER_CHECK_S = 0.5
 
     def __init__(self, config: zenoh.Config):
-        self.session = zenoh.open(config)
+        try:
+            self.session = zenoh.open(config)
+        except zenoh.ZError as exc:
+            raise BusUnreachable(
+                f"could not connect to the Zenoh router: it is not there, or it refused this session's "
+                f"credentials ({USER_VAR}, {PASSWORD_VAR}) — {str(exc).split(' at ')[0]}"
+            ) from None
+        #: the router this session opened with (client mode); losing it ends the session's run
+        self._routers = set(map(str, self.session.info.routers_zid()))
         self._inbox: queue.SimpleQueue[Delivery] = queue.SimpleQueue()
         self._subscribers: list = []
         self._publishers: dict[str, zenoh.Publisher] = {}
@@ -53,7 +94,12 @@ class ZenohBus:
     def _on_sample(self, sample: zenoh.Sample) -> None:
         self._inbox.put(Sample(str(sample.key_expr), sample.payload.to_bytes()))
 
+    def _router_lost(self) -> bool:
+        return bool(self._routers) and not self._routers & set(map(str, self.session.info.routers_zid()))
+
     def _on_alive(self, sample: zenoh.Sample) -> None:
+        if sample.kind != zenoh.SampleKind.PUT and self._router_lost():
+            return  # every token vanishes with the router: not a process that failed
         self._inbox.put(Liveliness(str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT))
 
     def subscribe(self, prefix: str) -> None:
@@ -83,10 +129,21 @@ class ZenohBus:
         pub.put(payload)
 
     def receive(self, timeout_s: float | None = None) -> Delivery | None:
-        try:
-            return self._inbox.get(timeout=timeout_s)
-        except queue.Empty:
-            return None
+        """As :meth:`Bus.receive`; raises :class:`RouterLost` once the router has gone."""
+        deadline = None if timeout_s is None else time.monotonic() + timeout_s
+        while True:
+            if self._router_lost():
+                raise RouterLost(
+                    "lost the Zenoh router mid-run (it exited or restarted): the run cannot resume — the "
+                    "messages in flight and every process's liveliness went with it, and the lockstep has "
+                    "no way to replay them"
+                )
+            left = self.ROUTER_CHECK_S if deadline is None else min(self.ROUTER_CHECK_S, deadline - time.monotonic())
+            try:
+                return self._inbox.get(timeout=max(0.0, left))
+            except queue.Empty:
+                if deadline is not None and time.monotonic() >= deadline:
+                    return None
 
     def close(self) -> None:
         if self._closed:

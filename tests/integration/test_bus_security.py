@@ -1,0 +1,132 @@
+"""The authenticated bus over real Zenoh on 127.0.0.1 (issue 17): the router admits only the
+users of its access file, and its access control drops what a user may not publish.
+
+A dropped put is shown without a sleep where the order of one session's messages allows: a
+session's messages reach the router, and the router's reach one subscriber, in the order sent;
+so a forbidden put followed by an allowed one from the same session would have arrived first.
+"""
+
+from __future__ import annotations
+
+import threading
+
+import pytest
+from same_run import comparable
+
+from rowsim.inprocess import run_inprocess
+from rowsim.launcher import run_distributed
+from shared.bus import Liveliness, Sample
+from shared.bus.access import Access, Credentials
+from shared.bus.zenoh_bus import BusUnreachable, ZenohBus, zenoh_config
+from shared.config import RunConfig
+from shared.protocol.messages import Tick, encode
+from shared.protocol.topics import MANAGER_HOST, Topics
+from shared.results.outputs import build_summary
+
+pytestmark = pytest.mark.integration
+
+RUN = "sec"
+
+
+def session(router: str, credentials: Credentials | None, timeout_ms: int = 30000) -> ZenohBus:
+    cfg = zenoh_config("client", connect=[router], credentials=credentials)
+    cfg.insert_json5("connect/timeout_ms", str(timeout_ms))
+    return ZenohBus(cfg)
+
+
+def samples_until(bus: ZenohBus, last: str) -> list[str]:
+    """The topics of every sample and token received up to (and with) ``last``."""
+    seen: list[str] = []
+    while True:
+        d = bus.receive(timeout_s=20)
+        assert d is not None, f"{last} never arrived; seen {seen}"
+        if isinstance(d, Sample) or (isinstance(d, Liveliness) and d.alive):
+            seen.append(d.topic)
+        if d.topic == last:
+            return seen
+
+
+def test_no_credentials_cannot_connect(router):
+    with pytest.raises(BusUnreachable, match="refused this session's credentials"):
+        session(router, None, timeout_ms=2000)
+
+
+def test_wrong_password_and_unknown_user_cannot_connect(router, router_access: Access):
+    real = router_access.credentials("clock")
+    with pytest.raises(BusUnreachable):
+        session(router, Credentials("clock", real.password + "x"), timeout_ms=2000)
+    with pytest.raises(BusUnreachable):
+        session(router, Credentials("mallory", real.password), timeout_ms=2000)
+    session(router, real).close()  # the control: the right password connects
+
+
+def test_an_agent_cannot_publish_a_tick_or_another_agents_keys(router, router_access: Access):
+    t = Topics(RUN)
+    with (
+        session(router, router_access.credentials("recorder")) as watcher,
+        session(router, router_access.credentials("agent-0")) as agent,
+        session(router, router_access.credentials("clock")) as clock,
+    ):
+        watcher.subscribe(t.root)
+        watcher.watch_alive(t.alive)
+        for forged in (t.tick, t.info, t.end, t.takeover, t.frame("agent-1"), t.checkpoint(MANAGER_HOST)):
+            agent.publish(forged, b"forged")
+        agent.publish(f"{t.v2x}/agent-1/rwa/3", b"forged")
+        agent.declare_alive(t.alive_of("agent-1"))
+        agent.declare_alive(t.alive_of("agent-0"))
+        agent.publish(f"{t.v2x}/agent-0/rwa/3", b"own")
+        agent.publish(t.frame("agent-0"), b"own")
+        seen = samples_until(watcher, t.frame("agent-0"))
+        assert sorted(seen) == sorted([t.alive_of("agent-0"), f"{t.v2x}/agent-0/rwa/3", t.frame("agent-0")])
+        clock.publish(t.frame("agent-0"), b"forged by the clock")
+        clock.publish(t.tick, b"the clock's")
+        assert samples_until(watcher, t.tick) == [t.tick]
+
+
+def test_the_metrics_and_recorder_users_cannot_publish(router, router_access: Access):
+    t = Topics(RUN)
+    with (
+        session(router, router_access.credentials("agent-0")) as watcher,
+        session(router, router_access.credentials("metrics")) as metrics,
+        session(router, router_access.credentials("recorder")) as recorder,
+        session(router, router_access.credentials("clock")) as clock,
+    ):
+        watcher.subscribe(t.root)
+        for user in (metrics, recorder):
+            for forged in (t.info, t.end, t.tick, t.frame("agent-0")):
+                user.publish(forged, b"forged")
+        # another session's marker: no order across sessions, so wait a little past it as well
+        clock.publish(t.end, b"marker")
+        assert samples_until(watcher, t.end) == [t.end]
+        assert watcher.receive(timeout_s=0.5) is None
+
+
+def forged_ticks(router: str, credentials: Credentials, run_id: str, stop: threading.Event) -> int:
+    """Publish ``Tick`` k+3 listing one host, for k = 1, 2, …, until ``stop``; how many were sent."""
+    t = Topics(run_id)
+    sent = 0
+    with session(router, credentials) as rogue:
+        while not stop.is_set():
+            sent += 1
+            rogue.publish(t.tick, encode(Tick(sent + 3, (sent + 3) * 0.1, ("agent-1",), (), (), 1, 0)))
+            stop.wait(0.005)
+    return sent
+
+
+@pytest.mark.parametrize("strategy", ["rwa"])
+def test_a_rogue_agent_publishing_ticks_changes_nothing(router, router_access: Access, strategy):
+    cfg = RunConfig(strategy=strategy, rate_veh_per_lane_h=600, duration_s=20, seed=5, max_drain_s=30, agents=2)
+    ref = build_summary(run_inprocess(cfg), wall_s=0.0, transport="inprocess")
+    stop = threading.Event()
+    sent: list[int] = []
+    rogue = threading.Thread(
+        target=lambda: sent.append(forged_ticks(router, router_access.credentials("agent-0"), "rogue", stop))
+    )
+    rogue.start()
+    try:
+        rec = run_distributed(cfg, router_endpoint=router, run_id="rogue", access=router_access, stall_timeout_s=60)
+    finally:
+        stop.set()
+        rogue.join(timeout=10)
+    assert sent and sent[0] > 10, "the rogue did not publish during the run"
+    assert comparable(build_summary(rec, wall_s=0.0, transport="zenoh")) == comparable(ref)
