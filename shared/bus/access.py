@@ -223,6 +223,9 @@ def access_control(access: Access) -> dict:
     """The ``access_control`` section for ``access`` (see the module's table)."""
     root = f"{ROOT}/{access.run_id}"
     rules = [
+        # a publishing session drops puts that no subscription it was told of matches: without
+        # this, the router's clients lost 60-80 % of a burst (measured, 5000 puts)
+        _rule("learn-subscribers", ["declare_subscriber"], "egress", [f"{ROOT}/**"]),
         _rule("read-run", ["declare_subscriber"], "ingress", [f"{root}/**"]),
         _rule("deliver-run", ["put"], "egress", [f"{root}/**"]),
         _rule("read-all", ["declare_subscriber"], "ingress", [f"{ROOT}/**"]),
@@ -231,7 +234,7 @@ def access_control(access: Access) -> dict:
         _rule("see-alive", ["liveliness_token"], "egress", [f"{root}/{ALIVE}/**"]),
         _rule("clock", ["put"], "ingress", [f"{root}/{k}" for k in (TICK, INFO, END, TAKEOVER)]),
     ]
-    readers = ["read-run", "deliver-run", "watch-alive", "see-alive"]
+    readers = ["learn-subscribers", "read-run", "deliver-run", "watch-alive", "see-alive"]
     policies = {CLOCK: [*readers, "clock"], RECORDER: readers, METRICS: ["read-all", "deliver-all", "see-alive"]}
     for i, host in enumerate(access.hosts):
         puts, token = publisher_keys(access.run_id, host)

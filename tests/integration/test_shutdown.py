@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from rowsim.launcher import free_port, start_router, stop_processes
+from rowsim.launcher import free_port, shared_access, start_router, stop_processes
 from shared.bus.zenoh_bus import ZenohBus, zenoh_config
 from shared.config import RunConfig
 from shared.protocol.topics import Topics
@@ -21,7 +21,8 @@ pytestmark = pytest.mark.integration
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_router_and_agents_exit_at_once_on_a_signal_to_their_group(sig):
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    router = start_router(endpoint, own_group=True)  # leads a new process group
+    access = shared_access()
+    router = start_router(endpoint, own_group=True, access=access)  # leads a new process group
     cfg = json.dumps(RunConfig(agents=3).to_dict())
     agents = [
         subprocess.Popen(
@@ -36,15 +37,16 @@ def test_router_and_agents_exit_at_once_on_a_signal_to_their_group(sig):
                 "--config-json",
                 cfg,
                 "--host-id",
-                f"a{i}",
+                f"agent-{i}",
             ],
+            env=dict(os.environ, **access.credentials(f"agent-{i}").env()),
             process_group=router.pid,
         )
         for i in range(3)
     ]
     procs = [router, *agents]
     try:
-        with ZenohBus(zenoh_config("client", connect=[endpoint])) as bus:
+        with ZenohBus(zenoh_config("client", connect=[endpoint], credentials=access.credentials("clock"))) as bus:
             bus.watch_alive(Topics("stop").alive)
             seen = set()
             while len(seen) < 3:
