@@ -27,7 +27,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from bench_rss import machine  # noqa: E402
 
 from rowsim.inprocess import run_inprocess  # noqa: E402
-from rowsim.launcher import free_port, run_distributed, start_metrics_service, start_router, stop_processes  # noqa: E402
+from rowsim.launcher import (  # noqa: E402
+    free_port,
+    run_distributed,
+    shared_access,
+    start_metrics_service,
+    start_router,
+    stop_processes,
+)
 from rowsim.sweep import parse_rates, parse_strategies  # noqa: E402
 from shared.config import RunConfig  # noqa: E402
 from shared.results.outputs import build_summary  # noqa: E402
@@ -86,10 +93,15 @@ def main() -> None:
     api = f"http://127.0.0.1:{port}/api/v1"
     rows, mismatches = [], []
     with tempfile.TemporaryDirectory() as tmp:
-        router = start_router(endpoint)
+        access = shared_access()
+        router = start_router(endpoint, access=access)
         procs = [router]
         try:
-            procs.append(start_metrics_service(port, str(Path(tmp) / "bench.sqlite"), endpoint))
+            procs.append(
+                start_metrics_service(
+                    port, str(Path(tmp) / "bench.sqlite"), endpoint, credentials=access.credentials("metrics")
+                )
+            )
             for strategy in strategies:
                 for rate in rates:
                     cfg = RunConfig(
@@ -102,7 +114,7 @@ def main() -> None:
                     ).validate()
                     run_id = f"comm-{strategy}-{rate:g}-{args.seed}"
                     t0 = time.perf_counter()
-                    run_distributed(cfg, router_endpoint=endpoint, run_id=run_id)
+                    run_distributed(cfg, router_endpoint=endpoint, access=access, run_id=run_id)
                     wall_zenoh = time.perf_counter() - t0
                     seen = watched(api, run_id)
                     t0 = time.perf_counter()

@@ -26,7 +26,14 @@ from pathlib import Path
 from playwright.sync_api import sync_playwright
 
 from rowsim.inprocess import run_inprocess
-from rowsim.launcher import free_port, run_distributed, start_metrics_service, start_router, stop_processes
+from rowsim.launcher import (
+    free_port,
+    run_distributed,
+    shared_access,
+    start_metrics_service,
+    start_router,
+    stop_processes,
+)
 from services.metrics_api.ingest import save_result
 from services.metrics_api.store import Store
 from shared.config import RunConfig
@@ -110,9 +117,12 @@ def sse_reader(url: str, stop: threading.Event, counts: dict) -> None:
 def live_overhead(duration_s: float, rate: float, repeats: int, work: Path) -> dict:
     cfg = RunConfig(strategy="rwa", rate_veh_per_lane_h=rate, duration_s=duration_s, seed=2, agents=2, max_drain_s=60)
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    router = start_router(endpoint)
+    access = shared_access()
+    router = start_router(endpoint, access=access)
     port = free_port()
-    service = start_metrics_service(port, str(work / "live.sqlite"), endpoint)
+    service = start_metrics_service(
+        port, str(work / "live.sqlite"), endpoint, credentials=access.credentials("metrics")
+    )
     walls: dict[str, list[float]] = {"no client": [], "SSE reader": [], "page": []}
     frames: dict[str, list[int]] = {"SSE reader": [], "page": []}
     try:
@@ -134,7 +144,9 @@ def live_overhead(duration_s: float, rate: float, repeats: int, work: Path) -> d
                         ticks["last"] = time.monotonic()
 
                     def play(run_id=run_id, out=out, watch=watch) -> None:
-                        out["r"] = run_distributed(cfg, router_endpoint=endpoint, run_id=run_id, watch=watch)
+                        out["r"] = run_distributed(
+                            cfg, router_endpoint=endpoint, access=access, run_id=run_id, watch=watch
+                        )
 
                     th = threading.Thread(target=play)
                     th.start()

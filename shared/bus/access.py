@@ -78,7 +78,8 @@ class Credentials:
 
 
 def compose_var(user: str) -> str:
-    """The compose variable of ``user``'s password (``intersection-manager``: ``ROWSIM_BUS_PW_INTERSECTION_MANAGER``)."""
+    """The compose variable of ``user``'s password: ``ROWSIM_BUS_PW_INTERSECTION_MANAGER`` for
+    ``intersection-manager``."""
     return "ROWSIM_BUS_PW_" + user.upper().replace("-", "_")
 
 
@@ -89,13 +90,16 @@ class Access:
     ``run_id``: the run whose keys the rules name (``"*"``: every run on this router);
     ``hosts``: the publishing processes that have a user of their own (``agent-0`` …, the manager);
     ``agent_role``: one more user, ``agent``, for processes whose names are not known in advance;
-    ``passwords``: user name → password, for every user.
+    ``passwords``: user name → password, for every user; ``enforce``: False turns the access
+    control off (users still authenticate) — only for tests of what the receivers check themselves,
+    as if a key could be forged.
     """
 
     run_id: str
     hosts: tuple[str, ...]
     passwords: Mapping[str, str] = field(repr=False)
     agent_role: bool = False
+    enforce: bool = True
 
     def __post_init__(self) -> None:
         check_name("run id", self.run_id, wildcard=True)
@@ -120,7 +124,7 @@ class Access:
 
     def acl(self) -> dict:
         """The router's ``access_control`` section (JSON): default deny, one subject per user."""
-        return access_control(self)
+        return access_control(self) if self.enforce else {"enabled": False}
 
     def to_json(self) -> str:
         return json.dumps(
@@ -136,8 +140,9 @@ class Access:
     def from_json(text: str) -> Access:
         try:
             d = json.loads(text)
-            return Access(str(d["run_id"]), tuple(map(str, d["hosts"])), dict(d["passwords"]), bool(d["agent_role"]))
-        except (ValueError, KeyError, TypeError) as exc:
+            hosts, passwords = tuple(map(str, d["hosts"])), {str(k): str(v) for k, v in d["passwords"].items()}
+            return Access(str(d["run_id"]), hosts, passwords, bool(d["agent_role"]), d.get("enforce") is not False)
+        except (ValueError, KeyError, TypeError, AttributeError) as exc:
             raise AccessError(f"not an access file ({type(exc).__name__}: {exc})") from None
 
     def write(self, path: str | Path) -> Path:

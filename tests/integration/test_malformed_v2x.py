@@ -192,11 +192,12 @@ def test_malformed_v2x_in_a_live_run_is_dropped_and_counted(strategy):
 
 
 @pytest.mark.slow
-def test_malformed_v2x_over_zenoh_with_a_takeover(router):
+def test_malformed_v2x_over_zenoh_with_a_takeover(open_router, router_access):
+    router = open_router  # the forger publishes under keys the access control would not let it
     cfg = RunConfig(strategy="rwa", agents=3, **CFG)
     clean = run_inprocess(cfg)
     stop = threading.Event()
-    with ZenohBus(zenoh_config("client", connect=[router])) as bus:
+    with ZenohBus(zenoh_config("client", connect=[router], credentials=router_access.credentials("agent-0"))) as bus:
         attacker = Attacker(bus, "forged-zenoh", "rwa")
 
         def listen():
@@ -215,7 +216,14 @@ def test_malformed_v2x_over_zenoh_with_a_takeover(router):
                 killed.append(rec.last_tick)
 
         try:
-            rec = run_distributed(cfg, router_endpoint=router, run_id="forged-zenoh", watch=watch, stall_timeout_s=120)
+            rec = run_distributed(
+                cfg,
+                router_endpoint=router,
+                access=router_access,
+                run_id="forged-zenoh",
+                watch=watch,
+                stall_timeout_s=120,
+            )
         finally:
             stop.set()
             thread.join(timeout=5)

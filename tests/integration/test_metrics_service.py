@@ -14,8 +14,8 @@ from shared.results.outputs import build_summary, write_outputs
 pytestmark = pytest.mark.integration
 
 
-def start_service(port, db, router=None):
-    return start_metrics_service(port, str(db), router)
+def start_service(port, db, router=None, access=None):
+    return start_metrics_service(port, str(db), router, credentials=access and access.credentials("metrics"))
 
 
 def stop(proc):
@@ -23,12 +23,12 @@ def stop(proc):
     proc.wait(timeout=15)
 
 
-def test_watched_run_equals_its_summary_and_survives_restart(router, tmp_path):
+def test_watched_run_equals_its_summary_and_survives_restart(router, router_access, tmp_path):
     port, db = free_port(), tmp_path / "service.sqlite"
-    service = start_service(port, db, router)
+    service = start_service(port, db, router, router_access)
     try:
         cfg = RunConfig(strategy="rwa", rate_veh_per_lane_h=500, duration_s=90, seed=9, agents=2, max_drain_s=60)
-        rec = run_distributed(cfg, router_endpoint=router, run_id="watched1")
+        rec = run_distributed(cfg, router_endpoint=router, access=router_access, run_id="watched1")
         summary = build_summary(rec, wall_s=0.0, transport="zenoh")
         write_outputs(tmp_path / "run", rec, summary)
         own = json.loads((tmp_path / "run" / "summary.json").read_text())

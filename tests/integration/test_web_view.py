@@ -98,17 +98,22 @@ def stop(proc) -> None:
     proc.wait(timeout=15)
 
 
-def test_live_run_in_the_browser(browser, router, tmp_path):
+def test_live_run_in_the_browser(browser, router, router_access, tmp_path):
     """During a live RWA run over Zenoh the page draws, at each tick it shows, the vehicles and
     positions the API gives for that tick, and V2X messages as arrows; when the run ends the page
     becomes its replay."""
     port = free_port()
-    service = start_metrics_service(port, str(tmp_path / "web.sqlite"), router)
+    service = start_metrics_service(
+        port, str(tmp_path / "web.sqlite"), router, credentials=router_access.credentials("metrics")
+    )
     base = f"http://127.0.0.1:{port}/api/v1"
     cfg = RunConfig(strategy="rwa", rate_veh_per_lane_h=700, duration_s=150, seed=3, agents=2, max_drain_s=60)
     out: dict = {}
     runner = threading.Thread(
-        target=lambda: out.update(rec=run_distributed(cfg, router_endpoint=router, run_id="live1")), daemon=True
+        target=lambda: out.update(
+            rec=run_distributed(cfg, router_endpoint=router, access=router_access, run_id="live1")
+        ),
+        daemon=True,
     )
     try:
         # the page of a run not yet on the bus waits for it

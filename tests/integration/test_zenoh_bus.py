@@ -57,7 +57,11 @@ def test_messages_cross_processes_reliably_with_liveliness(router, router_access
             # BLOCK congestion control: nothing dropped; one publisher per key keeps its order
             assert len(got) == n
             for key in range(3):
-                seq = [int.from_bytes(d.payload[:4], "little") for d in got if d.topic == f"rowsim/bus/v2x/agent-0/data/{key}"]
+                seq = [
+                    int.from_bytes(d.payload[:4], "little")
+                    for d in got
+                    if d.topic == f"rowsim/bus/v2x/agent-0/data/{key}"
+                ]
                 assert seq == list(range(key, n, 3))
             assert all(len(d.payload) == 4 * (1 + int.from_bytes(d.payload[:4], "little") % 50) for d in got)
             bus.publish("rowsim/bus/tick", b"")  # releases the child's final wait
