@@ -248,13 +248,17 @@ def access_control(access: Access) -> dict:
             _rule(f"alive-{i}", ["liveliness_token"], "ingress", token),
         ]
         policies[host] = [*readers, f"put-{i}", f"alive-{i}"]
-    if access.agent_role:
+    if access.agent_role:  # any process name but the manager's: an explicit deny wins (measured)
         puts, token = publisher_keys(access.run_id, "*")
         rules += [
             _rule("put-any", ["put"], "ingress", puts),
             _rule("alive-any", ["liveliness_token"], "ingress", token),
         ]
-        policies[AGENT_ROLE] = [*readers, "put-any", "alive-any"]
+        puts, token = publisher_keys(access.run_id, MANAGER_HOST)
+        rules.append(
+            dict(_rule("not-manager", ["put", "liveliness_token"], "ingress", puts + token), permission="deny")
+        )
+        policies[AGENT_ROLE] = [*readers, "put-any", "alive-any", "not-manager"]
     return {
         "enabled": True,
         "default_permission": "deny",
