@@ -9,6 +9,15 @@
 #
 # Every setting is an environment variable with a default (README, "The stack"); the clock starts
 # tick 1 once ROWSIM_AGENTS vehicle-agent processes are alive, so keep it equal to the scale.
+#
+# The bus is authenticated (docs/architecture.md, "Security"): generate its credentials once, and
+# give compose the file (never commit it; .secrets/ is in .gitignore):
+#
+#   python -m shared.bus.access --write .secrets/bus.env
+#   podman-compose --env-file .secrets/bus.env up       # or: docker compose --env-file ... up
+#
+# Without them compose refuses to start (each ${ROWSIM_BUS_PW_*:?...} below says what to run). The
+# router is given every password; every other service only its own.
 
 x-rowsim: &rowsim
   build: .
@@ -35,6 +44,12 @@ services:
   router:
     <<: *rowsim
     command: ["python", "-m", "services.router", "--listen", "tcp/0.0.0.0:7447"]
+    environment:  # every user's password: the router checks them
+      <<: *env
+      ROWSIM_BUS_PW_CLOCK: "${ROWSIM_BUS_PW_CLOCK:?no bus credentials - run python -m shared.bus.access --write .secrets/bus.env, then compose --env-file .secrets/bus.env up}"
+      ROWSIM_BUS_PW_METRICS: "${ROWSIM_BUS_PW_METRICS:?no bus credentials - run python -m shared.bus.access --write .secrets/bus.env, then compose --env-file .secrets/bus.env up}"
+      ROWSIM_BUS_PW_INTERSECTION_MANAGER: "${ROWSIM_BUS_PW_INTERSECTION_MANAGER:?no bus credentials - run python -m shared.bus.access --write .secrets/bus.env, then compose --env-file .secrets/bus.env up}"
+      ROWSIM_BUS_PW_AGENT: "${ROWSIM_BUS_PW_AGENT:?no bus credentials - run python -m shared.bus.access --write .secrets/bus.env, then compose --env-file .secrets/bus.env up}"
     healthcheck:
       test: ["CMD", "python", "-c", "import socket; socket.create_connection(('127.0.0.1', 7447), 2).close()"]
       interval: 2s
@@ -45,6 +60,10 @@ services:
   metrics_api:
     <<: *rowsim
     command: ["python", "-m", "services.metrics_api", "--host", "0.0.0.0", "--port", "8000", "--db", "/data/rowsim.sqlite"]
+    environment:
+      <<: *env
+      ROWSIM_BUS_USER: metrics
+      ROWSIM_BUS_PASSWORD: "${ROWSIM_BUS_PW_METRICS:?no bus credentials - run python -m shared.bus.access --write .secrets/bus.env, then compose --env-file .secrets/bus.env up}"
     ports:
       - "${ROWSIM_PORT:-8000}:8000"
     depends_on:
@@ -63,6 +82,8 @@ services:
       <<: *env
       # the clock also waits for this itself: podman before 4.6 ignores `condition: service_healthy`
       ROWSIM_WAIT_FOR: http://metrics_api:8000/api/v1/ready
+      ROWSIM_BUS_USER: clock
+      ROWSIM_BUS_PASSWORD: "${ROWSIM_BUS_PW_CLOCK:?no bus credentials - run python -m shared.bus.access --write .secrets/bus.env, then compose --env-file .secrets/bus.env up}"
     depends_on:
       <<: *router-healthy
       metrics_api:
@@ -74,12 +95,20 @@ services:
   intersection_manager:
     <<: *rowsim
     command: ["python", "-m", "services.intersection_manager"]
+    environment:
+      <<: *env
+      ROWSIM_BUS_USER: intersection-manager
+      ROWSIM_BUS_PASSWORD: "${ROWSIM_BUS_PW_INTERSECTION_MANAGER:?no bus credentials - run python -m shared.bus.access --write .secrets/bus.env, then compose --env-file .secrets/bus.env up}"
     depends_on:
       <<: *router-healthy
 
   vehicle_agent:
     <<: *rowsim
     command: ["python", "-m", "services.vehicle_agent"]
+    environment:  # one user for every replica: their names (container host names) are not known in advance
+      <<: *env
+      ROWSIM_BUS_USER: agent
+      ROWSIM_BUS_PASSWORD: "${ROWSIM_BUS_PW_AGENT:?no bus credentials - run python -m shared.bus.access --write .secrets/bus.env, then compose --env-file .secrets/bus.env up}"
     deploy:
       mode: replicated
       replicas: ${ROWSIM_AGENTS:-2}

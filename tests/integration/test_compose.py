@@ -16,6 +16,7 @@ import pytest
 from same_run import get_json, inprocess_views, rest_views
 
 from rowsim.launcher import free_port
+from shared.bus.access import write_compose_env
 from shared.config import RunConfig
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
@@ -55,7 +56,7 @@ def test_compose_file_passes_the_compose_spec_schema():
 
 @pytest.mark.skipif(MISSING is not None and not REQUIRED, reason=str(MISSING))
 @pytest.mark.parametrize("strategy", ["rwa", "aim"])  # aim: the intersection manager's container takes part
-def test_compose_stack_runs_a_demo_whose_rest_metrics_equal_an_inprocess_run(strategy):
+def test_compose_stack_runs_a_demo_whose_rest_metrics_equal_an_inprocess_run(strategy, tmp_path):
     assert MISSING is None, MISSING
     project = f"rowsime2e{strategy}{os.getpid()}"
     port = free_port()
@@ -72,7 +73,8 @@ def test_compose_stack_runs_a_demo_whose_rest_metrics_equal_an_inprocess_run(str
         ROWSIM_AGENTS="3",
         ROWSIM_MAX_DRAIN="60",
     )
-    compose = [tool("podman-compose"), "-p", project, "-f", str(ROOT / "compose.yaml")]
+    secrets = write_compose_env(tmp_path / ".secrets" / "bus.env")  # as the compose file's header says
+    compose = [tool("podman-compose"), "--env-file", str(secrets), "-p", project, "-f", str(ROOT / "compose.yaml")]
 
     def run(*args, timeout=300):
         res = subprocess.run(args, env=env, cwd=ROOT, capture_output=True, text=True, timeout=timeout)
@@ -129,3 +131,13 @@ def test_compose_stack_runs_a_demo_whose_rest_metrics_equal_an_inprocess_run(str
         raise
     finally:
         subprocess.run([*compose, "down", "-t", "5"], env=env, cwd=ROOT, capture_output=True, timeout=120)
+
+
+@pytest.mark.skipif(tool("podman-compose") is None, reason="podman-compose is not installed")
+def test_compose_refuses_to_start_without_bus_credentials():
+    env = {k: v for k, v in os.environ.items() if not k.startswith("ROWSIM_BUS_")}
+    res = subprocess.run(
+        [tool("podman-compose"), "-f", str(ROOT / "compose.yaml"), "config"], env=env, capture_output=True, text=True
+    )
+    assert res.returncode != 0
+    assert "python -m shared.bus.access --write .secrets/bus.env" in res.stdout + res.stderr
