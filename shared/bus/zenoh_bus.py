@@ -74,6 +74,8 @@ class ZenohBus:
     MAX_PUBLISHERS = 32
     #: how often a wait for a delivery looks whether the router is still the one it opened with, s
     ROUTER_CHECK_S = 0.5
+    #: how long a vanished token waits to be told apart from a lost router, s (seen: < 0.05 s)
+    ROUTER_SETTLE_S = 0.1
 
     def __init__(self, config: zenoh.Config):
         try:
@@ -140,10 +142,17 @@ class ZenohBus:
                 )
             left = self.ROUTER_CHECK_S if deadline is None else min(self.ROUTER_CHECK_S, deadline - time.monotonic())
             try:
-                return self._inbox.get(timeout=max(0.0, left))
+                d = self._inbox.get(timeout=max(0.0, left))
             except queue.Empty:
                 if deadline is not None and time.monotonic() >= deadline:
                     return None
+                continue
+            if isinstance(d, Liveliness) and not d.alive:
+                # a token that vanishes with the router may be told before the link is seen down
+                time.sleep(self.ROUTER_SETTLE_S)
+                if self._router_lost():
+                    continue  # raised at the top
+            return d
 
     def close(self) -> None:
         if self._closed:

@@ -14,7 +14,7 @@ import pytest
 from same_run import comparable
 
 from rowsim.inprocess import run_inprocess
-from rowsim.launcher import run_distributed
+from rowsim.launcher import RunFailed, free_port, run_distributed, start_router, stop_processes
 from shared.bus import Liveliness, Sample
 from shared.bus.access import Access, Credentials
 from shared.bus.zenoh_bus import BusUnreachable, ZenohBus, zenoh_config
@@ -130,3 +130,26 @@ def test_a_rogue_agent_publishing_ticks_changes_nothing(router, router_access: A
         rogue.join(timeout=10)
     assert sent and sent[0] > 10, "the rogue did not publish during the run"
     assert comparable(build_summary(rec, wall_s=0.0, transport="zenoh")) == comparable(ref)
+
+
+def test_a_router_restart_mid_run_fails_the_run_at_once_saying_why(router_access: Access):
+    """A run cannot resume on a restarted router (docs/architecture.md, "Security"): the recorder
+    and every service see the router they opened with go, and the run fails naming the cause."""
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    routers = [start_router(endpoint, access=router_access)]
+    cfg = RunConfig(strategy="rss", rate_veh_per_lane_h=400, duration_s=20, seed=5, max_drain_s=30, agents=2)
+    restarted: list[int] = []
+
+    def watch(rec, agents):
+        if rec.last_tick >= 50 and not restarted:
+            restarted.append(rec.last_tick)
+            routers[0].kill()
+            routers[0].wait()
+            routers.append(start_router(endpoint, access=router_access))  # the same port, a new router
+
+    try:
+        with pytest.raises(RunFailed, match="lost the Zenoh router mid-run"):
+            run_distributed(cfg, router_endpoint=endpoint, run_id="restart", access=router_access, watch=watch)
+    finally:
+        stop_processes(routers)
+    assert restarted
