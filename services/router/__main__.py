@@ -26,12 +26,15 @@ def main(listen: list[str], access: Access, stop: threading.Event) -> None:
 
     with tempfile.TemporaryDirectory(prefix="rowsim-router-") as private:  # 0700
         dictionary = write_private(Path(private) / "users", access.dictionary())
-        with zenoh.open(zenoh_config("router", listen=listen, dictionary_file=str(dictionary), acl=access.acl())):
-            print(f"router listening on {', '.join(listen)}", flush=True)
-            # never an untimed wait: the kernel may hand SIGTERM to one of Zenoh's threads, and then
-            # Python runs the handler only once the main thread wakes (seen: a router that never did)
-            while not stop.wait(0.2):
-                pass
+        router = zenoh.open(zenoh_config("router", listen=listen, dictionary_file=str(dictionary), acl=access.acl()))
+    # Zenoh has read the dictionary by now (measured: sessions still authenticate once it is gone),
+    # so no password is left on disk, whatever ends this process
+    with router:
+        print(f"router listening on {', '.join(listen)}", flush=True)
+        # never an untimed wait: the kernel may hand SIGTERM to one of Zenoh's threads, and then
+        # Python runs the handler only once the main thread wakes (seen: a router that never did)
+        while not stop.wait(0.2):
+            pass
 
 
 def load_access(path: str | None) -> Access:
