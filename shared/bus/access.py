@@ -132,6 +132,7 @@ class Access:
                 "run_id": self.run_id,
                 "hosts": list(self.hosts),
                 "agent_role": self.agent_role,
+                "enforce": self.enforce,
                 "passwords": dict(self.passwords),
             }
         )
@@ -141,7 +142,7 @@ class Access:
         try:
             d = json.loads(text)
             hosts, passwords = tuple(map(str, d["hosts"])), {str(k): str(v) for k, v in d["passwords"].items()}
-            return Access(str(d["run_id"]), hosts, passwords, bool(d["agent_role"]), d.get("enforce") is not False)
+            return Access(str(d["run_id"]), hosts, passwords, bool(d["agent_role"]), d["enforce"] is not False)
         except (ValueError, KeyError, TypeError, AttributeError) as exc:
             raise AccessError(f"not an access file ({type(exc).__name__}: {exc})") from None
 

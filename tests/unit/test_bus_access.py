@@ -3,6 +3,7 @@ user's rules let it publish, matched with Zenoh's own key-expression inclusion."
 
 from __future__ import annotations
 
+import dataclasses
 import stat
 
 import pytest
@@ -95,6 +96,8 @@ def test_access_file_round_trip_is_private(tmp_path):
     assert stat.S_IMODE(path.stat().st_mode) == 0o600
     assert stat.S_IMODE(path.parent.stat().st_mode) == 0o700
     assert Access.read(path) == access
+    open_one = dataclasses.replace(access, enforce=False)
+    assert Access.from_json(open_one.to_json()) == open_one and open_one.acl() == {"enabled": False}
     with pytest.raises(AccessError, match="exists"):
         access.write(path)
     path.chmod(0o644)
