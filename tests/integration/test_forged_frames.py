@@ -267,12 +267,13 @@ def test_a_host_does_not_count_unhosted_v2x_in_its_barrier():
 
 # --- over real Zenoh, without access control ------------------------------------------------------
 @pytest.mark.slow
-def test_release_spam_over_zenoh_is_not_believed(router):
+def test_release_spam_over_zenoh_is_not_believed(open_router, router_access):
+    router = open_router
     cfg = RunConfig(strategy="rwa", **CFG)
     clean = run_inprocess(cfg)
     stop = threading.Event()
     run_id = "forged-zenoh"
-    with ZenohBus(zenoh_config("client", connect=[router])) as bus:
+    with ZenohBus(zenoh_config("client", connect=[router], credentials=router_access.credentials("agent-0"))) as bus:
         forger = Forger(bus, release_spam_ahead, run_id)
 
         def listen():
@@ -284,7 +285,7 @@ def test_release_spam_over_zenoh_is_not_believed(router):
         thread = threading.Thread(target=listen, daemon=True)
         thread.start()
         try:
-            rec = run_distributed(cfg, router_endpoint=router, run_id=run_id, stall_timeout_s=120)
+            rec = run_distributed(cfg, router_endpoint=router, run_id=run_id, access=router_access, stall_timeout_s=120)
         finally:
             stop.set()
             thread.join(timeout=5)
@@ -334,15 +335,16 @@ def future_frames_and_one_far_ahead(f: Forger, tick: Tick) -> None:
 
 
 @pytest.mark.slow
-def test_future_frames_over_zenoh_fail_the_run_naming_the_violations(router):
+def test_future_frames_over_zenoh_fail_the_run_naming_the_violations(open_router, router_access):
     """Over real Zenoh (no access control): the clock aborts (exit 1) and the failure names what
     the recorder saw."""
+    router = open_router
     from rowsim.launcher import RunFailed
 
     cfg = RunConfig(strategy="rss", **CFG)
     stop = threading.Event()
     run_id = "forged-frames-zenoh"
-    with ZenohBus(zenoh_config("client", connect=[router])) as bus:
+    with ZenohBus(zenoh_config("client", connect=[router], credentials=router_access.credentials("agent-0"))) as bus:
         forger = Forger(bus, future_frames_and_one_far_ahead, run_id)
 
         def listen():
@@ -355,7 +357,7 @@ def test_future_frames_over_zenoh_fail_the_run_naming_the_violations(router):
         thread.start()
         try:
             with pytest.raises(RunFailed, match=r"clock exited with code 1.*protocol violation"):
-                run_distributed(cfg, router_endpoint=router, run_id=run_id, stall_timeout_s=60)
+                run_distributed(cfg, router_endpoint=router, run_id=run_id, access=router_access, stall_timeout_s=60)
         finally:
             stop.set()
             thread.join(timeout=5)
