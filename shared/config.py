@@ -145,8 +145,11 @@ class RunConfig:
 
     @property
     def params(self) -> Any:
-        """The run's strategy's own parameters."""
-        return self.strategy_params[self.strategy]
+        """The run's strategy's own parameters, with what follows the channel (a parameter set's
+        ``for_channel``: e.g. ``mcts_channel_delay_ticks = -1``) set from :attr:`channel`."""
+        params = self.strategy_params[self.strategy]
+        for_channel = getattr(params, "for_channel", None)
+        return params if for_channel is None else for_channel(self.channel.max_delay_ticks)
 
     def validate(self) -> RunConfig:
         if self.strategy not in REGISTRY:
@@ -165,6 +168,7 @@ class RunConfig:
         if not isinstance(self.channel, ChannelParams):
             raise ConfigError("the channel's parameters must be a ChannelParams")
         self.channel.validate()
+        self.params.validate(self.model)  # as the run's strategy gets them: with the channel's delay
         return self
 
     @property

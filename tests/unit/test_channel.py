@@ -178,3 +178,22 @@ def test_channel_parameters_on_the_command_line_and_in_configurations():
     old = cfg.to_dict()
     old["model"] = {k: v for k, v in old["model"].items() if not k.startswith("v2x_")}  # before the channel
     assert RunConfig.from_dict(old).channel == ChannelParams()
+
+
+@pytest.mark.parametrize("strategy", ["rwa", "mcts", "aim"])
+def test_a_strategy_allows_for_the_channel_s_largest_delay_unless_told_otherwise(strategy):
+    """``<strategy>_channel_delay_ticks`` = -1 (the default) follows the run's channel: its largest
+    delay, latency plus jitter; 0 over the ideal channel; a value given is kept as it is."""
+    late = ChannelParams(v2x_latency_ticks=2, v2x_jitter_ticks=1)
+    assert RunConfig(strategy=strategy).params.channel_delay_ticks == 0
+    assert RunConfig(strategy=strategy, channel=late).params.channel_delay_ticks == 3
+    given = RunConfig(strategy=strategy, channel=late).with_params({f"{strategy}_channel_delay_ticks": 1})
+    assert given.params.channel_delay_ticks == 1
+    assert given.strategy_params[strategy].channel_delay_ticks == 1
+
+
+def test_a_channel_too_slow_for_mcts_rounds_is_a_clear_error():
+    """A round every 10 ticks cannot wait 9 ticks for its states and still leave a tick."""
+    cfg = RunConfig(strategy="mcts", channel=ChannelParams(v2x_latency_ticks=9))
+    with pytest.raises(ConfigError, match="mcts_channel_delay_ticks"):
+        cfg.validate()

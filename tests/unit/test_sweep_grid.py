@@ -174,7 +174,7 @@ def test_bad_grid_axes_say_what_is_wrong(items, message):
 
 def test_a_grid_value_out_of_range_exits_2_and_writes_nothing(tmp_path, capsys):
     assert main(["sweep", "--out", str(tmp_path / "x"), "--grid", "v2x_loss=0,1.5"]) == 2
-    assert "v2x_loss must be in [0, 1)" in capsys.readouterr().err
+    assert "v2x_loss must be a number in [0, 0.99]" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
 
 

@@ -8,6 +8,7 @@ internal tiles and 0.25 s on edge tiles); the others are [rowsim] choices.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 from shared.model.bounds import bounded, check_bounds
@@ -37,11 +38,20 @@ class AimParams:
     #: The channel's worst delay a vehicle allows for each way (ticks) [rowsim; issue 14]: it waits
     #: 2 + 2 × this many ticks for an answer, proposes the arrival of the state it will be in then,
     #: and takes an answer that comes any time up to then. 0: the ideal channel's two ticks.
-    channel_delay_ticks: int = bounded(0, 0, 20)
+    #: -1 (the default): the run's channel's largest delay, ``v2x_latency_ticks + v2x_jitter_ticks``
+    #: (0 over the ideal channel, so results there are unchanged) [rowsim; issue 14].
+    channel_delay_ticks: int = bounded(-1, -1, 200)
 
     def grid_size(self, model: ModelParams) -> int:
         """Tiles along one side of the junction square."""
         return round(2.0 * model.junction_half_m / self.tile_m)
+
+    def for_channel(self, max_delay_ticks: int) -> AimParams:
+        """Itself with ``channel_delay_ticks`` = ``max_delay_ticks`` (the run's channel's largest
+        delay, ticks) if it was left to follow the channel (-1); as it is otherwise."""
+        if self.channel_delay_ticks >= 0:
+            return self
+        return dataclasses.replace(self, channel_delay_ticks=max_delay_ticks)
 
     def validate(self, model: ModelParams) -> AimParams:
         """Itself, checked (``model``: the parameters it is used with); :class:`ConfigError` if out of range."""

@@ -88,8 +88,8 @@ class AimStrategy:
         self.params = params.validate(world.params)
         self.retry_ticks = math.ceil(params.retry_interval_s / self.model.dt_s - 1e-9)
         #: a request of tick j is settled in tick j + this (its answer may come any time from j + 2)
-        self.delay_ticks = params.channel_delay_ticks
-        self.answer_ticks = ANSWER_TICKS + 2 * params.channel_delay_ticks
+        self.delay_ticks = max(params.channel_delay_ticks, 0)  # -1 (follow the channel) unresolved: ideal
+        self.answer_ticks = ANSWER_TICKS + 2 * self.delay_ticks
 
     def decide(
         self, ego: Ego, view: Perception, inbox: Sequence[Message], memory: Any, rng: np.random.Generator

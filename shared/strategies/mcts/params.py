@@ -3,6 +3,7 @@ and configurations."""
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 from shared.model.bounds import bounded, check_bounds
@@ -39,13 +40,25 @@ class MctsParams:
     #: The channel's worst delay the rounds allow for (ticks) [rowsim; issue 14]: the planner waits
     #: this long for a round's late states before it plans, and a plan is due this much later
     #: again (the committed look-ahead grows by both). 0: the ideal channel's timing.
-    channel_delay_ticks: int = bounded(0, 0, 20)
+    #: -1 (the default): the run's channel's largest delay, ``v2x_latency_ticks + v2x_jitter_ticks``
+    #: (0 over the ideal channel, so results there are unchanged) [rowsim; issue 14].
+    channel_delay_ticks: int = bounded(-1, -1, 200)
+
+    def for_channel(self, max_delay_ticks: int) -> MctsParams:
+        """Itself with ``channel_delay_ticks`` = ``max_delay_ticks`` (the run's channel's largest
+        delay, ticks) if it was left to follow the channel (-1); as it is otherwise."""
+        if self.channel_delay_ticks >= 0:
+            return self
+        return dataclasses.replace(self, channel_delay_ticks=max_delay_ticks)
 
     def validate(self, model: ModelParams) -> MctsParams:
         """Itself, checked (``model``: the parameters it is used with); :class:`ConfigError` if out of range."""
         check_bounds(self, "mcts_")
         if round(self.replan_period_s / model.dt_s) < 2:
             raise ConfigError("mcts_replan_period_s must be at least two ticks: a round takes two ticks to deliver")
-        if not 0 <= self.channel_delay_ticks < round(self.replan_period_s / model.dt_s) - 1:
-            raise ConfigError("mcts_channel_delay_ticks must be >= 0 and leave a tick before the next round")
+        if not self.channel_delay_ticks < round(self.replan_period_s / model.dt_s) - 1:
+            raise ConfigError(
+                f"mcts_channel_delay_ticks ({self.channel_delay_ticks}; -1: the channel's largest delay) must leave "
+                "a tick before the next round: raise mcts_replan_period_s or lower the channel's delay"
+            )
         return self

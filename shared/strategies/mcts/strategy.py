@@ -109,7 +109,7 @@ class MctsStrategy:
         self.table = conflict_table(world.params)
         self.crossing = Crossing(world.params, params.subzone_grid)
         self.period_ticks = int(round(params.replan_period_s / world.params.dt_s))
-        delay = params.channel_delay_ticks
+        delay = max(params.channel_delay_ticks, 0)  # -1 (follow the channel) unresolved: the ideal one
         self.plan_tick = 1 + delay  # a round's planner plans this many ticks after the round
         self.due_ticks = PLAN_LATENCY_TICKS + 2 * delay  # a round's plan is due this many ticks after it
         # past this front position a movement's body can no longer touch anyone's conflict zone

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 from shared.model.bounds import bounded, check_bounds
@@ -23,6 +24,18 @@ class RwaParams:
     #: The second of a pair whose first has left its conflict zone (by sensing) and whose
     #: ``release`` has not come after this long takes the pair as released (s) [rowsim; issue 14].
     release_timeout_s: float = bounded(0.3, 0.0, 60.0, low_open=True)
+    #: The channel's worst delay the reply time-out allows for each way (ticks): a reply is awaited
+    #: ``reply_timeout_s`` plus twice this many ticks before it is asked for again.
+    #: -1 (the default): the run's channel's largest delay, ``v2x_latency_ticks + v2x_jitter_ticks``
+    #: (0 over the ideal channel, so results there are unchanged) [rowsim; issue 14].
+    channel_delay_ticks: int = bounded(-1, -1, 200)
+
+    def for_channel(self, max_delay_ticks: int) -> RwaParams:
+        """Itself with ``channel_delay_ticks`` = ``max_delay_ticks`` (the run's channel's largest
+        delay, ticks) if it was left to follow the channel (-1); as it is otherwise."""
+        if self.channel_delay_ticks >= 0:
+            return self
+        return dataclasses.replace(self, channel_delay_ticks=max_delay_ticks)
 
     def validate(self, model: ModelParams) -> RwaParams:
         """Itself, checked (``model``: the parameters it is used with); :class:`ConfigError` if out of range."""

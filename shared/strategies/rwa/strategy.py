@@ -130,7 +130,8 @@ class RwaStrategy:
         self.params = params
         self.table = conflict_table(world.params)
         dt = world.params.dt_s
-        self.reply_ticks = round(params.reply_timeout_s / dt)  # the time-outs in ticks
+        # the time-outs in ticks; a reply's round trip takes 2 × the channel's delay longer
+        self.reply_ticks = round(params.reply_timeout_s / dt) + 2 * max(params.channel_delay_ticks, 0)
         self.release_ticks = round(params.release_timeout_s / dt)
 
     # --- geometry of a pair ---------------------------------------------------------------
