@@ -6,9 +6,11 @@ import argparse
 import os
 import sys
 import threading
+from pathlib import Path
 
-from shared.bus.access import AccessError
+from shared.bus.access import AccessError, Credentials
 from shared.model.params import ConfigError
+from shared.results.files import BadDestination, check_db
 from shared.runtime.cli_args import setup_logging
 from shared.runtime.loop import Stopped, stop_on_signals
 from shared.runtime.readiness import wait_for_endpoint
@@ -94,9 +96,7 @@ def page_line(host: str, port: int, db: str, connect: str | None) -> str:
 
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="rowsim metrics-api", description=__doc__)
-    ap.add_argument(
-        "--port", type=port_number, default=os.environ.get("ROWSIM_PORT") or "8000", help="(env ROWSIM_PORT)"
-    )
+    ap.add_argument("--port", default=None, help="(default $ROWSIM_PORT or 8000)")
     ap.add_argument(
         "--host", default=DEFAULT_HOST, help="address to listen on (default: this machine only; 0.0.0.0 in a container)"
     )
@@ -142,18 +142,33 @@ def port_number(text: str) -> int:
     return port
 
 
+def source(variables: tuple[str, ...], value: str | None, option: str) -> str:
+    """What to call a setting in an error: the variable it came from if one holds it, else the option."""
+    return next((v for v in variables if value is not None and os.environ.get(v) == value), option)
+
+
+def check_settings(ap: argparse.ArgumentParser, args: argparse.Namespace) -> str | None:
+    """Every setting checked before anything starts, each error naming the option or variable it
+    came from (exit 2); the API token (None: an open API)."""
+    try:
+        port_text = args.port or os.environ.get("ROWSIM_PORT") or "8000"
+        try:
+            args.port = port_number(port_text)
+        except argparse.ArgumentTypeError as exc:
+            raise ConfigError(f"{source(('ROWSIM_PORT',), port_text, '--port')}: {exc}") from None
+        check_db(Path(args.db), source(("ROWSIM_DB",), args.db, "--db"))
+        if args.connect:
+            check_endpoint(source(("ROWSIM_ROUTER", "ROWSIM_ZENOH"), args.connect, "--connect"), args.connect)
+            Credentials.from_env()  # both ROWSIM_BUS_USER and ROWSIM_BUS_PASSWORD, or neither
+        return api_token(os.environ)
+    except (ConfigError, BadDestination, AccessError) as exc:
+        ap.exit(2, f"{ap.prog}: error: {exc}\n")
+
+
 if __name__ == "__main__":
     ap = build_parser()
     args = ap.parse_args()
-    if args.connect:
-        try:
-            check_endpoint("--connect", args.connect)
-        except ConfigError as exc:
-            ap.exit(2, f"{ap.prog}: error: {exc}\n")
-    try:
-        token = api_token(os.environ)
-    except ConfigError as exc:
-        ap.exit(2, f"{ap.prog}: error: {exc}\n")
+    token = check_settings(ap, args)
     setup_logging(args.log_level)
     limits = WatcherLimits(max_early_messages=args.early_messages, max_early_bytes=args.early_mib * 2**20)
     try:

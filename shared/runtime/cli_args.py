@@ -10,6 +10,7 @@ import os
 import sys
 from typing import NoReturn
 
+from shared.bus.access import AccessError, Credentials
 from shared.config import RunConfig
 from shared.model.params import ConfigError
 from shared.runtime.settings import VARIABLES, check_endpoint, check_log_level, check_run_id, run_config_from_env
@@ -44,7 +45,8 @@ def resolve_common(parser: argparse.ArgumentParser, args: argparse.Namespace) ->
         run_id = args.run_id or check_run_id(
             "ROWSIM_RUN_ID", os.environ.get("ROWSIM_RUN_ID") or VARIABLES["ROWSIM_RUN_ID"][0]
         )
-    except ConfigError as exc:
+        Credentials.from_env()  # both ROWSIM_BUS_USER and ROWSIM_BUS_PASSWORD, or neither: known now
+    except (ConfigError, AccessError) as exc:
         parser.exit(2, f"{parser.prog}: error: {exc}\n")
     return config, connect, run_id
 

@@ -30,41 +30,41 @@ GARBAGE = {
     "ROWSIM_PORT": "eighty",
     "ROWSIM_LOG_LEVEL": "LOUD",
     "ROWSIM_WAIT_FOR": "not a url",
+    "ROWSIM_API_TOKEN": "short",
+    # credentials half given: a user without its password, or the reverse
+    "ROWSIM_BUS_USER": "clock",
+    "ROWSIM_BUS_PASSWORD": "secret-without-a-user",
 }
+#: compose's router reads every user's password (ROWSIM_BUS_PW_<USER>): one alone is refused,
+#: naming the others (test_the_router_refuses_compose_passwords_half_given)
+ROUTER_PASSWORDS = {"ROWSIM_BUS_PW_CLOCK", "ROWSIM_BUS_PW_INTERSECTION_MANAGER", "ROWSIM_BUS_PW_METRICS"}
 RUN = ["ROWSIM_ROUTER", "ROWSIM_RUN_ID", "ROWSIM_LOG_LEVEL", "ROWSIM_STRATEGY", "ROWSIM_RATE", "ROWSIM_DURATION"]
 RUN += ["ROWSIM_SEED", "ROWSIM_AGENTS", "ROWSIM_MAX_DRAIN"]
 #: entry point → the variables it reads (grep ROWSIM_ in rowsim/, shared/, services/)
+CREDENTIALS = ["ROWSIM_BUS_USER", "ROWSIM_BUS_PASSWORD"]
 READS = {
-    "services.clock": [*RUN, "ROWSIM_WAIT_FOR"],
-    "services.vehicle_agent": RUN,
-    "services.intersection_manager": RUN,
-    "services.metrics_api": ["ROWSIM_PORT", "ROWSIM_ROUTER", "ROWSIM_ZENOH", "ROWSIM_LOG_LEVEL", "ROWSIM_DB"],
+    "services.clock": [*RUN, "ROWSIM_WAIT_FOR", *CREDENTIALS],
+    "services.vehicle_agent": [*RUN, *CREDENTIALS],
+    "services.intersection_manager": [*RUN, *CREDENTIALS],
+    "services.metrics_api": ["ROWSIM_PORT", "ROWSIM_ROUTER", "ROWSIM_ZENOH", "ROWSIM_LOG_LEVEL", "ROWSIM_DB"]
+    + ["ROWSIM_API_TOKEN"],
     "rowsim up": list(VARIABLES),
-    "rowsim metrics-api": ["ROWSIM_DB", "ROWSIM_ROUTER", "ROWSIM_ZENOH"],
+    "rowsim metrics-api": ["ROWSIM_DB", "ROWSIM_ROUTER", "ROWSIM_ZENOH", "ROWSIM_API_TOKEN"],
     "rowsim run": ["ROWSIM_DB"],
 }
-#: services/metrics_api/__main__.py is not this branch's to change (the store helper's): it names
-#: the option a variable feeds (--port, --connect), and opens a bad ROWSIM_DB with a traceback
-ELSEWHERE = {("services.metrics_api", v) for v in ("ROWSIM_PORT", "ROWSIM_ROUTER", "ROWSIM_ZENOH", "ROWSIM_DB")}
+#: the credentials are read only by a metrics service that watches a bus: garbage with --connect
+WITH_CONNECT = {("services.metrics_api", v) for v in CREDENTIALS}
 
 
 def command(entry: str) -> list[str]:
     if entry.startswith("services."):
-        return [sys.executable, "-m", entry]
+        return [sys.executable, "-m", *entry.split()]
     return [sys.executable, "-m", "rowsim.cli", *entry.split()[1:], *(["--quiet"] if entry == "rowsim run" else [])]
 
 
 CASES = [
-    pytest.param(
-        entry,
-        var,
-        id=f"{entry}-{var}",
-        marks=[pytest.mark.xfail(strict=True, reason="services/metrics_api is the store helper's")]
-        if (entry, var) in ELSEWHERE
-        else [],
-    )
-    for entry, names in READS.items()
-    for var in names
+    *(pytest.param(entry, var, id=f"{entry}-{var}") for entry, names in READS.items() for var in names),
+    *(pytest.param("services.metrics_api --connect tcp/127.0.0.1:9", v, id=f"metrics_api-{v}") for v in CREDENTIALS),
 ]
 
 
@@ -79,7 +79,19 @@ def test_every_variable_read_anywhere_is_covered():
         for p in (root / pkg).rglob("*.py")
         for m in re.findall(r"\bROWSIM_[A-Z_]+\b", p.read_text())
     }
-    assert read <= set(GARBAGE), f"a variable without a garbage value here: {sorted(read - set(GARBAGE))}"
+    read = {v for v in read if not v.endswith("_")}  # prefixes (ROWSIM_BUS_PW_ + a user's name)
+    missing = read - set(GARBAGE) - ROUTER_PASSWORDS
+    assert not missing, f"a variable without a garbage value here: {sorted(missing)}"
+
+
+def test_the_router_refuses_compose_passwords_half_given(tmp_path):
+    env = {k: v for k, v in os.environ.items() if not k.startswith("ROWSIM_")}
+    env["ROWSIM_BUS_PW_CLOCK"] = "a-password-for-the-clock"
+    cmd = [sys.executable, "-m", "services.router", "--listen", "tcp/127.0.0.1:9"]
+    res = subprocess.run(cmd, env=env, cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    assert res.returncode == 2, res.stderr
+    assert "Traceback" not in res.stderr
+    assert all(v in res.stderr for v in ROUTER_PASSWORDS - {"ROWSIM_BUS_PW_CLOCK"}), res.stderr
 
 
 @pytest.mark.parametrize("entry, var", CASES)
