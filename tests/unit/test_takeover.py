@@ -25,6 +25,8 @@ LAYOUT_KEYS = {"wall_s", "transport", "agents", "transport_messages"}
 def comparable(summary: dict) -> dict:
     s = {k: v for k, v in summary.items() if k not in LAYOUT_KEYS}
     s["config"] = {k: v for k, v in s["config"].items() if k != "agents"}
+    # whose frames the safety verdict was computed from: the processes of the layout
+    s["safety_basis"] = {k: v for k, v in s.get("safety_basis", {}).items() if k != "frames_of"}
     return s
 
 
