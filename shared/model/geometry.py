@@ -8,6 +8,9 @@ driving north at x = +lane_width/2) and rotated by a quarter turn per branch.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from functools import lru_cache
+from types import MappingProxyType
 
 import numpy as np
 
@@ -222,14 +225,7 @@ class World:
         self.paths: dict[tuple[int, str], Path] = {
             (lane, mv): Path(lane, mv, params) for lane in INBOUND_LANES for mv in MOVEMENTS
         }
-        self._occupancy = {key: _junction_occupancy(path) for key, path in self.paths.items()}
-        self._divergence = {
-            (lane, a, b): _divergence(self.paths[(lane, a)], self.paths[(lane, b)])
-            for lane in INBOUND_LANES
-            for a in MOVEMENTS
-            for b in MOVEMENTS
-            if a != b
-        }
+        self._occupancy, self._divergence = _path_facts(params)
 
     def path(self, lane_in: int, movement: str) -> Path:
         return self.paths[(lane_in, movement)]
@@ -245,6 +241,27 @@ class World:
     def junction_occupancy(self, lane_in: int, movement: str) -> tuple[float, float]:
         """Interval of front-bumper arc length over which the body touches the junction (m)."""
         return self._occupancy[(lane_in, movement)]
+
+
+@lru_cache(maxsize=4)
+def _path_facts(
+    params: ModelParams,
+) -> tuple[Mapping[tuple[int, str], tuple[float, float]], Mapping[tuple[int, str, str], float]]:
+    """Junction occupancy per path and divergence per same-lane pair of paths (m), read-only.
+
+    Sampled once per parameter set and process (about 0.5 s of CPU): every node of an in-process
+    run (clock, recorder, hosts, strategies) builds a :class:`World` of the same parameters.
+    """
+    paths = {(lane, mv): Path(lane, mv, params) for lane in INBOUND_LANES for mv in MOVEMENTS}
+    occupancy = {key: _junction_occupancy(path) for key, path in paths.items()}
+    divergence = {
+        (lane, a, b): _divergence(paths[(lane, a)], paths[(lane, b)])
+        for lane in INBOUND_LANES
+        for a in MOVEMENTS
+        for b in MOVEMENTS
+        if a != b
+    }
+    return MappingProxyType(occupancy), MappingProxyType(divergence)
 
 
 def overlapping_samples(
