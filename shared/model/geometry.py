@@ -8,7 +8,7 @@ driving north at x = +lane_width/2) and rotated by a quarter turn per branch.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from functools import lru_cache
 from types import MappingProxyType
 
@@ -215,6 +215,23 @@ def rectangles_overlap(a: np.ndarray, b: np.ndarray, margin: float = 0.0) -> np.
             sep = np.minimum(pa.max(1), pb.max(1)) - np.maximum(pa.min(1), pb.min(1))
             overlap &= sep > margin
     return overlap
+
+
+def rectangle_pair_overlaps(a: Sequence[Sequence[float]], b: Sequence[Sequence[float]], margin: float = 0.0) -> bool:
+    """:func:`rectangles_overlap` of one pair of rectangles given as four (x, y) corners each (m),
+    in plain floats: the same operations in the same order, so the same answer bit for bit, without
+    numpy's per-call cost (the safety checker tests a few pairs per tick)."""
+    for rect in (a, b):
+        for i in (0, 1):
+            ex = rect[i + 1][0] - rect[i][0]
+            ey = rect[i + 1][1] - rect[i][1]
+            norm = math.sqrt(ey * ey + ex * ex)  # np.linalg.norm: sqrt of the sum of squares
+            ux, uy = -ey / norm, ex / norm
+            pa = [c[0] * ux + c[1] * uy for c in a]  # einsum's sum of the two products
+            pb = [c[0] * ux + c[1] * uy for c in b]
+            if not min(max(pa), max(pb)) - max(min(pa), min(pb)) > margin:
+                return False
+    return True
 
 
 class World:

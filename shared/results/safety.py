@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from shared.model.geometry import World, footprint_corners, rectangles_overlap
+from shared.model.geometry import World, footprint_corners, rectangle_pair_overlaps
 from shared.model.records import VehicleRecord
 
 TOL = 1e-6  # numerical slack on bounds (m, m/s, m/s²)
@@ -100,9 +100,9 @@ class SafetyChecker:
         i, j = np.nonzero(np.triu(d2 < reach * reach, k=1))
         if len(i) == 0:
             return
-        corners = footprint_corners(xs, ys, hs, p.vehicle_length_m, p.vehicle_width_m)
-        hit = rectangles_overlap(corners[i], corners[j], margin=TOL)
-        for a, b in zip(i[hit], j[hit]):
+        corners = footprint_corners(xs, ys, hs, p.vehicle_length_m, p.vehicle_width_m).tolist()
+        pairs = zip(i.tolist(), j.tolist())
+        for a, b in [(a, b) for a, b in pairs if rectangle_pair_overlaps(corners[a], corners[b], margin=TOL)]:
             ra, rb = records[a], records[b]
             self._flag(
                 t_s,

@@ -3,7 +3,14 @@ import math
 import numpy as np
 import pytest
 
-from shared.model.geometry import INBOUND_LANES, MOVEMENTS, footprint_corners, outbound_lane, rectangles_overlap
+from shared.model.geometry import (
+    INBOUND_LANES,
+    MOVEMENTS,
+    footprint_corners,
+    outbound_lane,
+    rectangle_pair_overlaps,
+    rectangles_overlap,
+)
 
 
 def test_outbound_lanes_follow_spec_numbering():
@@ -85,6 +92,26 @@ def test_rectangle_overlap():
     assert rectangles_overlap(a, rotated)[0]
     assert not rectangles_overlap(a, corner_gap)[0]
     assert rectangles_overlap(a, corner_hit)[0]
+
+
+@pytest.mark.parametrize("margin", [0.0, 1e-6])
+def test_scalar_pair_test_agrees_with_the_array_test_bit_for_bit(margin):
+    # the safety checker's plain-float test must decide every pair as the array test does, also
+    # at the edge: bodies touching end to end or side by side, then moved by steps of the margin's
+    # order (1e-7 m), at headings that make the projections round
+    rng = np.random.default_rng(7)
+    n = 4000
+    x = rng.uniform(-50.0, 50.0, n)
+    y = rng.uniform(-50.0, 50.0, n)
+    h = rng.choice([0.0, math.pi / 2, math.pi, -math.pi / 2, math.pi / 4], n) + rng.choice([0.0, 1e-9, -1e-9], n)
+    dist = rng.choice([3.5, 1.8, 3.0, 4.0], n) + rng.integers(-20, 21, n) * 1e-7
+    hb = h + rng.choice([0.0, 0.0, math.pi / 2, rng.uniform(-math.pi, math.pi)], n)
+    a = footprint_corners(x, y, h, 3.5, 1.8)
+    b = footprint_corners(x + dist * np.cos(h), y + dist * np.sin(h), hb, 3.5, 1.8)
+    expected = rectangles_overlap(a, b, margin=margin).tolist()
+    got = [rectangle_pair_overlaps(ra, rb, margin=margin) for ra, rb in zip(a.tolist(), b.tolist())]
+    assert got == expected
+    assert 0 < sum(expected) < n  # both answers occur
 
 
 def test_junction_occupancy_straight(world):
