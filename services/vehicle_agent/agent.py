@@ -185,13 +185,13 @@ class VehicleAgent:
         dt = p.dt_s
         v_lim = path.speed_limit_mps
         ego = Ego(self.vehicle_id, path, self.s, self.v, t_start, tick)
-        messages, drops = self.read(inbox, cache)
+        messages, drops = self.read(inbox, cache) if inbox else ([], [])
         decision = self.decide(ego, view, messages, drops)
         self.memory = decision.memory
         s0, v0 = self.s, self.v
         s1, v1 = kin.tick_update(s0, v0, decision.accel_mps2, v_lim, p)
         self.s, self.v, self.a = s1, v1, (v1 - v0) / dt
-        events = []
+        events: list[VehicleEvent] = []
         for d in drops:
             log.warning(
                 "vehicle %d drops a %s message from %d (tick %d, seq %d): %s",
@@ -210,8 +210,10 @@ class VehicleAgent:
                 )
             )
         outbox = tuple(
-            V2X(m.kind, tick, self.vehicle_id, m.receivers, seq, m.body.to_wire())
-            for seq, m in enumerate(decision.messages)
+            [
+                V2X(m.kind, tick, self.vehicle_id, m.receivers, seq, m.body.to_wire())
+                for seq, m in enumerate(decision.messages)
+            ]
         )
         if s1 >= path.length:
             t_exit = _crossing(t_start, dt, s0, s1, path.length)

@@ -138,6 +138,7 @@ _TYPES: dict[int, type[Message]] = {v: k for k, v in _CODES.items()}
 _OPTIONAL: dict[type[Message], int] = {RunInfo: 1}
 _MOVEMENTS = MOVEMENTS
 _LANES = INBOUND_LANES
+_new_tuple = tuple.__new__
 
 
 def encode(msg: Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover) -> bytes:
@@ -165,7 +166,7 @@ def _record(r) -> VehicleRecord:
             and (s + v + a) - (s + v + a) == 0.0
             and (st is None or (type(st) is float and st - st == 0.0))
         ):
-            return VehicleRecord._make(r)
+            return _new_tuple(VehicleRecord, r)  # what VehicleRecord._make does, without its length check
     f.array(r, "vehicle record", 7)
     vid, lane, mv, s, v, a, stopped = r
     if type(lane) is not int or lane not in _LANES or mv not in _MOVEMENTS:
@@ -258,7 +259,7 @@ def _frame(tick, host, records, events, sent) -> Frame:
     return Frame(
         f.integer(tick, "tick"),
         f.string(host, "host"),
-        tuple(_record(r) for r in f.array(records, "records")),
+        tuple([_record(r) for r in f.array(records, "records")]),
         tuple(_event(e) for e in f.array(events, "events")),
         f.integer(sent, "v2x_sent"),
     )

@@ -362,7 +362,7 @@ class RwaStrategy:
                     relations[x] = replace(rel, cleared=True)
         for x in [x for x in t.intents if x not in view.records]:
             del t.intents[x]
-        t.asked &= set(view.records)
+        t.asked = {x for x in t.asked if x in view.records}  # = asked & records, without a set of every record
 
     def _talk(self, t: _Work) -> tuple[bool, bool, str]:
         """A lane head in the control zone asks the intentions of the vehicles in the junction and
@@ -406,7 +406,7 @@ class RwaStrategy:
         its conflict zone, is taken as given. Returns the waits to remember."""
         tick, view = t.ego.tick, t.view
         waits: dict[int, tuple[str, int]] = {}
-        for x in sorted(set(t.asked) | set(t.intents) | set(t.relations)):
+        for x in sorted(t.asked.union(t.intents, t.relations)):
             rel, r = t.relations.get(x), view.records.get(x)
             if r is None:
                 continue
