@@ -17,12 +17,16 @@ since all of them see the same world.
 from __future__ import annotations
 
 import bisect
-from collections.abc import Iterable
+import math
+from collections.abc import Iterable, Iterator
+from itertools import islice
 from dataclasses import dataclass
 from typing import NamedTuple
 
 from shared.model.geometry import INBOUND_LANES, Path, World
 from shared.model.records import VehicleRecord
+
+_INF = math.inf
 
 
 class Sensed(NamedTuple):
@@ -104,10 +108,11 @@ class Perception:
         (its position on its outbound road tells)."""
         return self.records[vehicle_id].s_m >= self._paths[vehicle_id].length - within_m
 
-    def _ahead(self, lane_in: int, s: float) -> list[tuple[float, float, int, str]]:
-        """The vehicles of inbound lane ``lane_in`` with fronts beyond ``s``, nearest first."""
+    def _ahead(self, lane_in: int, s: float) -> Iterator[tuple[float, float, int, str]]:
+        """The vehicles of inbound lane ``lane_in`` with fronts beyond ``s``, nearest first (an
+        iterator over the lane's list: callers stop at the first that answers them)."""
         lst = self._by_lane[lane_in]
-        return lst[bisect.bisect_right(lst, (s, float("inf"), 1 << 62, "")) :]
+        return islice(lst, bisect.bisect_right(lst, (s, _INF, 1 << 62, "")), None)
 
     def blocked(self, lane_in: int, s: float, within_m: float, standing_mps: float) -> bool:
         """Whether a standing vehicle of the same inbound lane is within ``within_m`` ahead of a
@@ -129,16 +134,17 @@ class Perception:
         front is on this path's outbound lane, measured along that lane. A sensor sees both from
         positions and headings alone.
         """
-        path = self.world.path(lane_in, movement)
+        world = self.world
+        path = world.path(lane_in, movement)
         best = None
         for s_a, v_a, vid, mv_a in self._ahead(lane_in, s):
-            if s_a < self.world.divergence(lane_in, mv_a, movement):  # its body can still touch my path
+            if s_a < world.divergence(lane_in, mv_a, movement):  # its body can still touch my path
                 best = (s_a, v_a, vid)
                 break
         out = self._outbound.get(path.lane_out)
         if out:
             u = path.outbound_coordinate(s)
-            j = bisect.bisect_right(out, (u, float("inf"), 1 << 62))
+            j = bisect.bisect_right(out, (u, _INF, 1 << 62))
             if j < len(out):
                 cand_s = path.s_at_outbound_coordinate(out[j][0])
                 if best is None or cand_s < best[0]:
