@@ -28,6 +28,8 @@ from shared.strategies import Decision, Ego, Strategy
 from shared.strategies.base import Message
 
 log = logging.getLogger("rowsim.vehicle_agent")
+#: a NamedTuple from a tuple of its fields, without the class's generated __new__ (hot paths)
+_new_tuple = tuple.__new__
 
 #: Layout of :meth:`VehicleAgent.state`; bump when a field is added or changes meaning.
 AGENT_STATE_VERSION = 1
@@ -80,8 +82,9 @@ class VehicleAgent:
         self.memory: Any = None
 
     def record(self) -> VehicleRecord:
-        return VehicleRecord(
-            self.vehicle_id, self.path.lane_in, self.path.movement, self.s, self.v, self.a, self.stopped_since
+        path = self.path  # built as VehicleRecord(...) builds it, without its Python-level __new__
+        return _new_tuple(
+            VehicleRecord, (self.vehicle_id, path.lane_in, path.movement, self.s, self.v, self.a, self.stopped_since)
         )
 
     def state(self) -> list:
@@ -184,7 +187,7 @@ class VehicleAgent:
         path = self.path
         dt = p.dt_s
         v_lim = path.speed_limit_mps
-        ego = Ego(self.vehicle_id, path, self.s, self.v, t_start, tick)
+        ego = _new_tuple(Ego, (self.vehicle_id, path, self.s, self.v, t_start, tick))  # Ego(...), cheaper
         messages, drops = self.read(inbox, cache) if inbox else ([], [])
         decision = self.decide(ego, view, messages, drops)
         self.memory = decision.memory

@@ -90,16 +90,17 @@ def accel_to_follow(s: float, v: float, s_leader_front: float, v_leader: float, 
 
     ``s_leader_front`` is the leader's front bumper expressed in the follower's arc length.
     """
-    s_a, v_a = braking_advance(s_leader_front, v_leader, p.brake_max_mps2, p.dt_s)
-    return max_accel_for_bound(
+    b_max, dt = p.brake_max_mps2, p.dt_s
+    s_a, v_a = advance(s_leader_front, v_leader, -b_max, dt, math.inf)  # braking_advance, one call less
+    return max_accel_for_bound(  # positional: bound, quad, lin, const, dt, brake_max
         s,
         v,
-        bound=s_a - p.vehicle_length_m - p.standstill_gap_m,
-        quad=1.0 / (2.0 * p.brake_max_mps2),
-        lin=p.reaction_time_s,
-        const=v_a * v_a / (2.0 * p.brake_max_mps2),
-        dt=p.dt_s,
-        brake_max=p.brake_max_mps2,
+        s_a - p.vehicle_length_m - p.standstill_gap_m,
+        1.0 / (2.0 * b_max),
+        p.reaction_time_s,
+        v_a * v_a / (2.0 * b_max),
+        dt,
+        b_max,
     )
 
 
