@@ -20,6 +20,7 @@ import bisect
 import math
 from collections.abc import Iterable, Iterator
 from itertools import islice
+from operator import itemgetter
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -27,6 +28,8 @@ from shared.model.geometry import INBOUND_LANES, Path, World
 from shared.model.records import VehicleRecord
 
 _INF = math.inf
+_vehicle_id = itemgetter(0)  # a VehicleRecord's vehicle_id
+_new_tuple = tuple.__new__  # a NamedTuple from its fields' tuple, without its Python-level __new__
 
 
 class Sensed(NamedTuple):
@@ -66,32 +69,31 @@ class Perception:
         occupants: list[int] = []
         heads: dict[int, LaneHead] = {}
         cz_start = p.spawn_distance_m - p.control_zone_radius_m
-        for r in sorted(records, key=lambda r: r.vehicle_id):
-            path = world.path(r.lane_in, r.movement)
-            self._paths[r.vehicle_id] = path
-            s = r.s_m
-            if s < path.s_exit + self.length:  # not yet wholly on its outbound lane
-                by_lane[r.lane_in].append((s, r.speed_mps, r.vehicle_id, r.movement))
+        paths, occupancy, length = world.paths, world.junction_occupancy, self.length
+        for r in sorted(records, key=_vehicle_id):
+            vid, lane, mv, s, v, _, stopped = r
+            path = paths[(lane, mv)]
+            self._paths[vid] = path
+            if s < path.s_exit + length:  # not yet wholly on its outbound lane
+                by_lane[lane].append((s, v, vid, mv))
             if s >= path.s_exit:  # front on the outbound lane
-                outbound.setdefault(path.lane_out, []).append((path.outbound_coordinate(s), r.speed_mps, r.vehicle_id))
-            lo, hi = world.junction_occupancy(r.lane_in, r.movement)
+                outbound.setdefault(path.lane_out, []).append((path.outbound_coordinate(s), v, vid))
+            lo, hi = occupancy(lane, mv)
             inside = lo + 1e-9 < s < hi
             if inside:
-                occupants.append(r.vehicle_id)
-            self.records[r.vehicle_id] = Sensed(
-                r.vehicle_id, r.lane_in, s, r.speed_mps, r.stopped_since_s, s > path.s_entry + 1e-9, inside
-            )
+                occupants.append(vid)
+            self.records[vid] = _new_tuple(Sensed, (vid, lane, s, v, stopped, s > path.s_entry + 1e-9, inside))
             if s <= path.s_entry + 1e-9:
-                head = heads.get(r.lane_in)
+                head = heads.get(lane)
                 if head is None or s > path.s_entry - head.distance_m:
                     dist = max(0.0, path.s_entry - s)
-                    heads[r.lane_in] = LaneHead(
-                        r.vehicle_id,
-                        r.lane_in,
+                    heads[lane] = LaneHead(
+                        vid,
+                        lane,
                         dist,
-                        r.speed_mps,
-                        r.stopped_since_s,
-                        committed=r.speed_mps**2 / (2 * p.brake_max_mps2) > dist + 1e-9,
+                        v,
+                        stopped,
+                        committed=v**2 / (2 * p.brake_max_mps2) > dist + 1e-9,
                         in_control_zone=s >= cz_start,
                     )
         for inbound in by_lane.values():
