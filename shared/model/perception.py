@@ -19,9 +19,9 @@ from __future__ import annotations
 import bisect
 import math
 from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
 from itertools import islice
 from operator import itemgetter
-from dataclasses import dataclass
 from typing import NamedTuple
 
 from shared.model.geometry import INBOUND_LANES, Path, World
