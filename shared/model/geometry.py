@@ -196,6 +196,17 @@ def footprint_corners(x, y, heading, length: float, width: float) -> np.ndarray:
     return np.stack([cx, cy], axis=-1)
 
 
+def _corner_max(p: np.ndarray) -> np.ndarray:
+    """``p.max(1)`` of projections of four corners, shape (n, 4): elementwise maxima (exact, as
+    any order of max is) are several times faster than a reduction along an axis of length 4."""
+    return np.maximum(np.maximum(p[:, 0], p[:, 1]), np.maximum(p[:, 2], p[:, 3]))
+
+
+def _corner_min(p: np.ndarray) -> np.ndarray:
+    """``p.min(1)`` of four corners' projections, shape (n, 4) (see :func:`_corner_max`)."""
+    return np.minimum(np.minimum(p[:, 0], p[:, 1]), np.minimum(p[:, 2], p[:, 3]))
+
+
 def rectangles_overlap(a: np.ndarray, b: np.ndarray, margin: float = 0.0) -> np.ndarray:
     """Separating-axis test for pairs of rectangles ``a[i]``, ``b[i]`` (shape (n, 4, 2)).
 
@@ -212,7 +223,7 @@ def rectangles_overlap(a: np.ndarray, b: np.ndarray, margin: float = 0.0) -> np.
             axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
             pa = np.einsum("nkd,nd->nk", a, axis)
             pb = np.einsum("nkd,nd->nk", b, axis)
-            sep = np.minimum(pa.max(1), pb.max(1)) - np.maximum(pa.min(1), pb.min(1))
+            sep = np.minimum(_corner_max(pa), _corner_max(pb)) - np.maximum(_corner_min(pa), _corner_min(pb))
             overlap &= sep > margin
     return overlap
 
