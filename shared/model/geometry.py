@@ -8,6 +8,9 @@ driving north at x = +lane_width/2) and rotated by a quarter turn per branch.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
+from functools import lru_cache
+from types import MappingProxyType
 
 import numpy as np
 
@@ -193,6 +196,17 @@ def footprint_corners(x, y, heading, length: float, width: float) -> np.ndarray:
     return np.stack([cx, cy], axis=-1)
 
 
+def _corner_max(p: np.ndarray) -> np.ndarray:
+    """``p.max(1)`` of projections of four corners, shape (n, 4): elementwise maxima (exact, as
+    any order of max is) are several times faster than a reduction along an axis of length 4."""
+    return np.maximum(np.maximum(p[:, 0], p[:, 1]), np.maximum(p[:, 2], p[:, 3]))
+
+
+def _corner_min(p: np.ndarray) -> np.ndarray:
+    """``p.min(1)`` of four corners' projections, shape (n, 4) (see :func:`_corner_max`)."""
+    return np.minimum(np.minimum(p[:, 0], p[:, 1]), np.minimum(p[:, 2], p[:, 3]))
+
+
 def rectangles_overlap(a: np.ndarray, b: np.ndarray, margin: float = 0.0) -> np.ndarray:
     """Separating-axis test for pairs of rectangles ``a[i]``, ``b[i]`` (shape (n, 4, 2)).
 
@@ -209,9 +223,26 @@ def rectangles_overlap(a: np.ndarray, b: np.ndarray, margin: float = 0.0) -> np.
             axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
             pa = np.einsum("nkd,nd->nk", a, axis)
             pb = np.einsum("nkd,nd->nk", b, axis)
-            sep = np.minimum(pa.max(1), pb.max(1)) - np.maximum(pa.min(1), pb.min(1))
+            sep = np.minimum(_corner_max(pa), _corner_max(pb)) - np.maximum(_corner_min(pa), _corner_min(pb))
             overlap &= sep > margin
     return overlap
+
+
+def rectangle_pair_overlaps(a: Sequence[Sequence[float]], b: Sequence[Sequence[float]], margin: float = 0.0) -> bool:
+    """:func:`rectangles_overlap` of one pair of rectangles given as four (x, y) corners each (m),
+    in plain floats: the same operations in the same order, so the same answer bit for bit, without
+    numpy's per-call cost (the safety checker tests a few pairs per tick)."""
+    for rect in (a, b):
+        for i in (0, 1):
+            ex = rect[i + 1][0] - rect[i][0]
+            ey = rect[i + 1][1] - rect[i][1]
+            norm = math.sqrt(ey * ey + ex * ex)  # np.linalg.norm: sqrt of the sum of squares
+            ux, uy = -ey / norm, ex / norm
+            pa = [c[0] * ux + c[1] * uy for c in a]  # einsum's sum of the two products
+            pb = [c[0] * ux + c[1] * uy for c in b]
+            if not min(max(pa), max(pb)) - max(min(pa), min(pb)) > margin:
+                return False
+    return True
 
 
 class World:
@@ -222,14 +253,7 @@ class World:
         self.paths: dict[tuple[int, str], Path] = {
             (lane, mv): Path(lane, mv, params) for lane in INBOUND_LANES for mv in MOVEMENTS
         }
-        self._occupancy = {key: _junction_occupancy(path) for key, path in self.paths.items()}
-        self._divergence = {
-            (lane, a, b): _divergence(self.paths[(lane, a)], self.paths[(lane, b)])
-            for lane in INBOUND_LANES
-            for a in MOVEMENTS
-            for b in MOVEMENTS
-            if a != b
-        }
+        self._occupancy, self._divergence = _path_facts(params)
 
     def path(self, lane_in: int, movement: str) -> Path:
         return self.paths[(lane_in, movement)]
@@ -245,6 +269,27 @@ class World:
     def junction_occupancy(self, lane_in: int, movement: str) -> tuple[float, float]:
         """Interval of front-bumper arc length over which the body touches the junction (m)."""
         return self._occupancy[(lane_in, movement)]
+
+
+@lru_cache(maxsize=4)
+def _path_facts(
+    params: ModelParams,
+) -> tuple[Mapping[tuple[int, str], tuple[float, float]], Mapping[tuple[int, str, str], float]]:
+    """Junction occupancy per path and divergence per same-lane pair of paths (m), read-only.
+
+    Sampled once per parameter set and process (about 0.5 s of CPU): every node of an in-process
+    run (clock, recorder, hosts, strategies) builds a :class:`World` of the same parameters.
+    """
+    paths = {(lane, mv): Path(lane, mv, params) for lane in INBOUND_LANES for mv in MOVEMENTS}
+    occupancy = {key: _junction_occupancy(path) for key, path in paths.items()}
+    divergence = {
+        (lane, a, b): _divergence(paths[(lane, a)], paths[(lane, b)])
+        for lane in INBOUND_LANES
+        for a in MOVEMENTS
+        for b in MOVEMENTS
+        if a != b
+    }
+    return MappingProxyType(occupancy), MappingProxyType(divergence)
 
 
 def overlapping_samples(

@@ -17,12 +17,19 @@ since all of them see the same world.
 from __future__ import annotations
 
 import bisect
-from collections.abc import Iterable
+import math
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
+from itertools import islice
+from operator import itemgetter
 from typing import NamedTuple
 
 from shared.model.geometry import INBOUND_LANES, Path, World
 from shared.model.records import VehicleRecord
+
+_INF = math.inf
+_vehicle_id = itemgetter(0)  # a VehicleRecord's vehicle_id
+_new_tuple = tuple.__new__  # a NamedTuple from its fields' tuple, without its Python-level __new__
 
 
 class Sensed(NamedTuple):
@@ -62,32 +69,31 @@ class Perception:
         occupants: list[int] = []
         heads: dict[int, LaneHead] = {}
         cz_start = p.spawn_distance_m - p.control_zone_radius_m
-        for r in sorted(records, key=lambda r: r.vehicle_id):
-            path = world.path(r.lane_in, r.movement)
-            self._paths[r.vehicle_id] = path
-            s = r.s_m
-            if s < path.s_exit + self.length:  # not yet wholly on its outbound lane
-                by_lane[r.lane_in].append((s, r.speed_mps, r.vehicle_id, r.movement))
+        paths, occupancy, length = world.paths, world.junction_occupancy, self.length
+        for r in sorted(records, key=_vehicle_id):
+            vid, lane, mv, s, v, _, stopped = r
+            path = paths[(lane, mv)]
+            self._paths[vid] = path
+            if s < path.s_exit + length:  # not yet wholly on its outbound lane
+                by_lane[lane].append((s, v, vid, mv))
             if s >= path.s_exit:  # front on the outbound lane
-                outbound.setdefault(path.lane_out, []).append((path.outbound_coordinate(s), r.speed_mps, r.vehicle_id))
-            lo, hi = world.junction_occupancy(r.lane_in, r.movement)
+                outbound.setdefault(path.lane_out, []).append((path.outbound_coordinate(s), v, vid))
+            lo, hi = occupancy(lane, mv)
             inside = lo + 1e-9 < s < hi
             if inside:
-                occupants.append(r.vehicle_id)
-            self.records[r.vehicle_id] = Sensed(
-                r.vehicle_id, r.lane_in, s, r.speed_mps, r.stopped_since_s, s > path.s_entry + 1e-9, inside
-            )
+                occupants.append(vid)
+            self.records[vid] = _new_tuple(Sensed, (vid, lane, s, v, stopped, s > path.s_entry + 1e-9, inside))
             if s <= path.s_entry + 1e-9:
-                head = heads.get(r.lane_in)
+                head = heads.get(lane)
                 if head is None or s > path.s_entry - head.distance_m:
                     dist = max(0.0, path.s_entry - s)
-                    heads[r.lane_in] = LaneHead(
-                        r.vehicle_id,
-                        r.lane_in,
+                    heads[lane] = LaneHead(
+                        vid,
+                        lane,
                         dist,
-                        r.speed_mps,
-                        r.stopped_since_s,
-                        committed=r.speed_mps**2 / (2 * p.brake_max_mps2) > dist + 1e-9,
+                        v,
+                        stopped,
+                        committed=v**2 / (2 * p.brake_max_mps2) > dist + 1e-9,
                         in_control_zone=s >= cz_start,
                     )
         for inbound in by_lane.values():
@@ -104,10 +110,11 @@ class Perception:
         (its position on its outbound road tells)."""
         return self.records[vehicle_id].s_m >= self._paths[vehicle_id].length - within_m
 
-    def _ahead(self, lane_in: int, s: float) -> list[tuple[float, float, int, str]]:
-        """The vehicles of inbound lane ``lane_in`` with fronts beyond ``s``, nearest first."""
+    def _ahead(self, lane_in: int, s: float) -> Iterator[tuple[float, float, int, str]]:
+        """The vehicles of inbound lane ``lane_in`` with fronts beyond ``s``, nearest first (an
+        iterator over the lane's list: callers stop at the first that answers them)."""
         lst = self._by_lane[lane_in]
-        return lst[bisect.bisect_right(lst, (s, float("inf"), 1 << 62, "")) :]
+        return islice(lst, bisect.bisect_right(lst, (s, _INF, 1 << 62, "")), None)
 
     def blocked(self, lane_in: int, s: float, within_m: float, standing_mps: float) -> bool:
         """Whether a standing vehicle of the same inbound lane is within ``within_m`` ahead of a
@@ -129,16 +136,17 @@ class Perception:
         front is on this path's outbound lane, measured along that lane. A sensor sees both from
         positions and headings alone.
         """
-        path = self.world.path(lane_in, movement)
+        world = self.world
+        path = world.path(lane_in, movement)
         best = None
         for s_a, v_a, vid, mv_a in self._ahead(lane_in, s):
-            if s_a < self.world.divergence(lane_in, mv_a, movement):  # its body can still touch my path
+            if s_a < world.divergence(lane_in, mv_a, movement):  # its body can still touch my path
                 best = (s_a, v_a, vid)
                 break
         out = self._outbound.get(path.lane_out)
         if out:
             u = path.outbound_coordinate(s)
-            j = bisect.bisect_right(out, (u, float("inf"), 1 << 62))
+            j = bisect.bisect_right(out, (u, _INF, 1 << 62))
             if j < len(out):
                 cand_s = path.s_at_outbound_coordinate(out[j][0])
                 if best is None or cand_s < best[0]:
