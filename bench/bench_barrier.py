@@ -1,0 +1,107 @@
+"""The lockstep barrier: ms per tick of empty runs over Zenoh, variants measured in alternation.
+
+    python bench/bench_barrier.py                          # agents 1,2,4; the router's ACL on and off; 3 rounds
+    python bench/bench_barrier.py --agents 1,4 --rounds 5 --variants acl --json bench/barrier.json
+
+Method (docs/benchmarks.md, "The lockstep barrier"): for each variant, a fresh router, then empty
+runs (λ = 0, no drain) of 30 s and 150 s of simulated time; the slope of wall time over the 1200
+ticks between them is the cost of one tick (the clock's ``Tick`` out, a frame and a checkpoint
+back from every agent process, the recorder following), with start-up removed. The machine is
+shared, so the variants are run in alternation, round after round, and the median of each is
+reported with the load average seen before and after. Variants:
+
+- ``acl``: the router as every run has it (authenticated, default-deny access control);
+- ``noacl``: the same users and passwords, the access control off (what the ACL costs).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from bench.bench_rss import machine  # noqa: E402
+from rowsim.launcher import free_port, run_distributed, shared_access, start_router, stop_processes  # noqa: E402
+from shared.config import RunConfig  # noqa: E402
+
+VARIANTS = ("acl", "noacl")
+SHORT_S, LONG_S = 30.0, 150.0
+
+
+def empty_run_s(agents: int, duration_s: float, endpoint: str, access) -> float:
+    """Wall time of one empty run on the router at ``endpoint``, s."""
+    cfg = RunConfig(rate_veh_per_lane_h=0.0, duration_s=duration_s, agents=agents, max_drain_s=0)
+    t0 = time.perf_counter()
+    rec = run_distributed(cfg, router_endpoint=endpoint, access=access)
+    wall = time.perf_counter() - t0
+    assert rec.end is not None and rec.end.last_tick == cfg.n_demand_ticks, "the run did not end as expected"
+    return wall
+
+
+def barrier_ms(agents: int, variant: str) -> float:
+    """ms per tick of ``variant`` with ``agents`` processes (slope between the two empty runs)."""
+    access = shared_access()
+    if variant == "noacl":
+        access = replace(access, enforce=False)
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    router = start_router(endpoint, access=access)
+    try:
+        walls = [empty_run_s(agents, d, endpoint, access) for d in (SHORT_S, LONG_S)]
+    finally:
+        stop_processes([router])
+    ticks = (LONG_S - SHORT_S) / RunConfig().model.dt_s
+    return 1000 * (walls[1] - walls[0]) / ticks
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--agents", default="1,2,4", help="comma-separated agent-process counts")
+    ap.add_argument("--variants", default=",".join(VARIANTS), help=f"comma-separated, of {', '.join(VARIANTS)}")
+    ap.add_argument("--rounds", type=int, default=3, help="rounds of alternation (each runs every case once)")
+    ap.add_argument("--json", type=Path, help="also write the figures here")
+    args = ap.parse_args()
+    counts = [int(x) for x in args.agents.split(",")]
+    variants = args.variants.split(",")
+    if unknown := set(variants) - set(VARIANTS):
+        ap.error(f"unknown variants {sorted(unknown)}; known: {', '.join(VARIANTS)}")
+    if args.rounds < 1:
+        ap.error("--rounds must be at least 1")
+    load_before = os.getloadavg()
+    samples: dict[str, list[float]] = {f"{v}/{n}": [] for v in variants for n in counts}
+    for r in range(args.rounds):
+        for n in counts:
+            for v in variants:
+                ms = barrier_ms(n, v)
+                samples[f"{v}/{n}"].append(ms)
+                print(f"round {r + 1}: {v}, {n} agents: {ms:.3f} ms/tick", file=sys.stderr)
+    load_after = os.getloadavg()
+    med = {k: statistics.median(s) for k, s in samples.items()}
+    print(f"\nmachine: {machine()}")
+    print(f"load average (1, 5, 15 min): before {load_before}, after {load_after}")
+    print(f"{args.rounds} rounds in alternation; median ms per tick (each round's value in brackets)\n")
+    print("| agent processes | " + " | ".join(variants) + " |")
+    print("|---|" + "---|" * len(variants))
+    for n in counts:
+        cells = [f"{med[f'{v}/{n}']:.2f} ({', '.join(f'{x:.2f}' for x in samples[f'{v}/{n}'])})" for v in variants]
+        print(f"| {n} | " + " | ".join(cells) + " |")
+    if args.json:
+        out = {
+            "machine": machine(),
+            "command": " ".join(["python", "bench/bench_barrier.py", *sys.argv[1:]]),
+            "load_average_before": load_before,
+            "load_average_after": load_after,
+            "ms_per_tick_median": {k: round(v, 3) for k, v in med.items()},
+            "ms_per_tick_rounds": {k: [round(x, 3) for x in s] for k, s in samples.items()},
+        }
+        args.json.write_text(json.dumps(out, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
