@@ -6,9 +6,11 @@
 Method (docs/benchmarks.md, "The lockstep barrier"): for each variant, a fresh router, then empty
 runs (λ = 0, no drain) of 30 s and 150 s of simulated time; the slope of wall time over the 1200
 ticks between them is the cost of one tick (the clock's ``Tick`` out, a frame and a checkpoint
-back from every agent process, the recorder following), with start-up removed. The machine is
-shared, so the variants are run in alternation, round after round, and the median of each is
-reported with the load average seen before and after. Variants:
+back from every agent process, the recorder following), with start-up removed. Beside it, the
+median interval between consecutive ticks the recorder saw complete in the longer run: the same
+cost, robust to a burst of load elsewhere on the machine (which the slope of two wall times is
+not). The machine is shared, so the variants are run in alternation, round after round, and the
+median of each is reported with the load average seen before and after. Variants:
 
 - ``acl``: the router as every run has it (authenticated, default-deny access control);
 - ``noacl``: the same users and passwords, the access control off (what the ACL costs).
@@ -35,29 +37,34 @@ VARIANTS = ("acl", "noacl")
 SHORT_S, LONG_S = 30.0, 150.0
 
 
-def empty_run_s(agents: int, duration_s: float, endpoint: str, access) -> float:
-    """Wall time of one empty run on the router at ``endpoint``, s."""
+def empty_run_s(agents: int, duration_s: float, endpoint: str, access) -> tuple[float, list[float]]:
+    """Wall time of one empty run on the router at ``endpoint``, s, and the recorder's intervals
+    between consecutive completed ticks, s."""
     cfg = RunConfig(rate_veh_per_lane_h=0.0, duration_s=duration_s, agents=agents, max_drain_s=0)
+    seen: list[float] = []
     t0 = time.perf_counter()
-    rec = run_distributed(cfg, router_endpoint=endpoint, access=access)
+    rec = run_distributed(
+        cfg, router_endpoint=endpoint, access=access, watch=lambda *_: seen.append(time.perf_counter())
+    )
     wall = time.perf_counter() - t0
     assert rec.end is not None and rec.end.last_tick == cfg.n_demand_ticks, "the run did not end as expected"
-    return wall
+    return wall, [b - a for a, b in zip(seen, seen[1:])]
 
 
-def barrier_ms(agents: int, variant: str) -> float:
-    """ms per tick of ``variant`` with ``agents`` processes (slope between the two empty runs)."""
+def barrier_ms(agents: int, variant: str) -> tuple[float, float]:
+    """ms per tick of ``variant`` with ``agents`` processes: the slope between the two empty runs,
+    and the median interval between ticks the recorder saw complete (in the longer run)."""
     access = shared_access()
     if variant == "noacl":
         access = replace(access, enforce=False)
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     router = start_router(endpoint, access=access)
     try:
-        walls = [empty_run_s(agents, d, endpoint, access) for d in (SHORT_S, LONG_S)]
+        (short, _), (long, gaps) = (empty_run_s(agents, d, endpoint, access) for d in (SHORT_S, LONG_S))
     finally:
         stop_processes([router])
     ticks = (LONG_S - SHORT_S) / RunConfig().model.dt_s
-    return 1000 * (walls[1] - walls[0]) / ticks
+    return 1000 * (long - short) / ticks, 1000 * statistics.median(gaps)
 
 
 def main() -> None:
@@ -74,22 +81,23 @@ def main() -> None:
     if args.rounds < 1:
         ap.error("--rounds must be at least 1")
     load_before = os.getloadavg()
-    samples: dict[str, list[float]] = {f"{v}/{n}": [] for v in variants for n in counts}
+    slope: dict[str, list[float]] = {f"{v}/{n}": [] for v in variants for n in counts}
+    gap: dict[str, list[float]] = {k: [] for k in slope}
     for r in range(args.rounds):
         for n in counts:
             for v in variants:
-                ms = barrier_ms(n, v)
-                samples[f"{v}/{n}"].append(ms)
-                print(f"round {r + 1}: {v}, {n} agents: {ms:.3f} ms/tick", file=sys.stderr)
+                s, g = barrier_ms(n, v)
+                slope[f"{v}/{n}"].append(s)
+                gap[f"{v}/{n}"].append(g)
+                print(f"round {r + 1}: {v}, {n} agents: slope {s:.3f}, median tick {g:.3f} ms", file=sys.stderr)
     load_after = os.getloadavg()
-    med = {k: statistics.median(s) for k, s in samples.items()}
     print(f"\nmachine: {machine()}")
-    print(f"load average (1, 5, 15 min): before {load_before}, after {load_after}")
-    print(f"{args.rounds} rounds in alternation; median ms per tick (each round's value in brackets)\n")
-    print("| agent processes | " + " | ".join(variants) + " |")
-    print("|---|" + "---|" * len(variants))
+    print(f"load average (1, 5, 15 min): before {fmt(load_before)}, after {fmt(load_after)}")
+    print(f"{args.rounds} rounds in alternation; ms per tick, median over rounds (each round's in brackets)\n")
+    print("| agent processes | " + " | ".join(f"{v}: slope | {v}: median tick" for v in variants) + " |")
+    print("|---|" + "---|---|" * len(variants))
     for n in counts:
-        cells = [f"{med[f'{v}/{n}']:.2f} ({', '.join(f'{x:.2f}' for x in samples[f'{v}/{n}'])})" for v in variants]
+        cells = [cell(d[f"{v}/{n}"]) for v in variants for d in (slope, gap)]
         print(f"| {n} | " + " | ".join(cells) + " |")
     if args.json:
         out = {
@@ -97,10 +105,18 @@ def main() -> None:
             "command": " ".join(["python", "bench/bench_barrier.py", *sys.argv[1:]]),
             "load_average_before": load_before,
             "load_average_after": load_after,
-            "ms_per_tick_median": {k: round(v, 3) for k, v in med.items()},
-            "ms_per_tick_rounds": {k: [round(x, 3) for x in s] for k, s in samples.items()},
+            "slope_ms_per_tick": {k: [round(x, 3) for x in v] for k, v in slope.items()},
+            "median_tick_ms": {k: [round(x, 3) for x in v] for k, v in gap.items()},
         }
         args.json.write_text(json.dumps(out, indent=2) + "\n")
+
+
+def fmt(load: tuple[float, float, float]) -> str:
+    return ", ".join(f"{x:.1f}" for x in load)
+
+
+def cell(xs: list[float]) -> str:
+    return f"{statistics.median(xs):.2f} ({', '.join(f'{x:.2f}' for x in xs)})"
 
 
 if __name__ == "__main__":
