@@ -29,7 +29,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench.bench_rss import machine  # noqa: E402
+from bench_rss import machine  # noqa: E402
+
 from rowsim.launcher import free_port, run_distributed, shared_access, start_router, stop_processes  # noqa: E402
 from shared.config import RunConfig  # noqa: E402
 
