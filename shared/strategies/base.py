@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from typing import Any, NamedTuple, Protocol
 
@@ -106,3 +107,17 @@ class Manager(Protocol):
         sequence) order), served at ``t_s`` = the start of tick ``tick`` (s). Deterministic; it
         must not raise on any inbox (a message it cannot take is reported in ``dropped``)."""
         ...
+
+
+class FollowsChannelDelay:
+    """Mixin of a strategy's parameter dataclass with a ``channel_delay_ticks`` field (ticks): -1
+    means "the run's channel's largest delay", set by :meth:`for_channel` (``RunConfig.params``)."""
+
+    channel_delay_ticks: int
+
+    def for_channel(self, max_delay_ticks: int) -> Any:
+        """Itself with ``channel_delay_ticks`` = ``max_delay_ticks`` (ticks) if it was left to follow
+        the channel (-1); as it is otherwise."""
+        if self.channel_delay_ticks >= 0:
+            return self
+        return dataclasses.replace(self, channel_delay_ticks=max_delay_ticks)  # type: ignore[type-var]

@@ -8,15 +8,15 @@ internal tiles and 0.25 s on edge tiles); the others are [rowsim] choices.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 from shared.model.bounds import bounded, check_bounds
 from shared.model.params import ConfigError, ModelParams
+from shared.strategies.base import FollowsChannelDelay
 
 
 @dataclass(frozen=True)
-class AimParams:
+class AimParams(FollowsChannelDelay):
     #: Side of one square tile of the junction (m); the junction side must be a whole number of
     #: tiles (6 × 6 by default). (AIM4: ``granularity`` = 1.0)
     tile_m: float = bounded(1.0, 0.1, 6.0)
@@ -45,13 +45,6 @@ class AimParams:
     def grid_size(self, model: ModelParams) -> int:
         """Tiles along one side of the junction square."""
         return round(2.0 * model.junction_half_m / self.tile_m)
-
-    def for_channel(self, max_delay_ticks: int) -> AimParams:
-        """Itself with ``channel_delay_ticks`` = ``max_delay_ticks`` (the run's channel's largest
-        delay, ticks) if it was left to follow the channel (-1); as it is otherwise."""
-        if self.channel_delay_ticks >= 0:
-            return self
-        return dataclasses.replace(self, channel_delay_ticks=max_delay_ticks)
 
     def validate(self, model: ModelParams) -> AimParams:
         """Itself, checked (``model``: the parameters it is used with); :class:`ConfigError` if out of range."""

@@ -3,15 +3,15 @@ and configurations."""
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 from shared.model.bounds import bounded, check_bounds
 from shared.model.params import ConfigError, ModelParams
+from shared.strategies.base import FollowsChannelDelay
 
 
 @dataclass(frozen=True)
-class MctsParams:
+class MctsParams(FollowsChannelDelay):
     subzone_grid: int = bounded(2, 1, 10)  # the junction as a grid of this many cells a side [SPEC choice: 2 x 2]
     #: Delta: two vehicles enter one cell at least this far apart (paper: "e.g. 2 s")
     subzone_interval_s: float = bounded(2.0, 0.0, 30.0, low_open=True)
@@ -43,13 +43,6 @@ class MctsParams:
     #: -1 (the default): the run's channel's largest delay, ``v2x_latency_ticks + v2x_jitter_ticks``
     #: (0 over the ideal channel, so results there are unchanged) [rowsim; issue 14].
     channel_delay_ticks: int = bounded(-1, -1, 200)
-
-    def for_channel(self, max_delay_ticks: int) -> MctsParams:
-        """Itself with ``channel_delay_ticks`` = ``max_delay_ticks`` (the run's channel's largest
-        delay, ticks) if it was left to follow the channel (-1); as it is otherwise."""
-        if self.channel_delay_ticks >= 0:
-            return self
-        return dataclasses.replace(self, channel_delay_ticks=max_delay_ticks)
 
     def validate(self, model: ModelParams) -> MctsParams:
         """Itself, checked (``model``: the parameters it is used with); :class:`ConfigError` if out of range."""

@@ -2,15 +2,15 @@
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 from shared.model.bounds import bounded, check_bounds
 from shared.model.params import ConfigError, ModelParams
+from shared.strategies.base import FollowsChannelDelay
 
 
 @dataclass(frozen=True)
-class RwaParams:
+class RwaParams(FollowsChannelDelay):
     accept_probability: float = bounded(0.5, 0.0, 1.0)  # the owner grants a right-of-way request (paper IV.A)
     max_streams: int = bounded(2, 1, 4)  # streams (vehicles of one inbound lane) in the junction at once [SPEC choice]
     #: Every head standing at its line this long with the junction empty is a deadlock (s) [rowsim].
@@ -29,13 +29,6 @@ class RwaParams:
     #: -1 (the default): the run's channel's largest delay, ``v2x_latency_ticks + v2x_jitter_ticks``
     #: (0 over the ideal channel, so results there are unchanged) [rowsim; issue 14].
     channel_delay_ticks: int = bounded(-1, -1, 200)
-
-    def for_channel(self, max_delay_ticks: int) -> RwaParams:
-        """Itself with ``channel_delay_ticks`` = ``max_delay_ticks`` (the run's channel's largest
-        delay, ticks) if it was left to follow the channel (-1); as it is otherwise."""
-        if self.channel_delay_ticks >= 0:
-            return self
-        return dataclasses.replace(self, channel_delay_ticks=max_delay_ticks)
 
     def validate(self, model: ModelParams) -> RwaParams:
         """Itself, checked (``model``: the parameters it is used with); :class:`ConfigError` if out of range."""
