@@ -198,7 +198,12 @@ class Watcher:
     def serve(self) -> None:
         """Receive until :attr:`stopped` is set (run it in a thread beside the web server)."""
         while not self.stopped.is_set():
-            d = self.bus.receive(timeout_s=0.2)
+            try:
+                d = self.bus.receive(timeout_s=0.2)
+            except ConnectionError as exc:  # RouterLost: a restarted router is not the same bus
+                log.error("no longer watching the bus (readiness now fails; restart the service): %s", exc)
+                self.connected = False
+                return
             if d is not None:
                 try:
                     self.handle(d)

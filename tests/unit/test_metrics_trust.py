@@ -268,3 +268,25 @@ def test_a_store_of_the_layout_before_origins_is_migrated(tmp_path):
     assert store.replay("a") == ("f1", b"\x01\x02")
     store.close()
     assert Store(path).run("a") == a  # opening it again changes nothing
+
+
+def test_a_watcher_that_lost_its_router_says_so_in_readiness():
+    """A restarted router is not the same bus (``RouterLost``): the watcher stops watching, and
+    ``/api/v1/ready`` answers 503 from then on, instead of a service that silently ingests nothing."""
+    from shared.bus.zenoh_bus import RouterLost
+
+    class LostBus:
+        def subscribe(self, prefix: str) -> None:
+            pass
+
+        def receive(self, timeout_s: float = 0.0):
+            raise RouterLost("the router went away")
+
+    store = Store(":memory:")
+    watcher = Watcher(bus=LostBus(), store=store)
+    watcher.start()
+    client = TestClient(create_app(store, live=watcher))
+    assert client.get("/api/v1/ready").status_code == 200
+    watcher.serve()  # returns: nothing more to watch
+    res = client.get("/api/v1/ready")
+    assert res.status_code == 503 and res.json()["detail"] == "not connected to the bus"
