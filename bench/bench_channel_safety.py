@@ -10,7 +10,10 @@ for rwa, mcts and aim — loss 0, 1, 5, 10, 20, 30 % with Gilbert–Elliott burs
 (messages overtake each other) at 10 % loss; and the worst corner, 30 % loss in bursts of 5 with
 3 ticks of latency. RSS sends no V2X: ideal and that worst corner. MCTS and AIM are told the
 channel's worst delay (``mcts_channel_delay_ticks`` / ``aim_channel_delay_ticks`` = latency +
-jitter); RWA needs no setting. A folder per run is not written; the figures go to ``--out``
+jitter), which is also their default now (-1: follow the channel); RWA takes its default, which
+follows the channel too (its reply time-out waits 2 × latency + jitter longer). The RWA runs of
+``bench/channel_safety.json`` were made with that default, the others reused from the run before
+(``--reuse bench/channel_safety.json --reuse-strategies rss,mcts,aim``: their code is unchanged). A folder per run is not written; the figures go to ``--out``
 (JSON, one object per run) and a table to stdout.
 """
 
