@@ -81,6 +81,7 @@ def print_summary(s: dict, out_dir: Path, stream=sys.stdout, written: bool = Tru
         ),
         ("V2X per vehicle", f"{s['v2x_messages_per_vehicle']:.2f} messages, {s['v2x_bytes_per_vehicle']:.1f} bytes"),
         *((key.replace("_", " "), str(s[key])) for key in REGISTRY[s["strategy"]].counts),
+        *channel_rows(s),
         ("safety", "OK" if safe["safe"] else f"FAILED {safe['violations']}"),
         *[("protocol violations", f"{n} — NOT TRUSTED") for n in [violations_of(s)] if n],
         *(
@@ -176,6 +177,21 @@ def keep_run(played, out_dir: Path, trace: bool, db: str | None) -> list[str]:
         except (OSError, sqlite3.Error) as exc:
             errors.append(f"run not stored in {db}: {exc}")
     return errors
+
+
+def channel_rows(summary: dict) -> list[tuple[str, str]]:
+    """The V2X channel's line of the printed summary, when it lost, delayed or repeated anything."""
+    ch = summary.get("v2x_channel", {})
+    if not (ch.get("lost") or ch.get("delayed") or summary.get("v2x_retransmissions")):
+        return []
+    return [
+        (
+            "V2X channel",
+            f"{ch['lost']} of {ch['receivers']} deliveries lost, {ch['delayed']} late, "
+            f"{summary.get('v2x_retransmissions', 0)} retransmissions; load {ch['load_mean_share']:.2%} mean, "
+            f"{ch['load_peak_share']:.2%} peak",
+        )
+    ]
 
 
 def violations_of(summary: dict) -> int:
