@@ -13,8 +13,9 @@ channel's worst delay (``mcts_channel_delay_ticks`` / ``aim_channel_delay_ticks`
 jitter), which is also their default now (-1: follow the channel); RWA takes its default, which
 follows the channel too (its reply time-out waits 2 × latency + jitter longer). The RWA runs of
 ``bench/channel_safety.json`` were made with that default, the others reused from the run before
-(``--reuse bench/channel_safety.json --reuse-strategies rss,mcts,aim``: their code is unchanged). A folder per run is not written; the figures go to ``--out``
-(JSON, one object per run) and a table to stdout.
+(``--reuse bench/channel_safety.json --reuse-strategies rss,mcts,aim``: their code is
+unchanged). A folder per run is not written; the figures go to ``--out`` (JSON, one object per
+run) and a table to stdout.
 """
 
 from __future__ import annotations
