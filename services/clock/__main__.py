@@ -13,7 +13,7 @@ import os
 import sys
 import time
 
-from shared.bus.access import AccessError, Credentials
+from shared.bus.access import Credentials
 from shared.bus.zenoh_bus import ZenohBus, zenoh_config
 from shared.config import RunConfig
 from shared.model.params import ConfigError
@@ -94,6 +94,3 @@ if __name__ == "__main__":
     except (TimeoutError, RunAborted, ConnectionError) as exc:  # ConnectionError: wrong credentials, router lost
         log.error("%s", exc)
         sys.exit(1)
-    except AccessError as exc:
-        log.error("%s", exc)
-        sys.exit(2)

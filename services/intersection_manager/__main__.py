@@ -12,7 +12,7 @@ import argparse
 import logging
 import sys
 
-from shared.bus.access import AccessError, Credentials
+from shared.bus.access import Credentials
 from shared.bus.zenoh_bus import ZenohBus, zenoh_config
 from shared.config import RunConfig
 from shared.runtime.cli_args import common_arguments, log_level, resolve_common, setup_logging
@@ -48,6 +48,3 @@ if __name__ == "__main__":
     except (TimeoutError, ConnectionError) as exc:  # ConnectionError: wrong credentials, router lost
         log.error("%s", exc)
         sys.exit(1)
-    except AccessError as exc:
-        log.error("%s", exc)
-        sys.exit(2)

@@ -173,7 +173,5 @@ if __name__ == "__main__":
     limits = WatcherLimits(max_early_messages=args.early_messages, max_early_bytes=args.early_mib * 2**20)
     try:
         main(args.port, args.db, args.connect, args.host, args.log_level, token, limits)
-    except AccessError as exc:  # ROWSIM_BUS_USER without ROWSIM_BUS_PASSWORD, or the reverse
-        ap.exit(2, f"{ap.prog}: error: {exc}\n")
     except ConnectionError as exc:  # the router refused the credentials, or is not there
         ap.exit(1, f"{ap.prog}: error: {exc}\n")

@@ -13,7 +13,7 @@ import os
 import socket
 import sys
 
-from shared.bus.access import AccessError, Credentials
+from shared.bus.access import Credentials
 from shared.bus.zenoh_bus import ZenohBus, zenoh_config
 from shared.config import RunConfig
 from shared.runtime.cli_args import common_arguments, log_level, resolve_common, setup_logging
@@ -47,6 +47,3 @@ if __name__ == "__main__":
     except (TimeoutError, ConnectionError) as exc:  # ConnectionError: wrong credentials, router lost
         log.error("%s", exc)
         sys.exit(1)
-    except AccessError as exc:
-        log.error("%s", exc)
-        sys.exit(2)
