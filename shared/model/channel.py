@@ -89,28 +89,12 @@ class ChannelParams:
 
     def validate(self) -> ChannelParams:
         """Itself, checked; :class:`ConfigError` naming the parameter if out of range."""
-        check_bounds(self)  # the ranges first (docs/parameters.md), then what ties them together
-        for name in ("v2x_loss", "v2x_burst_ticks", "v2x_range_m", "v2x_capacity_bps"):
-            v = getattr(self, name)
-            _check(_is_number(v) and math.isfinite(v), name, "a finite number", v)
-        _check(0 <= self.v2x_loss < 1, "v2x_loss", "in [0, 1)", self.v2x_loss)
+        check_bounds(self)  # each field's range (docs/parameters.md); then what ties them together
         b = self.v2x_burst_ticks
-        _check(b == 0 or 1 <= b <= 1e6, "v2x_burst_ticks", "0 or in [1, 1e6]", b)
+        _check(b == 0 or b >= 1, "v2x_burst_ticks", "0 or in [1, 1e6]", b)
         if b > 0:
             need = self.v2x_loss / (1 - self.v2x_loss)
             _check(b >= need, "v2x_burst_ticks", f">= v2x_loss/(1 − v2x_loss) = {need:g} for this loss", b)
-        _check(
-            self.v2x_range_m == 0 or 0 < self.v2x_range_m <= 1e5, "v2x_range_m", "0 or in (0, 1e5]", self.v2x_range_m
-        )
-        for name in ("v2x_latency_ticks", "v2x_jitter_ticks"):
-            v = getattr(self, name)
-            _check(isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= 100, name, "an integer in [0, 100]", v)
-        s = self.v2x_security_bytes
-        _check(
-            isinstance(s, int) and not isinstance(s, bool) and 0 <= s <= 4096, "v2x_security_bytes", "in [0, 4096]", s
-        )
-        c = self.v2x_capacity_bps
-        _check(1e3 <= c <= 1e10, "v2x_capacity_bps", "in [1e3, 1e10]", c)
         _check_table(self.v2x_prr_table)
         return self
 
