@@ -46,6 +46,20 @@ def samples_until(bus: ZenohBus, last: str) -> list[str]:
             return seen
 
 
+def routed(publisher: ZenohBus, watcher: ZenohBus, key: str) -> None:
+    """Return once ``watcher``'s subscription is known along the way from ``publisher``: a
+    declaration travels apart from the puts, so a put sent before it arrives is not delivered
+    (and a test could not tell that from the router refusing it). ``publisher`` puts ``key`` until
+    one arrives; the copies still on their way are drained."""
+    while True:
+        publisher.publish(key, b"ready")
+        d = watcher.receive(timeout_s=0.2)
+        if d is not None and d.topic == key:
+            break
+    while (d := watcher.receive(timeout_s=0.5)) is not None:
+        assert d.topic == key, f"only {key} was published, got {d.topic}"
+
+
 def test_no_credentials_cannot_connect(router):
     with pytest.raises(BusUnreachable, match="refused this session's credentials"):
         session(router, None, timeout_ms=2000)
@@ -69,6 +83,7 @@ def test_an_agent_cannot_publish_a_tick_or_another_agents_keys(router, router_ac
     ):
         watcher.subscribe(t.root)
         watcher.watch_alive(t.alive)
+        routed(agent, watcher, t.checkpoint("agent-0"))
         for forged in (t.tick, t.info, t.end, t.takeover, t.frame("agent-1"), t.checkpoint(MANAGER_HOST)):
             agent.publish(forged, b"forged")
         agent.publish(f"{t.v2x}/agent-1/rwa/3", b"forged")
@@ -77,6 +92,8 @@ def test_an_agent_cannot_publish_a_tick_or_another_agents_keys(router, router_ac
         agent.publish(f"{t.v2x}/agent-0/rwa/3", b"own")
         agent.publish(t.frame("agent-0"), b"own")
         seen = samples_until(watcher, t.frame("agent-0"))
+        if t.alive_of("agent-0") not in seen:  # a token travels apart from the puts: no order between them
+            seen += samples_until(watcher, t.alive_of("agent-0"))
         assert sorted(seen) == sorted([t.alive_of("agent-0"), f"{t.v2x}/agent-0/rwa/3", t.frame("agent-0")])
         clock.publish(t.frame("agent-0"), b"forged by the clock")
         clock.publish(t.tick, b"the clock's")
@@ -92,6 +109,7 @@ def test_the_metrics_and_recorder_users_cannot_publish(router, router_access: Ac
         session(router, router_access.credentials("clock")) as clock,
     ):
         watcher.subscribe(t.root)
+        routed(clock, watcher, t.info)
         for user in (metrics, recorder):
             for forged in (t.info, t.end, t.tick, t.frame("agent-0")):
                 user.publish(forged, b"forged")
