@@ -200,10 +200,10 @@ def violations_of(summary: dict) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from .sweep import Sweep, SweepConflict, parse_grid, parse_rates, parse_strategies, run_sweep, seeds_up_to
+    from .sweep import Sweep, SweepConflict, parse_grid, parse_rates, parse_seeds, parse_strategies, run_sweep
 
     try:
-        strategies, rates, seeds = parse_strategies(args.strategies), parse_rates(args.rates), seeds_up_to(args.seeds)
+        strategies, rates, seeds = parse_strategies(args.strategies), parse_rates(args.rates), parse_seeds(args.seeds)
         base = RunConfig(
             strategy=strategies[0], rate_veh_per_lane_h=rates[0], seed=seeds[0], **shared_run_options(args)
         )
@@ -384,7 +384,9 @@ def build_parser() -> argparse.ArgumentParser:
         default="100:800:100",
         help="λ in veh/(lane·h): FIRST:LAST:STEP (LAST included) or a comma-separated list (default 100:800:100)",
     )
-    sweep.add_argument("--seeds", type=int, default=5, help="seeds 1 … N (default 5)")
+    sweep.add_argument(
+        "--seeds", default="5", help="N (seeds 1 … N), FIRST:LAST or a comma-separated list (default 5: seeds 1 … 5)"
+    )
     sweep.add_argument(
         "--grid",
         action="append",

@@ -87,6 +87,30 @@ def seeds_up_to(n: int) -> tuple[int, ...]:
     return tuple(range(1, n + 1))
 
 
+def parse_seeds(text: str) -> tuple[int, ...]:
+    """``--seeds``: ``"5"`` → seeds 1 … 5; ``"4:5"`` → 4, 5 (FIRST:LAST, LAST included);
+    ``"2,7"`` → 2, 7. Seeds are whole numbers >= 1, each at most once (the runs of seeds 1–3 and of
+    seeds 4–5 in two folders then make one five-seed report: ``rowsim report A B``)."""
+    text = str(text).strip()
+    try:
+        numbers = [int(x) for x in text.replace(":", ",").split(",")]
+    except ValueError:
+        raise ConfigError(
+            f"--seeds must be N, FIRST:LAST or a comma-separated list of whole numbers, got {text!r}"
+        ) from None
+    if ":" in text:
+        if len(numbers) != 2 or numbers[1] < numbers[0]:
+            raise ConfigError(f"--seeds FIRST:LAST needs two numbers with LAST >= FIRST, got {text!r}")
+        numbers = list(range(numbers[0], numbers[1] + 1))
+    elif len(numbers) == 1:
+        return seeds_up_to(numbers[0])
+    if min(numbers) < 1:
+        raise ConfigError(f"--seeds must be whole numbers >= 1, got {text!r}")
+    if len(set(numbers)) != len(numbers):
+        raise ConfigError(f"--seeds lists a seed more than once: {text!r}")
+    return tuple(numbers)
+
+
 #: the parameters ``--grid`` takes: the channel's numbers (the report tells their axes apart)
 GRID_PARAMS = tuple(f.name for f in dataclasses.fields(ChannelParams) if str(f.type) in ("float", "int"))
 

@@ -12,6 +12,7 @@ from rowsim.sweep import (
     check_folder,
     parse_grid,
     parse_rates,
+    parse_seeds,
     parse_strategies,
     seeds_up_to,
 )
@@ -49,6 +50,22 @@ def test_strategies_are_those_of_shared_params():
         parse_strategies("rss,rss")
     with pytest.raises(ConfigError, match=">= 1"):
         seeds_up_to(0)
+
+
+def test_seeds_as_a_count_a_range_or_a_list():
+    assert parse_seeds("3") == (1, 2, 3)
+    assert parse_seeds("4:5") == (4, 5)
+    assert parse_seeds("2,7") == (2, 7)
+    for text, message in [
+        ("0", ">= 1"),
+        ("5:4", "LAST >= FIRST"),
+        ("0:2", ">= 1"),
+        ("2,2", "more than once"),
+        ("four", "N, FIRST:LAST or a comma-separated list"),
+        ("1.5", "N, FIRST:LAST"),
+    ]:
+        with pytest.raises(ConfigError, match=message):
+            parse_seeds(text)
 
 
 @pytest.mark.parametrize(
