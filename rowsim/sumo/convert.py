@@ -196,3 +196,28 @@ class Converter:
                 )
             )
         return rows
+
+
+def trip_rows(arrivals: dict[int, Arrival], trips: dict[int, TripInfo], reference: World) -> list[VehicleRow]:
+    """One row per arrival from SUMO's tripinfo alone (a run without FCD): rowsim's path length and
+    free-flow time (``reference``), SUMO's insertion, and as exit SUMO's arrival step — the step in
+    which the front came within 0.1 m of the exit point, so within one step (0.1 s) of the exit
+    :meth:`Converter.exit_time` places from the trace. No junction entry (it needs the trace)."""
+    rows = []
+    for vid, a in sorted(arrivals.items()):
+        ref = reference.path(a.lane_in, a.movement)
+        trip = trips.get(vid)
+        rows.append(
+            VehicleRow(
+                vehicle_id=vid,
+                lane_in=a.lane_in,
+                movement=a.movement,
+                arrival_s=a.arrival_s,
+                path_length_m=ref.length,
+                free_flow_s=ref.free_flow_s,
+                insert_s=trip.depart_s if trip else None,
+                exit_s=trip.arrival_s if trip else None,
+                note="sumo",
+            )
+        )
+    return rows

@@ -12,7 +12,9 @@ The ``sumo`` binary is run once, with
   shows as a run that did not drain); ``--max-depart-delay -1``: an arrival waits in the insertion
   queue however long it takes;
 * tripinfo, FCD (with accelerations), collision output and a log, at 9 decimals (rowsim's
-  checker allows 1e-6 m of numerical slack);
+  checker allows 1e-6 m of numerical slack); with ``fcd=False`` no FCD: SUMO as a study runs it,
+  writing only what delay and throughput need (tripinfo; the collision output and the log, which
+  are written only when something happens), the same simulation otherwise;
 * ``--end`` = duration + max drain (s).
 """
 
@@ -29,12 +31,15 @@ from shared.model.params import ModelParams
 from shared.results.metrics import VehicleRow, summarize_vehicles
 
 from .binaries import SumoFailed, binary, die_with_parent, environment, sumo_version
-from .convert import Converter, TraceRow
+from .convert import Converter, TraceRow, trip_rows
 from .demand import write_routes
 from .network import JUNCTION_TYPES, build_network, geometry_params
 from .outputs import count_log_warnings, iter_fcd, read_collisions, read_tripinfo, simulation_end_s
 
 STEP_S = 0.1  # SUMO step length = rowsim's tick (s)
+
+#: the safety verdict of a run without FCD: nothing was checked, so nothing is claimed
+UNCHECKED = {"safe": None, "ticks_checked": 0, "violations": {}, "first_violations": []}
 
 
 @dataclass
@@ -44,7 +49,8 @@ class SumoRun:
     * ``vehicles`` — one ``VehicleRow`` per arrival (arrival, SUMO insertion, junction entry,
       exit at rowsim's exit point; rowsim's path length and free-flow time, see :func:`run_sumo`);
     * ``safety`` — rowsim's ``SafetyChecker.verdict()`` over every tick of SUMO's trace mapped
-      onto rowsim's paths (of the run's junction size);
+      onto rowsim's paths (of the run's junction size); :data:`UNCHECKED` (``safe`` None) for a
+      run without FCD (``run_sumo(fcd=False)``), which has no trace to check;
     * ``trace`` — ``trace.csv`` rows, only when asked for (``keep_trace``);
     * ``end_s`` — the last tick a vehicle was on the road when the run drained, else SUMO's end;
     * ``overlap_pairs`` — distinct vehicle pairs whose footprints overlapped in rowsim's check,
@@ -53,7 +59,8 @@ class SumoRun:
     * ``sumo_warnings`` — SUMO's log warnings by kind (collision, emergency_braking, teleport, …);
     * ``sumo_collisions`` — SUMO's collision output: events by type, distinct pairs, first time;
     * ``max_mapping_error_m`` — the largest distance between SUMO's front-bumper point and the
-      point of rowsim's path at the mapped arc length (how exactly the trace is rowsim's);
+      point of rowsim's path at the mapped arc length (how exactly the trace is rowsim's); 0
+      without FCD;
     * ``sumo_wall_s`` — wall time of the ``sumo`` binary; ``wall_s`` — of the whole call.
     """
 
@@ -79,7 +86,7 @@ class SumoRun:
 
     @property
     def safe(self) -> bool:
-        """rowsim's verdict: no violation of any kind in SUMO's trace."""
+        """rowsim's verdict: no violation of any kind in SUMO's trace (False when unchecked)."""
         return bool(self.safety["safe"])
 
     def summary(self) -> dict:
@@ -103,8 +110,10 @@ class SumoRun:
         }
 
 
-def sumo_command(end_s: float, seed: int) -> list[str]:
-    """The ``sumo`` arguments of a run in a folder holding ``net.net.xml`` and ``demand.rou.xml``."""
+def sumo_command(end_s: float, seed: int, fcd: bool = True) -> list[str]:
+    """The ``sumo`` arguments of a run in a folder holding ``net.net.xml`` and ``demand.rou.xml``;
+    ``fcd``: also the trace of every vehicle at every step (``fcd.xml``)."""
+    fcd_options = ["--fcd-output=fcd.xml", "--fcd-output.acceleration=true"] if fcd else []
     return [
         str(binary("sumo")),
         "--net-file=net.net.xml",
@@ -121,8 +130,7 @@ def sumo_command(end_s: float, seed: int) -> list[str]:
         "--max-depart-delay=-1",
         "--tripinfo-output=tripinfo.xml",
         "--tripinfo-output.write-unfinished=true",
-        "--fcd-output=fcd.xml",
-        "--fcd-output.acceleration=true",
+        *fcd_options,
         "--precision=9",
         "--aggregate-warnings=-1",
         "--no-step-log=true",
@@ -143,6 +151,7 @@ def run_sumo(
     tau_s: float | None = None,
     delay_params: ModelParams | None = None,
     timeout_s: float = 3600.0,
+    fcd: bool = True,
 ) -> SumoRun:
     """Run SUMO's junction ``model`` (``allway_stop``, ``priority``, ``right_before_left``) on the
     demand of ``generate(seed, rate, duration_s)`` (rate in veh/(lane·h)).
@@ -157,14 +166,22 @@ def run_sumo(
     free-flow time); pass ``delay_params=ModelParams()`` to measure delay against SPEC's paths
     anyway. Raises ``SumoMissing`` when SUMO is not installed and ``SumoFailed`` when a binary
     fails; runs longer than ``timeout_s`` (wall, s) are stopped.
+
+    ``fcd=False`` runs SUMO as a study would, without its trace (FCD at every step, most of the
+    time a run takes here: writing it, reading it back, checking it): the same simulation, the
+    vehicle rows from tripinfo alone (:func:`~rowsim.sumo.convert.trip_rows`: exit at SUMO's
+    arrival step, no junction entry), no safety verdict (:data:`UNCHECKED`); ``keep_trace``
+    is then refused.
     """
     if model not in JUNCTION_TYPES:
         raise ValueError(f"SUMO junction model must be one of {', '.join(JUNCTION_TYPES)}, got {model!r}")
     if not (rate >= 0 and duration_s > 0 and max_drain_s >= 0):
         raise ValueError("rate must be >= 0, duration_s > 0 and max_drain_s >= 0")
+    if keep_trace and not fcd:
+        raise ValueError("keep_trace needs SUMO's FCD (fcd=True)")
     t0 = time.perf_counter()
     binary("sumo")  # SumoMissing with the install hint, before any work
-    opts = (keep_trace, tau_s, delay_params, timeout_s)
+    opts = (keep_trace, tau_s, delay_params, timeout_s, fcd)
     if work_dir is None:
         with tempfile.TemporaryDirectory(prefix="rowsim-sumo-") as tmp:
             run = _run_in(Path(tmp), model, seed, rate, duration_s, max_drain_s, junction_half_m, *opts)
@@ -187,6 +204,7 @@ def _run_in(
     tau_s: float | None,
     delay_params: ModelParams | None,
     timeout_s: float,
+    fcd: bool,
 ) -> SumoRun:
     work.mkdir(parents=True, exist_ok=True)
     params = geometry_params(junction_half_m)
@@ -195,7 +213,7 @@ def _run_in(
     end_limit = duration_s + max_drain_s
     t0 = time.perf_counter()
     proc = subprocess.run(
-        sumo_command(end_limit, seed),
+        sumo_command(end_limit, seed, fcd),
         cwd=work,
         env=environment(),
         capture_output=True,
@@ -208,18 +226,14 @@ def _run_in(
     if proc.returncode != 0:
         raise SumoFailed(f"sumo exited with {proc.returncode} in {work}:\n{log[-3000:]}")
     world = World(params)
-    converter = Converter(
-        network=network,
-        arrivals={a.vehicle_id: a for a in arrivals},
-        world=world,
-        reference=world if delay_params is None else World(delay_params),
-        dt_s=STEP_S,
-        keep_trace=keep_trace,
-    )
-    for t_s, vehicles in iter_fcd(work / "fcd.xml"):
-        converter.step(t_s, vehicles)
+    reference = world if delay_params is None else World(delay_params)
+    by_id = {a.vehicle_id: a for a in arrivals}
+    converter = Converter(network, by_id, world, reference, STEP_S, keep_trace=keep_trace)
+    if fcd:
+        for t_s, vehicles in iter_fcd(work / "fcd.xml"):
+            converter.step(t_s, vehicles)
     trips = read_tripinfo(work / "tripinfo.xml")
-    rows = converter.vehicle_rows(trips)
+    rows = converter.vehicle_rows(trips) if fcd else trip_rows(by_id, trips, reference)
     drained = all(r.exit_s is not None for r in rows)
     if drained:
         last_arrival = max((t.arrival_s for t in trips.values() if t.arrival_s is not None), default=0.0)
@@ -234,7 +248,7 @@ def _run_in(
         max_drain_s=max_drain_s,
         junction_half_m=junction_half_m,
         vehicles=rows,
-        safety=converter.checker.verdict(),
+        safety=converter.checker.verdict() if fcd else dict(UNCHECKED),
         overlap_pairs=converter.overlaps_by_kind(),
         end_s=end_s,
         drained=drained,

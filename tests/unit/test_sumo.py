@@ -159,6 +159,24 @@ def test_short_run_of_each_junction_model(runs, model, tmp_path):
     assert len((tmp_path / "vehicles.csv").read_text().splitlines()) == len(run.vehicles) + 1
 
 
+@needs_sumo
+def test_a_run_without_fcd_is_the_same_simulation_read_from_tripinfo(runs, tmp_path):
+    """SUMO as a study runs it (``fcd=False``): no trace written or checked, the same trips."""
+    with_fcd = runs("allway_stop")
+    bare = run_sumo("allway_stop", SEED, RATE, DURATION_S, DRAIN_S, work_dir=tmp_path, fcd=False)
+    assert not (tmp_path / "fcd.xml").exists() and (with_fcd.work_dir / "fcd.xml").exists()
+    assert bare.safety["safe"] is None and bare.safety["ticks_checked"] == 0 and not bare.safe
+    assert (bare.drained, bare.end_s) == (with_fcd.drained, with_fcd.end_s)
+    trips = read_tripinfo(tmp_path / "tripinfo.xml")
+    assert trips == read_tripinfo(with_fcd.work_dir / "tripinfo.xml")  # FCD does not change the dynamics
+    for r, f in zip(bare.vehicles, with_fcd.vehicles, strict=True):
+        assert (r.vehicle_id, r.insert_s, r.free_flow_s) == (f.vehicle_id, f.insert_s, f.free_flow_s)
+        assert r.exit_s == trips[r.vehicle_id].arrival_s and r.enter_junction_s is None
+        assert abs(r.exit_s - f.exit_s) <= 0.1 + 1e-9  # SUMO's arrival step against the interpolated exit
+    with pytest.raises(ValueError, match="keep_trace"):
+        run_sumo("allway_stop", SEED, RATE, DURATION_S, DRAIN_S, keep_trace=True, fcd=False)
+
+
 def test_conflict_kinds_are_rowsims():
     a = lambda lane, mv: Arrival(0, lane, mv, 0.0)
     spec, big = geometry_params(3.0), geometry_params(5.5)
