@@ -38,8 +38,10 @@ from .outputs import count_log_warnings, iter_fcd, read_collisions, read_tripinf
 
 STEP_S = 0.1  # SUMO step length = rowsim's tick (s)
 
-#: the safety verdict of a run without FCD: nothing was checked, so nothing is claimed
-UNCHECKED = {"safe": None, "ticks_checked": 0, "violations": {}, "first_violations": []}
+
+def unchecked() -> dict:
+    """The safety verdict of a run without FCD: nothing was checked, so nothing is claimed."""
+    return {"safe": None, "ticks_checked": 0, "violations": {}, "first_violations": []}
 
 
 @dataclass
@@ -49,7 +51,7 @@ class SumoRun:
     * ``vehicles`` — one ``VehicleRow`` per arrival (arrival, SUMO insertion, junction entry,
       exit at rowsim's exit point; rowsim's path length and free-flow time, see :func:`run_sumo`);
     * ``safety`` — rowsim's ``SafetyChecker.verdict()`` over every tick of SUMO's trace mapped
-      onto rowsim's paths (of the run's junction size); :data:`UNCHECKED` (``safe`` None) for a
+      onto rowsim's paths (of the run's junction size); :func:`unchecked` (``safe`` None) for a
       run without FCD (``run_sumo(fcd=False)``), which has no trace to check;
     * ``trace`` — ``trace.csv`` rows, only when asked for (``keep_trace``);
     * ``end_s`` — the last tick a vehicle was on the road when the run drained, else SUMO's end;
@@ -170,7 +172,7 @@ def run_sumo(
     ``fcd=False`` runs SUMO as a study would, without its trace (FCD at every step, most of the
     time a run takes here: writing it, reading it back, checking it): the same simulation, the
     vehicle rows from tripinfo alone (:func:`~rowsim.sumo.convert.trip_rows`: exit at SUMO's
-    arrival step, no junction entry), no safety verdict (:data:`UNCHECKED`); ``keep_trace``
+    arrival step, no junction entry), no safety verdict (:func:`unchecked`); ``keep_trace``
     is then refused.
     """
     if model not in JUNCTION_TYPES:
@@ -248,7 +250,7 @@ def _run_in(
         max_drain_s=max_drain_s,
         junction_half_m=junction_half_m,
         vehicles=rows,
-        safety=converter.checker.verdict() if fcd else dict(UNCHECKED),
+        safety=converter.checker.verdict() if fcd else unchecked(),
         overlap_pairs=converter.overlaps_by_kind(),
         end_s=end_s,
         drained=drained,
