@@ -52,3 +52,48 @@ def test_per_vehicle_cost_and_its_growth():
 def test_measure_returns_the_value_and_nonnegative_times():
     value, wall, cpu = measure(lambda: sum(range(1000)))
     assert value == 499500 and wall >= 0 and cpu >= 0
+
+
+def test_tick_cost_rows_and_the_line_through_them():
+    from bench_tick_cost import fits_of, row_of
+
+    # a tick costs 0.1 ms + 20 µs per vehicle; runs of 100 ticks with 1, 10 and 40 vehicles each
+    def run(vehicles: int, cpu_s: float) -> dict:
+        return {"cpu": cpu_s, "wall": 2 * cpu_s, "ticks": 100, "vehicle_ticks": 100 * vehicles}
+
+    cost = {1: 0.1 + 0.02 * 1, 10: 0.1 + 0.02 * 10, 40: 0.1 + 0.02 * 40}  # ms per tick
+    rows = [
+        row_of("rss", rate, [run(n, 100 * cost[n] / 1000 * f) for f in (1.1, 1.0, 0.9)])  # median: factor 1
+        for rate, n in ((100.0, 1), (400.0, 10), (800.0, 40))
+    ]
+    assert [r["vehicles_per_tick"] for r in rows] == [1.0, 10.0, 40.0]
+    assert [r["ms_per_tick"] for r in rows] == pytest.approx([0.12, 0.3, 0.9])
+    assert rows[2]["us_per_vehicle_tick"] == pytest.approx(900.0 / 40)
+    (fit,) = fits_of(rows, [100.0, 400.0, 800.0])
+    assert fit["slope_us_per_vehicle"] == pytest.approx(20.0) and fit["intercept_ms"] == pytest.approx(0.1)
+    assert (fit["top_rate"], fit["middle_rate"]) == (800.0, 400.0)
+    assert fit["growth_top_over_middle"] == round((900.0 / 40) / (300.0 / 10), 2)
+
+
+def test_vs_sumo_rows_divide_each_variant_by_both_sumo_figures():
+    from bench_vs_sumo import rows_of
+
+    same, other = [(0, 1.0, 9.0, 5.0)], [(0, 1.0, 9.5, 5.0)]
+    runs = {
+        ("rwa", "inprocess", 1): [
+            {"wall": w, "cpu": w, "safe": True, "vehicles": same, "ticks": 10} for w in (6, 4, 5)
+        ],
+        ("rwa", "zenoh", 4): [{"wall": 20.0, "cpu": 30.0, "safe": True, "vehicles": other, "ticks": 10}],
+        "study": [{"call": 1.5, "binary": b, "cpu": 1.0, "drained": True} for b in (0.9, 1.0, 1.1)],
+        "baseline": [{"call": 4.0, "binary": 2.0, "cpu": 4.0, "drained": True}],
+    }
+    rows, sumo = rows_of(400.0, runs)
+    inproc, zenoh = rows
+    assert (inproc["rowsim_wall_s"], inproc["sumo_study_s"], inproc["sumo_baseline_s"]) == (5.0, 1.0, 4.0)
+    assert (inproc["ratio_to_study"], inproc["ratio_to_baseline"]) == (5.0, 1.25)
+    assert (zenoh["ratio_to_study"], zenoh["ratio_to_baseline"], zenoh["agents"]) == (20.0, 5.0, 4)
+    assert inproc["same_as_inprocess"] and not zenoh["same_as_inprocess"]  # a different exit is flagged
+    assert sumo["study"]["call"]["median"] == 1.5 and sumo["baseline"]["drained"]
+    del runs["baseline"]
+    rows, _ = rows_of(400.0, runs)
+    assert rows[0]["ratio_to_baseline"] is None and rows[0]["sumo_baseline_s"] is None
