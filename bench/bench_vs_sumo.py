@@ -23,7 +23,8 @@ figure is the median over ``--repeats`` rounds (SUMO-study's over all its runs a
 The ratios are rowsim's median wall over SUMO-study's binary (``ratio_to_study``) and over
 SUMO-baseline's whole call (``ratio_to_baseline``). Every run plays ``--duration`` seconds of demand
 (seed ``--seed``) and drains at most ``--max-drain`` seconds. SUMO plays its all-way stop on
-exactly the same arrivals. Needs the sumo extra (``pip install -e '.[sumo]'``).
+exactly the same arrivals. Before the timed runs, each strategy plays once in-process and SUMO
+once, untimed, on 20 s of demand (first-use costs). Needs the sumo extra (``pip install -e '.[sumo]'``).
 """
 
 from __future__ import annotations
@@ -48,6 +49,7 @@ from shared.strategies import REGISTRY  # noqa: E402
 TRANSPORTS = ("inprocess", "zenoh")
 SUMO_MODES = ("study", "baseline")
 SUMO_MODEL = "allway_stop"
+WARMUP_S = 20.0  # demand of the untimed runs played first (s)
 
 
 def time_rowsim(strategy: str, transport: str, agents: int, rate: float, args: argparse.Namespace) -> dict:
@@ -72,6 +74,18 @@ def time_sumo(mode: str, rate: float, args: argparse.Namespace) -> dict:
         lambda: run_sumo(SUMO_MODEL, args.seed, rate, args.duration, args.max_drain, fcd=mode == "baseline")
     )
     return {"call": wall, "binary": run.sumo_wall_s, "cpu": cpu, "drained": run.drained}
+
+
+def warm_up(args: argparse.Namespace, modes: list[str]) -> None:
+    """Untimed: each strategy in-process and SUMO once, on 20 s of demand, so that what this process
+    pays once (imports, tables built on first use) and SUMO's first start from disk fall on no
+    timed run."""
+    short = argparse.Namespace(**{**vars(args), "duration": min(args.duration, WARMUP_S), "max_drain": 0.0})
+    rate = float(args.rates.split(",")[0])
+    for strategy in dict.fromkeys(args.strategies.split(",")):
+        time_rowsim(strategy, "inprocess", 1, rate, short)
+    if modes:
+        time_sumo(modes[0], rate, short)
 
 
 def variants(args: argparse.Namespace) -> list[tuple[str, str, int]]:
@@ -165,6 +179,9 @@ def print_table(out: dict) -> None:
     def f(x: float | None, spec: str = ".2f") -> str:
         return "—" if x is None else format(x, spec)
 
+    def times(x: float | None) -> str:
+        return "—" if x is None else f"{x:.1f}×"
+
     print(
         f"\nmachine: {out['machine']}; {out['sumo_version']}; load average {out['load_before']} → {out['load_after']}\n"
     )
@@ -180,7 +197,7 @@ def print_table(out: dict) -> None:
             f"| {r['strategy']}{flags} | {name} | {r['rate_veh_per_lane_h']:g} | {f(r['rowsim_wall_s'])} "
             f"({f(r['rowsim_cpu_s'])}) | {f(r['sumo_study_s'])} ({f(r['sumo_study_call_s'])}) "
             f"| {f(r['sumo_baseline_s'])} "
-            f"| {f(r['ratio_to_study'], '.1f')}× | {f(r['ratio_to_baseline'], '.1f')}× |"
+            f"| {times(r['ratio_to_study'])} | {times(r['ratio_to_baseline'])} |"
         )
 
 
@@ -191,6 +208,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"bench_vs_sumo: {INSTALL_HINT}", file=sys.stderr)
         return 2
     load_before = [round(x, 2) for x in os.getloadavg()]
+    warm_up(args, modes)
     rows, sumo = [], []
     for rate in (float(x) for x in args.rates.split(",")):
         runs: dict = {}
