@@ -169,6 +169,9 @@ class RunConfig:
             raise ConfigError("the channel's parameters must be a ChannelParams")
         self.channel.validate()
         self.params.validate(self.model)  # as the run's strategy gets them: with the channel's delay
+        check_channel = getattr(self.params, "check_channel", None)
+        if check_channel is not None:  # a strategy that needs some channel (zsr: the ideal one)
+            check_channel(self.channel)
         return self
 
     @property

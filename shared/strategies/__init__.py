@@ -5,12 +5,12 @@ from __future__ import annotations
 from typing import Any
 
 from shared.model.geometry import World
-from shared.strategies import aim, mcts, overpass, rss, rwa, sumo
+from shared.strategies import aim, mcts, overpass, rss, rwa, sumo, zsr
 from shared.strategies.base import Decision, Ego, Outgoing, Strategy
 from shared.strategies.registry import Registry, StrategySpec
 
 #: every strategy rowsim knows, in the order of tables and figures
-REGISTRY = Registry(rss.SPEC, rwa.SPEC, mcts.SPEC, aim.SPEC, overpass.SPEC, *sumo.SPECS)
+REGISTRY = Registry(rss.SPEC, rwa.SPEC, mcts.SPEC, aim.SPEC, zsr.SPEC, overpass.SPEC, *sumo.SPECS)
 
 
 def make_strategy(name: str, world: World, params: Any = None) -> Strategy:
