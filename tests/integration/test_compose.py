@@ -55,7 +55,7 @@ def test_compose_file_passes_the_compose_spec_schema():
 
 
 @pytest.mark.skipif(MISSING is not None and not REQUIRED, reason=str(MISSING))
-@pytest.mark.parametrize("strategy", ["rwa", "aim"])  # aim: the intersection manager's container takes part
+@pytest.mark.parametrize("strategy", ["rwa", "aim", "zsr"])  # aim: the intersection manager's container takes part
 def test_compose_stack_runs_a_demo_whose_rest_metrics_equal_an_inprocess_run(strategy, tmp_path):
     assert MISSING is None, MISSING
     project = f"rowsime2e{strategy}{os.getpid()}"

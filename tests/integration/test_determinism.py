@@ -22,7 +22,7 @@ def run_to(tmp_path, name, cfg, transport):
     return out, summary
 
 
-@pytest.mark.parametrize("strategy, rate", [("rss", 400), ("rwa", 600), ("mcts", 600), ("aim", 600)])
+@pytest.mark.parametrize("strategy, rate", [("rss", 400), ("rwa", 600), ("mcts", 600), ("aim", 600), ("zsr", 600)])
 def test_identical_across_agent_processes_and_transports(tmp_path, strategy, rate):
     base = RunConfig(strategy=strategy, rate_veh_per_lane_h=rate, duration_s=120, seed=11, max_drain_s=30)
     runs = {
@@ -40,6 +40,8 @@ def test_identical_across_agent_processes_and_transports(tmp_path, strategy, rat
         assert set(ref_summary["v2x"]) == {"state_share", "plan"}
     if strategy == "aim":  # V2I with the intersection manager, a process of its own over Zenoh
         assert set(ref_summary["v2x"]) == {"aim_request", "aim_confirm", "aim_reject", "aim_done"}
+    if strategy == "zsr":  # V2V broadcasts of bookings; every vehicle's book must agree in every layout
+        assert {"zsr_book", "zsr_held"} <= set(ref_summary["v2x"]) <= {"zsr_book", "zsr_held", "zsr_cancel"}
     for name, (out, summary) in runs.items():
         assert (out / "vehicles.csv").read_bytes() == (ref_dir / "vehicles.csv").read_bytes(), name
         assert (out / "trace.csv").read_bytes() == (ref_dir / "trace.csv").read_bytes(), name

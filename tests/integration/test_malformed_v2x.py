@@ -58,6 +58,9 @@ KINDS: dict[str, tuple[tuple, tuple[str, ...]]] = {
     "aim_confirm": ((12.5, 4.5), ("float", "speed")),
     "aim_reject": (("tile_conflict",), ("reason",)),
     "aim_done": (("exit",), ("done",)),
+    "zsr_book": ((40, 12.5, 20.0, 4.5, 3, "L"), ("int", "float", "float", "speed", "lane", "movement")),
+    "zsr_held": ((20.0, 4.5, 3, "L"), ("float", "speed", "lane", "movement")),
+    "zsr_cancel": ((), ()),
 }
 AIM_KINDS = ("aim_request", "aim_confirm", "aim_reject", "aim_done")
 BAD: dict[str, list[object]] = {
@@ -190,7 +193,7 @@ def assert_dropped_and_nothing_else(rec, attacker: Attacker, clean) -> dict:
 CFG = dict(rate_veh_per_lane_h=500, duration_s=60, seed=5, max_drain_s=60)
 
 
-@pytest.mark.parametrize("strategy", ["rss", "rwa", "mcts", "aim", "overpass"])
+@pytest.mark.parametrize("strategy", ["rss", "rwa", "mcts", "aim", "zsr", "overpass"])
 def test_malformed_v2x_in_a_live_run_is_dropped_and_counted(strategy):
     cfg = RunConfig(strategy=strategy, agents=2, **CFG)
     clean = run_inprocess(cfg, run_id="forged")

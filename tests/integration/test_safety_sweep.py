@@ -58,8 +58,22 @@ def test_aim_is_safe(rate, seed):
     assert rec.v2x["aim_confirm"].messages >= entered and rec.v2x["aim_done"].messages >= entered
 
 
+@pytest.mark.parametrize("seed", SEEDS[2:4])
+@pytest.mark.parametrize("rate", RATES)
+def test_zsr_is_safe(rate, seed):
+    """120 s on seeds AIM's test does not use (the independent checker at every tick); a vehicle
+    crosses only a booking it holds, so there are at least as many bookings as vehicles that entered."""
+    cfg = RunConfig(strategy="zsr", rate_veh_per_lane_h=rate, duration_s=120, seed=seed, agents=1, max_drain_s=60)
+    rec = run_inprocess(cfg)
+    verdict = rec.safety
+    assert verdict["safe"], verdict
+    assert verdict["ticks_checked"] == rec.end.last_tick
+    entered = sum(1 for r in rec.vehicles.values() if r.enter_junction_s is not None)
+    assert entered > 0 and rec.v2x["zsr_book"].messages >= entered
+
+
 @pytest.mark.integration
-@pytest.mark.parametrize("strategy", ["rss", "rwa", "mcts", "aim"])
+@pytest.mark.parametrize("strategy", ["rss", "rwa", "mcts", "aim", "zsr"])
 def test_safe_over_zenoh_at_high_demand(strategy):
     cfg = RunConfig(strategy=strategy, rate_veh_per_lane_h=800, duration_s=180, seed=4, agents=2, max_drain_s=0)
     rec = run_distributed(cfg)

@@ -48,7 +48,7 @@ def port_open(port: int) -> bool:
         return s.connect_ex(("127.0.0.1", port)) == 0
 
 
-@pytest.mark.parametrize("strategy", ["rwa", "aim"])  # aim: with its intersection manager
+@pytest.mark.parametrize("strategy", ["rwa", "aim", "zsr"])  # aim: with its intersection manager
 def test_rowsim_up_serves_its_demo_run_and_stops_cleanly_on_sigint(tmp_path, strategy):
     api_port, router_port = free_port(), free_port()
     cfg = RunConfig(strategy=strategy, rate_veh_per_lane_h=500, duration_s=60, seed=4, agents=3, max_drain_s=60)

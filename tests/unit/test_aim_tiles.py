@@ -17,10 +17,10 @@ from shared.model.conflicts import conflict_table
 from shared.model.geometry import INBOUND_LANES, MOVEMENTS, footprint_corners, rectangles_overlap
 from shared.model.kinematics import earliest_arrival_s
 from shared.model.params import ConfigError, ModelParams
-from shared.strategies.aim.manager import Reason, Request, ReservationGrid, min_gap
 from shared.strategies.aim.params import AimParams
-from shared.strategies.aim.tiles import TileGrid
-from shared.strategies.aim.trajectory import Profile
+from shared.strategies.reservations import Reason, Request, ReservationGrid, min_gap
+from shared.strategies.tiles import TileGrid
+from shared.strategies.trajectory import Profile
 
 P = ModelParams()
 NO_TIME_BUFFERS = dict(internal_time_buffer_s=0.0, edge_time_buffer_s=0.0)

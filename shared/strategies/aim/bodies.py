@@ -17,7 +17,7 @@ from typing import ClassVar
 
 from shared.protocol import fields
 from shared.protocol.bodies import Body, checked, kinds
-from shared.strategies.aim.manager import Reason
+from shared.strategies.reservations import Reason
 
 #: a speed no vehicle of the model reaches (m/s): an arrival speed beyond it is not one
 MAX_SPEED_MPS = 100.0

@@ -1,5 +1,5 @@
 """AIM's intersection manager as a strategy's infrastructure (``base.Manager``): V2I messages in,
-replies out, over the pure :class:`~shared.strategies.aim.manager.ReservationGrid`.
+replies out, over the pure :class:`~shared.strategies.reservations.ReservationGrid`.
 
 Once a tick (``serve``), with the messages vehicles sent to ``MANAGER_ID`` during the tick before,
 in this order: every ``aim_done`` releases its sender's reservation (by vehicle id); intervals
@@ -17,9 +17,9 @@ from collections.abc import Sequence
 
 from shared.model.geometry import World
 from shared.strategies.aim.bodies import AimConfirm, AimDone, AimReject, AimRequest
-from shared.strategies.aim.manager import Request, ReservationGrid
 from shared.strategies.aim.params import AimParams
 from shared.strategies.base import ManagerStep, Message, Outgoing
+from shared.strategies.reservations import Request, ReservationGrid
 
 
 class AimManager:

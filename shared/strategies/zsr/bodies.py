@@ -17,7 +17,9 @@ from typing import ClassVar
 
 from shared.protocol import fields
 from shared.protocol.bodies import Body, checked, kinds
-from shared.strategies.aim.bodies import MAX_SPEED_MPS
+
+#: a speed no vehicle of the model reaches (m/s): an arrival speed beyond it is not one
+MAX_SPEED_MPS = 100.0
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,7 @@
 """ZSR's replicated book: the bookings a vehicle has heard, and AIM's rules over them.
 
 Every vehicle keeps the bookings it has heard on V2V (:class:`Booking`) and runs over them the
-checks of AIM's intersection manager (:class:`~shared.strategies.aim.manager.ReservationGrid`:
+checks of AIM's intersection manager (:class:`~shared.strategies.reservations.ReservationGrid`:
 footprint-derived space-time tiles with their time buffers, the same-inbound-lane g0 and eq. 1
 hand-over rule, the same-outbound-lane merge rule). Nobody serves requests: a lane head looks for
 the earliest slot that is free in its own copy (:meth:`Ledger.earliest`) and announces it.
@@ -21,8 +21,8 @@ from collections.abc import Iterable, Sequence
 from typing import NamedTuple
 
 from shared.protocol.statecodec import register
-from shared.strategies.aim.manager import Request, Reservation, ReservationGrid
-from shared.strategies.aim.tiles import TileGrid
+from shared.strategies.reservations import Request, Reservation, ReservationGrid
+from shared.strategies.tiles import TileGrid
 
 #: reservations memoised per booking before the memo is emptied (bounds a long run's memory)
 MEMO_SIZE = 4096
@@ -111,7 +111,5 @@ class Ledger:
         of the batch before it in :func:`order_key` order (dropped or not)."""
         ordered = sorted(batch, key=order_key)
         return tuple(
-            f
-            for i, f in enumerate(ordered)
-            if not any(self.conflict(e.booking, f.booking) for e in ordered[:i])
+            f for i, f in enumerate(ordered) if not any(self.conflict(e.booking, f.booking) for e in ordered[:i])
         )

@@ -1,9 +1,10 @@
 """ZSR's own parameters (zone-slot reservation, rowsim's own strategy; issue 13); flat names
 ``zsr_<field>`` when the strategy is registered.
 
-Units in every name: metres (``_m``), seconds (``_s``), ticks (``_ticks``). The tiling and its
-buffers are AIM's (:class:`~shared.strategies.aim.params.AimParams`, AIM4's defaults): ZSR books
-the same footprint-derived space-time tiles, only every vehicle keeps the book itself.
+Units in every name: metres (``_m``), seconds (``_s``), ticks (``_ticks``). The tiling is AIM's
+(a :class:`~shared.strategies.tiles.Tiling`, as ``AimParams`` is): ZSR books the same footprint-derived
+space-time tiles, only every vehicle keeps the book itself; its defaults are finer and its
+buffers thinner than AIM4's, since a ZSR vehicle drives its booked profile exactly.
 """
 
 from __future__ import annotations
@@ -13,7 +14,6 @@ from dataclasses import dataclass
 from shared.model.bounds import bounded, check_bounds
 from shared.model.channel import ChannelParams
 from shared.model.params import ConfigError, ModelParams
-from shared.strategies.aim.params import AimParams
 
 #: a newcomer hears every booking held before it appeared within this many ticks (a holder sends
 #: it the tick it first sees the newcomer, delivered the tick after); listen_ticks must exceed it
@@ -22,14 +22,19 @@ MIN_LISTEN_TICKS = 3
 
 @dataclass(frozen=True)
 class ZsrParams:
-    #: Side of one square tile of the junction (m), as AIM's ``tile_m``.
-    tile_m: float = bounded(1.0, 0.1, 6.0)
-    #: The body is inflated by this on every side before it is swept over the tiles (m), as AIM's.
-    static_buffer_m: float = bounded(0.25, 0.0, 3.0)
-    #: A tile's booked interval is widened by this on both sides inside the grid (s), as AIM's.
-    internal_time_buffer_s: float = bounded(0.1, 0.0, 5.0)
-    #: ... and by this on the grid's outer ring (s), as AIM's.
-    edge_time_buffer_s: float = bounded(0.25, 0.0, 5.0)
+    #: Side of one square tile of the junction (m), as AIM's ``tile_m`` [rowsim: 0.5, finer than
+    #: AIM4's 1 m, so that the booked zones hug the footprints].
+    tile_m: float = bounded(0.5, 0.1, 6.0)
+    #: The body is inflated by this on every side before it is swept over the tiles (m), as AIM's
+    #: [rowsim: 5 cm; it must exceed the 2.5 mm by which the tick update may lag the booked
+    #: profile in the tick the speed limit is reached, a_max·Δt²/8].
+    static_buffer_m: float = bounded(0.05, 0.0, 3.0)
+    #: A tile's booked interval is widened by this on both sides inside the grid (s), as AIM's
+    #: [rowsim: 0: a ZSR vehicle drives its booking exactly, tick by tick; AIM4's 0.1 s allows
+    #: for a vehicle that does not].
+    internal_time_buffer_s: float = bounded(0.0, 0.0, 5.0)
+    #: ... and by this on the grid's outer ring (s), as AIM's [rowsim: 0, as above; AIM4: 0.25 s].
+    edge_time_buffer_s: float = bounded(0.0, 0.0, 5.0)
     #: Arc-length step of the tile tables (m), as AIM's ``sample_m``.
     sample_m: float = bounded(0.01, 0.001, 1.0)
     #: A lane head books once its front is this close to its stop line (m) [rowsim].
@@ -43,24 +48,29 @@ class ZsrParams:
     #: How soon a head that found no slot, or whose booking lost the tie, searches again (s) [rowsim].
     retry_s: float = bounded(0.5, 0.0, 60.0)
 
-    def aim(self) -> AimParams:
-        """The tiling as AIM's parameters (what :class:`~shared.strategies.aim.tiles.TileGrid` takes)."""
-        return AimParams(
-            tile_m=self.tile_m,
-            static_buffer_m=self.static_buffer_m,
-            internal_time_buffer_s=self.internal_time_buffer_s,
-            edge_time_buffer_s=self.edge_time_buffer_s,
-            sample_m=self.sample_m,
-            channel_delay_ticks=0,
-        )
+    def grid_size(self, model: ModelParams) -> int:
+        """Tiles along one side of the junction square."""
+        return round(2.0 * model.junction_half_m / self.tile_m)
+
+    @property
+    def retry_interval_s(self) -> float:
+        """The reservation grid's retry rule (s): it never applies, since a ZSR vehicle's own book
+        only checks (``ReservationGrid.check``) and never records a rejection."""
+        return self.retry_s
 
     def validate(self, model: ModelParams) -> ZsrParams:
         """Itself, checked (``model``: the parameters it is used with); :class:`ConfigError` if out of range."""
         check_bounds(self, "zsr_")
-        try:
-            self.aim().validate(model)
-        except ConfigError as exc:
-            raise ConfigError(str(exc).replace("aim_", "zsr_")) from None
+        side = 2.0 * model.junction_half_m
+        n = side / self.tile_m
+        if abs(n - round(n)) > 1e-9 or round(n) < 1:
+            raise ConfigError(f"zsr_tile_m must divide the junction side {side} m into whole tiles, got {self.tile_m}")
+        if self.sample_m > min(self.tile_m, model.vehicle_width_m) / 10.0:
+            raise ConfigError(
+                f"zsr_sample_m must be at most a tenth of a tile and of the body width, got {self.sample_m}"
+            )
+        if self.static_buffer_m > model.lane_width_m:
+            raise ConfigError(f"zsr_static_buffer_m must not exceed a lane width, got {self.static_buffer_m}")
         inbound = model.spawn_distance_m - model.junction_half_m
         if self.book_horizon_m > inbound:
             raise ConfigError(f"zsr_book_horizon_m must not exceed the inbound lane ({inbound} m)")

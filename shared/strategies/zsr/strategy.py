@@ -44,12 +44,11 @@ import numpy as np
 from shared.model import kinematics as kin
 from shared.model.geometry import World
 from shared.model.perception import Perception
-from shared.protocol.bodies import Body
 from shared.protocol.fields import MessageError
 from shared.protocol.statecodec import register
-from shared.strategies.aim.tiles import TileGrid
 from shared.strategies.base import Decision, Ego, Message, Outgoing
 from shared.strategies.driving import before_line, cannot_stop_before, follow_accel, stop_line_accel
+from shared.strategies.tiles import TileGrid
 from shared.strategies.zsr.bodies import ZsrBook, ZsrCancel, ZsrHeld
 from shared.strategies.zsr.ledger import Booking, Fresh, Ledger
 from shared.strategies.zsr.params import ZsrParams
@@ -83,7 +82,7 @@ class ZsrStrategy:
         self.world = world
         self.model = world.params
         self.params = params.validate(world.params)
-        self.ledger = Ledger(TileGrid(world.params, params.aim(), world))
+        self.ledger = Ledger(TileGrid(world.params, self.params, world))
         dt = self.model.dt_s
         self.retry_ticks = max(1, math.ceil(params.retry_s / dt - 1e-9))
         self.max_wait_ticks = max(1, math.ceil(params.max_wait_s / dt - 1e-9))
@@ -266,9 +265,8 @@ class ZsrStrategy:
         distance = ego.path.s_entry - ego.s_m
         receivers = self._before_line(ego, view)
         path = ego.path
-        out.append(
-            Outgoing(receivers, ZsrBook(ego.tick, distance, b.arrival_s, b.arrival_speed_mps, path.lane_in, path.movement))
-        )
+        body = ZsrBook(ego.tick, distance, b.arrival_s, b.arrival_speed_mps, path.lane_in, path.movement)
+        out.append(Outgoing(receivers, body))
         return replace(
             mem,
             phase=BOOKED,

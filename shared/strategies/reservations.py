@@ -51,13 +51,13 @@ import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 from enum import Enum
+from typing import Protocol, cast
 
 from shared.model.geometry import World
 from shared.model.kinematics import following_distance
 from shared.model.params import ModelParams
-from shared.strategies.aim.params import AimParams
-from shared.strategies.aim.tiles import TileGrid, TileTime
-from shared.strategies.aim.trajectory import Profile
+from shared.strategies.tiles import TileGrid, TileTime, Tiling
+from shared.strategies.trajectory import Profile
 
 _TOL_S = 1e-9  # time tolerance of "in the past" (s)
 _TOL_MPS = 1e-9  # speed tolerance of "above the limit" (m/s)
@@ -121,6 +121,13 @@ class Decision:
         return self.reservation is not None
 
 
+class BookingRules(Tiling, Protocol):
+    """A tiling and the retry rule of :meth:`ReservationGrid.check` (AIM's ``AimParams``)."""
+
+    @property
+    def retry_interval_s(self) -> float: ...  # no retry sooner than this after a rejection (s)
+
+
 class ReservationGrid:
     """Confirmed reservations over the tiles, and the first-come-first-served policy.
 
@@ -132,13 +139,17 @@ class ReservationGrid:
     def __init__(
         self,
         model: ModelParams,
-        aim: AimParams | None = None,
+        aim: BookingRules | None = None,
         grid: TileGrid | None = None,
         world: World | None = None,
     ):
         self.model = model
-        self.grid = grid if grid is not None else TileGrid(model, aim, world)
-        self.aim = self.grid.aim
+        if grid is None:
+            if aim is None:
+                raise ValueError("a ReservationGrid needs its tiling's parameters or a TileGrid")
+            grid = TileGrid(model, aim, world)
+        self.grid = grid
+        self.aim: BookingRules = aim if aim is not None else cast(BookingRules, grid.aim)
         self._booked: dict[int, list[tuple[float, float, int]]] = {t.index: [] for t in self.grid.tiles}
         self._reservations: dict[int, Reservation] = {}
         self._last_rejected: dict[int, float] = {}

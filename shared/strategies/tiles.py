@@ -29,16 +29,32 @@ Units: metres, seconds, m/s.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
 from shared.model.geometry import INBOUND_LANES, MOVEMENTS, Path, World
 from shared.model.params import ModelParams
-from shared.strategies.aim.params import AimParams
-from shared.strategies.aim.trajectory import Profile
+from shared.strategies.trajectory import Profile
 
 _EPS_M = 1e-9  # overlap must exceed this along every axis: touching is not overlapping (m)
+
+
+class Tiling(Protocol):
+    """The parameters of a tiling (a strategy's: AIM's ``AimParams``, ZSR's ``ZsrParams``)."""
+
+    @property
+    def tile_m(self) -> float: ...  # side of one square tile (m)
+    @property
+    def static_buffer_m(self) -> float: ...  # the body is inflated by this on every side (m)
+    @property
+    def internal_time_buffer_s(self) -> float: ...  # intervals of inner tiles widened by this (s)
+    @property
+    def edge_time_buffer_s(self) -> float: ...  # ... of the outer ring's (s)
+    @property
+    def sample_m(self) -> float: ...  # arc-length step of the sweep (m)
+    def grid_size(self, model: ModelParams) -> int: ...  # tiles along one side
+    def validate(self, model: ModelParams) -> Tiling: ...
 
 
 @dataclass(frozen=True)
@@ -73,7 +89,7 @@ class TileTime(NamedTuple):
     t_out: float
 
 
-def make_tiles(model: ModelParams, aim: AimParams) -> tuple[Tile, ...]:
+def make_tiles(model: ModelParams, aim: Tiling) -> tuple[Tile, ...]:
     """The grid of the junction square, row-major from the north-west corner."""
     n = aim.grid_size(model)
     jh, side = model.junction_half_m, aim.tile_m
@@ -121,7 +137,7 @@ def inflated_overlap(
     return hit
 
 
-def sweep(path: Path, model: ModelParams, aim: AimParams, tiles: tuple[Tile, ...]) -> tuple[TileUse, ...]:
+def sweep(path: Path, model: ModelParams, aim: Tiling, tiles: tuple[Tile, ...]) -> tuple[TileUse, ...]:
     """The tiles the inflated body touches along ``path``, in the order it reaches them."""
     b, step = aim.static_buffer_m, aim.sample_m
     L, W = model.vehicle_length_m, model.vehicle_width_m
@@ -151,9 +167,9 @@ class TileGrid:
     junction (m)).
     """
 
-    def __init__(self, model: ModelParams, aim: AimParams | None = None, world: World | None = None):
+    def __init__(self, model: ModelParams, aim: Tiling, world: World | None = None):
         self.model = model
-        self.aim = (aim or AimParams()).validate(model)
+        self.aim = aim.validate(model)
         self.world = world if world is not None else World(model)
         self.n = self.aim.grid_size(model)
         self.tiles = make_tiles(model, self.aim)

@@ -1,0 +1,142 @@
+"""Golden traces of ZSR (zone-slot reservation) on hand-made scenes, with the message sequence.
+
+Scene (ids in arrival order): 0 straight from S (lane 5) and 1 straight from E (lane 3), both
+arriving at 0.05 s; 2 right from N (lane 1) at 0.05 s; 3 straight from S behind 0 at 1.05 s;
+4 left from W (lane 7) at 15.05 s. Straight vehicles drive at 10 m/s, turning ones at 5 m/s; the
+stop line is 197 m from the spawn point, so a straight vehicle is first within the booking
+horizon (60 m) at the start of tick 139 (t = 13.8 s; its front 60.0 m short of the line), and a
+turning one 13.7 s later (tick 276).
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from rowsim.inprocess import run_inprocess
+from shared.config import RunConfig
+from shared.model.demand import Arrival
+from shared.model.geometry import World
+from shared.model.params import ConfigError, ModelParams
+from shared.protocol.messages import decode
+from shared.strategies.tiles import TileGrid
+from shared.strategies.zsr.ledger import Booking, Fresh, Ledger
+from shared.strategies.zsr.params import ZsrParams
+
+SCENE = [
+    Arrival(0, 5, "S", 0.05),
+    Arrival(1, 3, "S", 0.05),
+    Arrival(2, 1, "R", 0.05),
+    Arrival(3, 5, "S", 1.05),
+    Arrival(4, 7, "L", 15.05),
+]
+
+
+def play(arrivals, **params):
+    log = []
+
+    def tap(d):
+        if "/v2x/" in d.topic:
+            m = decode(d.payload)
+            log.append((m.tick, m.sender, m.kind, m.receivers, m.body))
+
+    cfg = RunConfig(strategy="zsr", rate_veh_per_lane_h=0, duration_s=60, agents=1).with_params(params)
+    rec = run_inprocess(cfg, arrivals=arrivals, tap=tap)
+    assert rec.safe
+    order = [r.vehicle_id for r in sorted(rec.vehicles.values(), key=lambda r: r.enter_junction_s)]
+    return rec, order, sorted(log)
+
+
+def ledger() -> Ledger:
+    model = ModelParams()
+    return Ledger(TileGrid(model, ZsrParams(), World(model)))
+
+
+def test_zsr_ties_order_and_messages():
+    rec, order, log = play(SCENE)
+    [(t1, _, _, _, rebook)] = [e for e in log if e[1] == 1 and e[0] == 140]
+    [(_, _, _, _, book3)] = [e for e in log if e[1] == 3]
+    assert log == [
+        # tick 139: 0 and 1 are 60 m short of their lines at 10 m/s and book their free arrival,
+        # t = 13.8 + 60 / 10 = 19.8 s at the limit, to every other vehicle before its line
+        (139, 0, "zsr_book", (1, 2, 3), (139, 60.0, 19.8, 10.0, 5, "S")),
+        (139, 1, "zsr_book", (0, 2, 3), (139, 60.0, 19.8, 10.0, 3, "S")),
+        # the two straights cross: same tick, same distance, so the smaller id comes first and
+        # 1 is dropped; it books again the next tick, its front 1 m nearer, after 0's tiles
+        (140, 1, "zsr_book", (0, 2, 3), rebook),
+        # 4 appears at 15.05 s (sensed from tick 152): each holder tells it its booking
+        (152, 0, "zsr_held", (4,), (19.8, 10.0, 5, "S")),
+        (152, 1, "zsr_held", (4,), rebook[2:]),
+        # 0 has crossed (tick 199): 3 is lane 5's head; 0 is past its line and not told
+        (200, 3, "zsr_book", (1, 2, 4), book3),
+        # the right turn from N meets nobody: its free arrival, 13.7 + 0.1 s after the straights'
+        (276, 2, "zsr_book", (4,), (276, 60.0, 39.5, 5.0, 1, "R")),
+        (426, 4, "zsr_book", (), (426, 60.0, 54.5, 5.0, 7, "L")),
+    ]
+    assert order == [0, 1, 3, 2, 4]
+    assert t1 == 140 and rebook[:2] == (140, 59.0)
+    # every vehicle crosses its line at the very time it booked (the tick update is exact)
+    for vid, arrival_s in ((0, 19.8), (1, rebook[2]), (3, book3[2]), (2, 39.5), (4, 54.5)):
+        assert rec.vehicles[vid].enter_junction_s == pytest.approx(arrival_s, abs=1e-3)
+
+
+def test_zsr_rebooking_is_the_earliest_free_slot():
+    """1's second booking is what the book says: free against 0's, while an arrival 50 ms earlier
+    at the same speed is not; 3's is free against both bookings it heard."""
+    _, _, log = play(SCENE)
+    book = {(e[1], e[0]): e[4] for e in log if e[2] == "zsr_book"}
+    led = ledger()
+    b0 = led.booking(0, 5, "S", 19.8, 10.0)
+    b1 = led.booking(1, 3, "S", book[(1, 140)][2], book[(1, 140)][3])
+    b3 = led.booking(3, 5, "S", book[(3, 200)][2], book[(3, 200)][3])
+    assert b0 and b1 and b3
+    assert led.conflict(b0, led.booking(1, 3, "S", 19.8, 10.0))  # the tie: both at 19.8 s meet
+    assert not led.conflict(b0, b1)
+    assert b1.arrival_s > 19.8 and b1.arrival_speed_mps < 10.0  # it slows, and crosses later
+    earlier = led.booking(1, 3, "S", b1.arrival_s - 0.05, b1.arrival_speed_mps)
+    assert earlier and led.conflict(b0, earlier)
+    # 3 follows 0 on lane 5 (same-lane rule), free against both bookings it heard; 0 and 3 at
+    # the same time would not be (one lane: the follower must keep g0 and eq. 1 behind)
+    assert led.free(led.grid((b0, b1)), b3, 19.9)
+    assert led.conflict(b0, b3._replace(arrival_s=19.8))
+
+
+def test_ledger_survivors_follow_the_total_order():
+    """A same-tick batch: each booking survives unless one before it in (tick, distance, id)
+    order meets it — even one that was itself dropped."""
+    led = ledger()
+    a = Fresh(10, 30.0, led.booking(7, 5, "S", 20.0, 10.0))  # nearest the line: first
+    b = Fresh(10, 40.0, led.booking(3, 3, "S", 20.0, 10.0))  # crosses a: dropped
+    c = Fresh(10, 50.0, led.booking(5, 1, "S", 20.0, 10.0))  # meets b only (parallel to a)
+    assert led.conflict(a.booking, b.booking) and led.conflict(b.booking, c.booking)
+    assert not led.conflict(a.booking, c.booking)
+    assert led.survivors([c, b, a]) == (a,)  # c is dropped by b although b is dropped by a
+    assert led.survivors([c, a]) == (a, c)
+
+
+def test_zsr_memory_and_bookings_survive_a_checkpoint():
+    from shared.protocol.statecodec import pack_states, unpack_states
+    from shared.strategies.zsr.strategy import HELD, ZsrMemory
+
+    b = Booking(3, 5, "S", 12.5, 4.5, 14.0)
+    mem = ZsrMemory(7, HELD, b, 100, 12.0, 101, 150.0, 9.5, (b._replace(vehicle_id=4),), frozenset({1, 2}), 0)
+    assert unpack_states(pack_states([mem])) == [mem]
+
+
+def test_zsr_refuses_a_lossy_channel():
+    cfg = RunConfig(strategy="zsr", duration_s=10)
+    cfg.validate()
+    for flat in ({"v2x_loss": 0.1}, {"v2x_latency_ticks": 1}, {"v2x_range_m": 100.0}):
+        with pytest.raises(ConfigError, match="zsr needs the ideal V2X channel"):
+            cfg.with_params(flat).validate()
+    # other strategies are not affected
+    RunConfig(strategy="aim", duration_s=10).with_params({"v2x_loss": 0.1}).validate()
+
+
+def test_zsr_params_are_checked():
+    with pytest.raises(ConfigError, match="zsr_listen_ticks"):
+        ZsrParams(listen_ticks=2).validate(ModelParams())
+    with pytest.raises(ConfigError, match="zsr_tile_m"):
+        ZsrParams(tile_m=0.7).validate(ModelParams())
+    assert math.isfinite(ZsrParams().max_wait_s)
