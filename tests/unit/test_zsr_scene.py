@@ -68,14 +68,15 @@ def test_zsr_ties_order_and_messages():
         # 4 appears at 15.05 s (sensed from tick 152): each holder tells it its booking
         (152, 0, "zsr_held", (4,), (19.8, 10.0, 5, "S")),
         (152, 1, "zsr_held", (4,), rebook[2:]),
-        # 0 has crossed (tick 199): 3 is lane 5's head; 0 is past its line and not told
-        (200, 3, "zsr_book", (1, 2, 4), book3),
+        # tick 199: 0 is within 0.5 m of its line (queued there, for the platoon rule) and 3, right
+        # behind it, books as its platoon follower, before 0 has crossed: 0 is still told
+        (199, 3, "zsr_book", (0, 1, 2, 4), book3),
         # the right turn from N meets nobody: its free arrival, 13.7 + 0.1 s after the straights'
         (276, 2, "zsr_book", (4,), (276, 60.0, 39.5, 5.0, 1, "R")),
         (426, 4, "zsr_book", (), (426, 60.0, 54.5, 5.0, 7, "L")),
     ]
     assert order == [0, 1, 3, 2, 4]
-    assert t1 == 140 and rebook[:2] == (140, 59.0)
+    assert t1 == 140 and rebook[:2] == (140, 59.0) and book3[0] == 199
     # every vehicle crosses its line at the very time it booked (the tick update is exact)
     for vid, arrival_s in ((0, 19.8), (1, rebook[2]), (3, book3[2]), (2, 39.5), (4, 54.5)):
         assert rec.vehicles[vid].enter_junction_s == pytest.approx(arrival_s, abs=1e-3)
@@ -89,7 +90,7 @@ def test_zsr_rebooking_is_the_earliest_free_slot():
     led = ledger()
     b0 = led.booking(0, 5, "S", 19.8, 10.0)
     b1 = led.booking(1, 3, "S", book[(1, 140)][2], book[(1, 140)][3])
-    b3 = led.booking(3, 5, "S", book[(3, 200)][2], book[(3, 200)][3])
+    b3 = led.booking(3, 5, "S", book[(3, 199)][2], book[(3, 199)][3])
     assert b0 and b1 and b3
     assert led.conflict(b0, led.booking(1, 3, "S", 19.8, 10.0))  # the tie: both at 19.8 s meet
     assert not led.conflict(b0, b1)

@@ -47,6 +47,15 @@ class ZsrParams:
     max_wait_s: float = bounded(40.0, 0.1, 600.0)
     #: How soon a head that found no slot, or whose booking lost the tie, searches again (s) [rowsim].
     retry_s: float = bounded(0.5, 0.0, 60.0)
+    #: Platoons: a standing vehicle whose leader (same inbound lane, before the line) holds a
+    #: booking books right behind it while fewer than this many vehicles of its lane are before
+    #: the line ahead of it — the bound of a platoon, and what keeps a crossing lane from
+    #: starving (a crossing head waits for at most this many of a stream). 1: lane heads only [rowsim].
+    platoon_max: int = bounded(4, 1, 100)
+    #: A platoon follower's plan keeps its stopping point this much behind the worst its leader
+    #: can do (the leader's line profile once it has crossed, where it stands before), on top of
+    #: the length and g0, so that its collision guard never binds (m) [rowsim].
+    platoon_margin_m: float = bounded(0.3, 0.0, 50.0)
 
     def grid_size(self, model: ModelParams) -> int:
         """Tiles along one side of the junction square."""

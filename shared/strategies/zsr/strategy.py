@@ -49,12 +49,16 @@ from shared.protocol.statecodec import register
 from shared.strategies.base import Decision, Ego, Message, Outgoing
 from shared.strategies.driving import before_line, cannot_stop_before, follow_accel, stop_line_accel
 from shared.strategies.tiles import TileGrid
+from shared.strategies.trajectory import Profile
 from shared.strategies.zsr.bodies import ZsrBook, ZsrCancel, ZsrHeld
 from shared.strategies.zsr.ledger import Booking, Fresh, Ledger
 from shared.strategies.zsr.params import ZsrParams
 
 IDLE, BOOKED, HELD, DONE = "idle", "booked", "held", "done"
 _TOL = 1e-9  # acceleration tolerance of "car following binds" (m/s²)
+#: a platoon forms only behind a queue at the line: the k-th vehicle ahead within (k - 1) platoon
+#: gaps plus this of its line (m)
+QUEUED_M = 0.5
 
 
 @dataclass(frozen=True)
@@ -70,9 +74,12 @@ class ZsrMemory:
     known: tuple[Booking, ...] = ()  # the valid bookings of others it has heard, by vehicle id
     informed: frozenset[int] = frozenset()  # vehicles that have heard its booking
     next_book_tick: int = 0  # no booking before this tick
+    #: until go_tick the plan approaches a stop here (m): the stop line for a lane head, a point
+    #: behind its leader for a platoon follower
+    stop_at_m: float = 0.0
 
 
-register(ZsrMemory, "zsr.memory", version=1)
+register(ZsrMemory, "zsr.memory", version=2)
 
 
 class ZsrStrategy:
@@ -86,6 +93,10 @@ class ZsrStrategy:
         dt = self.model.dt_s
         self.retry_ticks = max(1, math.ceil(params.retry_s / dt - 1e-9))
         self.max_wait_ticks = max(1, math.ceil(params.max_wait_s / dt - 1e-9))
+        m = self.model
+        self._quad = 1.0 / (2.0 * m.brake_max_mps2)  # stopping distance per (m/s)² at b_max (s²/m)
+        #: a platoon follower keeps its stopping point this far behind its leader's (m)
+        self._platoon_gap_m = m.vehicle_length_m + m.standstill_gap_m + params.platoon_margin_m
 
     def decide(
         self, ego: Ego, view: Perception, inbox: Sequence[Message], memory: Any, rng: np.random.Generator
@@ -103,6 +114,8 @@ class ZsrStrategy:
             accel = min(follow, stop_line_accel(ego, self.world))
             if not out and self._may_book(ego, view, mem, follow):
                 mem = self._book(ego, view, mem, accel, out)
+            elif not out and (lead := self._platoon_leader(ego, view, mem)) is not None:
+                mem = self._book(ego, view, mem, accel, out, lead)
         return Decision(accel, tuple(out), mem)
 
     # --- listening ----------------------------------------------------------------------------
@@ -191,7 +204,9 @@ class ZsrStrategy:
                 return follow, replace(mem, phase=DONE)
             return min(p.accel_max_mps2, self._guard(ego, view)), mem
         going = ego.tick >= mem.go_tick
-        planned = p.accel_max_mps2 if going else stop_line_accel(ego, self.world)
+        planned = (
+            p.accel_max_mps2 if going else kin.accel_to_stop_comfortably(ego.s_m, ego.speed_mps, mem.stop_at_m, 0.0, p)
+        )
         if cannot_stop_before(ego.s_m, ego.speed_mps, path.s_entry, p):  # committed: keep to it
             return min(planned, self._guard(ego, view)), mem
         a_free = min(planned, (path.speed_limit_mps - ego.speed_mps) / p.dt_s)
@@ -231,24 +246,37 @@ class ZsrStrategy:
             and not cannot_stop_before(ego.s_m, ego.speed_mps, path.s_entry, p)
         )
 
-    def _book(self, ego: Ego, view: Perception, mem: ZsrMemory, accel: float, out: list[Outgoing]) -> ZsrMemory:
+    def _book(
+        self,
+        ego: Ego,
+        view: Perception,
+        mem: ZsrMemory,
+        accel: float,
+        out: list[Outgoing],
+        lead: tuple[Booking, float] | None = None,
+    ) -> ZsrMemory:
         """Book the earliest free slot (see the module) and announce it; or, with none within
-        ``max_wait_s``, try again ``retry_s`` later."""
+        ``max_wait_s``, try again ``retry_s`` later. ``lead``: a platoon follower's leader (its
+        booking and front): the plan approaches a stop L + g0 + margin behind where the leader is
+        now, and must keep behind it (:meth:`_clear_behind`)."""
         p, path = self.model, ego.path
         v_lim, a_max = path.speed_limit_mps, p.accel_max_mps2
+        stop_at = path.s_entry if lead is None else lead[1] - self._platoon_gap_m
         rg = self.ledger.grid(mem.known)
         s, v = kin.tick_update(ego.s_m, ego.speed_mps, accel, v_lim, p)  # the start of the next tick
         last_t = -math.inf
         for g in range(ego.tick + 1, ego.tick + 1 + self.max_wait_ticks):
+            if lead is not None and s + v * v * self._quad > stop_at + 1e-9:  # it cannot keep behind
+                break
             d = max(0.0, path.s_entry - s)
             arrival_s = (g - 1) * p.dt_s + kin.earliest_arrival_s(d, v, v_lim, a_max)  # tick g starts at (g − 1)·dt
-            if arrival_s != last_t:
+            if arrival_s != last_t and (lead is None or self._clear_behind(ego, g, s, v, *lead)):
                 last_t = arrival_s
                 arrival_v = min(v_lim, math.sqrt(v * v + 2.0 * a_max * d))
                 b = self.ledger.booking(ego.vehicle_id, path.lane_in, path.movement, arrival_s, arrival_v)
                 if b is not None and self.ledger.free(rg, b, ego.t_s):
-                    return self._announce(ego, view, mem, b, g, (s, v), out)
-            s, v = kin.tick_update(s, v, kin.accel_to_stop_comfortably(s, v, path.s_entry, 0.0, p), v_lim, p)
+                    return self._announce(ego, view, replace(mem, stop_at_m=stop_at), b, g, (s, v), out)
+            s, v = kin.tick_update(s, v, kin.accel_to_stop_comfortably(s, v, stop_at, 0.0, p), v_lim, p)
         return replace(mem, next_book_tick=ego.tick + self.retry_ticks)
 
     def _announce(
@@ -278,3 +306,48 @@ class ZsrStrategy:
             go_speed_mps=go_state[1],
             informed=frozenset(receivers),
         )
+
+    # --- platoons ----------------------------------------------------------------------------
+    def _platoon_leader(self, ego: Ego, view: Perception, mem: ZsrMemory) -> tuple[Booking, float] | None:
+        """Its leader's booking and front (m, on this path), if this vehicle may book right behind
+        it: it has listened, its leader is of its lane, before the line, holds a booking it knows,
+        fewer than ``platoon_max`` of its lane are before the line ahead, and they are queued at
+        the line (the leader within its share of the queue, :data:`QUEUED_M`)."""
+        path, prm = ego.path, self.params
+        if mem.phase != IDLE or path.s_entry - ego.s_m > prm.book_horizon_m:
+            return None
+        if ego.tick < mem.first_tick + prm.listen_ticks or ego.tick < mem.next_book_tick:
+            return None
+        leader = view.leader(path.lane_in, path.movement, ego.s_m)
+        rec = view.records.get(leader[2]) if leader is not None else None
+        if leader is None or rec is None or rec.past_line or rec.lane_in != path.lane_in:
+            return None
+        lane = path.lane_in
+        ahead = sum(1 for r in view.records.values() if r.lane_in == lane and not r.past_line and r.s_m > ego.s_m)
+        if ahead >= prm.platoon_max or path.s_entry - leader[0] > (ahead - 1) * self._platoon_gap_m + QUEUED_M:
+            return None  # too many ahead, or they do not stand queued at the line
+        lead = next((b for b in mem.known if b.vehicle_id == leader[2]), None)
+        return (lead, leader[0]) if lead is not None else None
+
+    def _clear_behind(self, ego: Ego, go_tick: int, s: float, v: float, lead: Booking, lead_s: float) -> bool:
+        """Whether a_max from (``s``, ``v``) at ``go_tick`` keeps this vehicle's stopping point (at
+        b_max) L + g0 + ``platoon_margin_m`` behind the leader's at every tick until its rear has
+        left the junction: the leader where it is now (``lead_s``) until its booked arrival, on
+        its booked profile after (where a leader that keeps its booking is at least)."""
+        p, path = self.model, ego.path
+        prof = Profile(lead.arrival_s, lead.arrival_speed_mps, p.speed_limit_mps(lead.movement), p.accel_max_mps2)
+        quad, gap = self._quad, self._platoon_gap_m
+        s_out = self.world.junction_occupancy(path.lane_in, path.movement)[1]
+        j = go_tick
+        while s < s_out:
+            t = (j - 1) * p.dt_s
+            if t < lead.arrival_s:
+                lead_stop = lead_s
+            else:
+                u = prof.speed_at(t)
+                lead_stop = path.s_entry + prof.distance_at(t) + u * u * quad
+            if s + v * v * quad > lead_stop - gap:
+                return False
+            s, v = kin.tick_update(s, v, p.accel_max_mps2, path.speed_limit_mps, p)
+            j += 1
+        return True
