@@ -20,6 +20,7 @@ from shared.model.demand import Arrival
 from shared.model.geometry import World
 from shared.model.params import ConfigError, ModelParams
 from shared.protocol.messages import decode
+from shared.strategies.base import Ego
 from shared.strategies.tiles import TileGrid
 from shared.strategies.zsr.ledger import Booking, Fresh, Ledger
 from shared.strategies.zsr.params import ZsrParams
@@ -141,3 +142,63 @@ def test_zsr_params_are_checked():
     with pytest.raises(ConfigError, match="zsr_tile_m"):
         ZsrParams(tile_m=0.7).validate(ModelParams())
     assert math.isfinite(ZsrParams().max_wait_s)
+
+
+def platoon_scene(platoon_max: int):
+    """Hand-made: vehicle 0 stands at lane 5's line holding a booking (from rest, at 30.0 s);
+    vehicle 1 stands right behind it (L + g0 + 0.5 m back), has listened long enough, and knows
+    0's booking. What does 1 decide at tick 200 (t = 19.9 s)?"""
+    import numpy as np
+
+    from shared.model.perception import Perception
+    from shared.model.records import VehicleRecord
+    from shared.strategies.zsr.strategy import ZsrMemory, ZsrStrategy
+
+    model = ModelParams()
+    world = World(model)
+    strategy = ZsrStrategy(world, ZsrParams(platoon_max=platoon_max))
+    path = world.path(5, "S")
+    s1 = path.s_entry - model.vehicle_length_m - model.standstill_gap_m - 0.5
+    view = Perception(
+        [VehicleRecord(0, 5, "S", path.s_entry, 0.0, 0.0, 10.0), VehicleRecord(1, 5, "S", s1, 0.0, 0.0, 10.0)], world
+    )
+    lead = strategy.ledger.booking(0, 5, "S", 30.0, 0.0)
+    mem = ZsrMemory(first_tick=100, known=(lead,), next_book_tick=100)
+    ego = Ego(1, path, s1, 0.0, 19.9, 200)
+    return strategy, lead, strategy.decide(ego, view, [], mem, np.random.default_rng(0)), s1
+
+
+def test_zsr_platoon_follower_books_right_behind_its_queued_leader():
+    strategy, lead, decision, s1 = platoon_scene(platoon_max=4)
+    model = strategy.model
+    [msg] = decision.messages
+    assert msg.receivers == (0,) and msg.kind == "zsr_book"
+    body = msg.body
+    assert (body.tick, body.lane_in, body.movement) == (200, 5, "S")
+    # its plan: approach a stop L + g0 + margin behind 0's front (it creeps the 0.2 m it stands
+    # back beyond that), then a_max from rest at its go tick over the 4.8 m to the line
+    mem = decision.memory
+    gap = model.vehicle_length_m + model.standstill_gap_m + strategy.params.platoon_margin_m
+    path = strategy.world.path(5, "S")
+    assert mem.phase == "booked" and mem.stop_at_m == pytest.approx(path.s_entry - gap)
+    assert (mem.go_s_m, mem.go_speed_mps) == (pytest.approx(mem.stop_at_m, abs=1e-6), 0.0)
+    d = path.s_entry - mem.go_s_m
+    assert body.arrival_s == pytest.approx((mem.go_tick - 1) * model.dt_s + math.sqrt(2 * d / model.accel_max_mps2))
+    # it cannot go before 0 does: its stopping point must stay L + g0 + margin behind 0's all the
+    # way through the junction (0 standing until 30.0 s, then on its booked profile) ...
+    ego = Ego(1, path, s1, 0.0, 19.9, 200)
+    go = (mem.go_s_m, mem.go_speed_mps)
+    assert strategy._clear_behind(ego, mem.go_tick, *go, lead, path.s_entry)
+    assert not strategy._clear_behind(ego, round(lead.arrival_s / model.dt_s), *go, lead, path.s_entry)
+    # ... and its go tick is the first the book allows: going a tick earlier breaks AIM's same-lane
+    # rule (eq. 1 when its rear leaves the junction behind 0)
+    led = strategy.ledger
+    earlier = led.booking(1, 5, "S", body.arrival_s - model.dt_s, body.arrival_speed_mps)
+    assert led.conflict(lead, earlier) and strategy._clear_behind(ego, mem.go_tick - 1, *go, lead, path.s_entry)
+    # nothing of the crossing lanes in the book: the slot is free as soon as it is clear
+    assert body.arrival_s - lead.arrival_s < 3.0
+
+
+def test_zsr_platoon_bound_of_one_means_heads_only():
+    _, _, decision, _ = platoon_scene(platoon_max=1)
+    assert decision.messages == () and decision.memory.phase == "idle"
