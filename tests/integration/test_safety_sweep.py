@@ -58,10 +58,10 @@ def test_aim_is_safe(rate, seed):
     assert rec.v2x["aim_confirm"].messages >= entered and rec.v2x["aim_done"].messages >= entered
 
 
-@pytest.mark.parametrize("seed", SEEDS[2:4])
+@pytest.mark.parametrize("seed", [3, 4])
 @pytest.mark.parametrize("rate", RATES)
 def test_zsr_is_safe(rate, seed):
-    """120 s on seeds AIM's test does not use (the independent checker at every tick); a vehicle
+    """120 s on seeds ZSR was not tuned on (1 and 2 were; the independent checker at every tick); a vehicle
     crosses only a booking it holds, so there are at least as many bookings as vehicles that entered."""
     cfg = RunConfig(strategy="zsr", rate_veh_per_lane_h=rate, duration_s=120, seed=seed, agents=1, max_drain_s=60)
     rec = run_inprocess(cfg)
