@@ -70,6 +70,8 @@ def test_zsr_is_safe(rate, seed):
     assert verdict["ticks_checked"] == rec.end.last_tick
     entered = sum(1 for r in rec.vehicles.values() if r.enter_junction_s is not None)
     assert entered > 0 and rec.v2x["zsr_book"].messages >= entered
+    # every vehicle's book must hold every booking: a booking some receiver dropped would be unsafe
+    assert sum(rec.v2x_dropped.values()) == 0, dict(rec.v2x_dropped)
 
 
 @pytest.mark.integration

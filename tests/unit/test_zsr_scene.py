@@ -202,3 +202,28 @@ def test_zsr_platoon_follower_books_right_behind_its_queued_leader():
 def test_zsr_platoon_bound_of_one_means_heads_only():
     _, _, decision, _ = platoon_scene(platoon_max=1)
     assert decision.messages == () and decision.memory.phase == "idle"
+
+
+def test_zsr_booking_at_the_line_is_one_every_receiver_takes():
+    """A front within 1 nm past its line still counts as before it (``driving.before_line``): its
+    booking must say distance 0, not −3e-14, or every receiver would drop it (the body's range)
+    while the booker holds it — two vehicles could then hold one slot."""
+    import numpy as np
+
+    from shared.model.perception import Perception
+    from shared.model.records import VehicleRecord
+    from shared.strategies.zsr.bodies import BODIES
+    from shared.strategies.zsr.strategy import ZsrMemory, ZsrStrategy
+
+    model = ModelParams()
+    world = World(model)
+    strategy = ZsrStrategy(world, ZsrParams())
+    path = world.path(5, "S")
+    s0 = path.s_entry + 2.842170943040401e-14  # as a run produced it: 197 + 1 ulp-ish, still "before"
+    view = Perception(
+        [VehicleRecord(0, 5, "S", s0, 0.0, 0.0, 10.0), VehicleRecord(1, 3, "S", 100.0, 10.0, 0.0, None)], world
+    )
+    decision = strategy.decide(Ego(0, path, s0, 0.0, 19.9, 200), view, [], ZsrMemory(), np.random.default_rng(0))
+    [msg] = decision.messages
+    assert msg.body.distance_m == 0.0
+    assert BODIES["zsr_book"].from_wire(msg.body.to_wire()) == msg.body

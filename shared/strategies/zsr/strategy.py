@@ -290,7 +290,7 @@ class ZsrStrategy:
         out: list[Outgoing],
     ) -> ZsrMemory:
         """Broadcast booking ``b`` to every vehicle before its line; the memory of a booked vehicle."""
-        distance = ego.path.s_entry - ego.s_m
+        distance = max(0.0, ego.path.s_entry - ego.s_m)  # a front within 1 nm past the line is at it
         receivers = self._before_line(ego, view)
         path = ego.path
         body = ZsrBook(ego.tick, distance, b.arrival_s, b.arrival_speed_mps, path.lane_in, path.movement)
