@@ -163,6 +163,7 @@ def platoon_scene(platoon_max: int):
         [VehicleRecord(0, 5, "S", path.s_entry, 0.0, 0.0, 10.0), VehicleRecord(1, 5, "S", s1, 0.0, 0.0, 10.0)], world
     )
     lead = strategy.ledger.booking(0, 5, "S", 30.0, 0.0)
+    assert lead is not None
     mem = ZsrMemory(first_tick=100, known=(lead,), next_book_tick=100)
     ego = Ego(1, path, s1, 0.0, 19.9, 200)
     return strategy, lead, strategy.decide(ego, view, [], mem, np.random.default_rng(0)), s1
