@@ -36,6 +36,8 @@ def _row(name: str, f: dataclasses.Field, default: object) -> str:
     kind = kind_of(f)
     if kind == "bool":
         allowed = "true or false"
+    elif kind == "str" and "choices" in f.metadata:
+        allowed = "one of " + ", ".join(f"`{c}`" for c in f.metadata["choices"])
     elif bounds_of(f) is not None:
         allowed = describe(name, f)
     else:
@@ -51,7 +53,7 @@ def _table(title: str, cls: type, prefix: str = "", flag: str = "--param NAME=VA
     rows = [
         _row(prefix + f.name, f, getattr(instance, f.name))
         for f in dataclasses.fields(cls)
-        if bounds_of(f) is not None or kind_of(f) in ("bool", "tuple")
+        if bounds_of(f) is not None or kind_of(f) in ("bool", "tuple") or "choices" in f.metadata
     ]
     if not rows:
         return []

@@ -53,7 +53,8 @@ def param_names() -> list[str]:
 
 def parse_param(name: str, text: str) -> Any:
     """The value of flat parameter ``name`` from its text (``--param NAME=VALUE``): numbers,
-    integers, booleans (true/false/1/0), integer or number tuples as comma-separated lists."""
+    integers, booleans (true/false/1/0), integer or number tuples as comma-separated lists,
+    names (text, as is)."""
     name = LEGACY_NAMES.get(name, name)
     fields = _flat_fields()
     if name not in fields:
@@ -66,6 +67,8 @@ def parse_param(name: str, text: str) -> Any:
             return text.lower() in ("true", "1")
         if kind is int:
             return int(text)
+        if kind is str:  # a name, checked by its parameter set's ``validate``
+            return text
         if kind is tuple:
             of = float if "float" in str(fields[name][1].type) else int
             return tuple(of(x) for x in text.split(",")) if text else ()
@@ -74,7 +77,7 @@ def parse_param(name: str, text: str) -> Any:
         raise ConfigError(f"--param {name}: not a valid value: {text!r}") from None
 
 
-_KINDS: dict[str, type] = {"bool": bool, "int": int, "float": float, "tuple": tuple}
+_KINDS: dict[str, type] = {"bool": bool, "int": int, "float": float, "tuple": tuple, "str": str}
 
 
 def _field_type(f: dataclasses.Field) -> type:

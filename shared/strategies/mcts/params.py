@@ -3,11 +3,14 @@ and configurations."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from shared.model.bounds import bounded, check_bounds
 from shared.model.params import ConfigError, ModelParams
 from shared.strategies.base import FollowsChannelDelay
+
+#: the planners ``mcts_planner`` names
+PLANNERS = ("tree", "beam")
 
 
 @dataclass(frozen=True)
@@ -21,6 +24,13 @@ class MctsParams(FollowsChannelDelay):
     replan_period_s: float = bounded(1.0, 0.0, 60.0, low_open=True)
     #: search budget per plan, in iterations (never wall time) [rowsim, bench/bench_mcts.py]
     iterations: int = bounded(200, 1, 100_000)
+    #: How a plan is searched [rowsim; issue 16]: ``"tree"`` — the paper's Monte Carlo tree search
+    #: (budget ``mcts_iterations``); ``"beam"`` — beam search over the exact programme's states
+    #: (:mod:`shared.strategies.mcts.beam`, budget ``mcts_beam_width``; deterministic, no random stream).
+    planner: str = field(default="tree", metadata={"choices": PLANNERS})
+    #: The beam planner's budget: partial orders kept per vehicle placed; CPU time per plan grows
+    #: in proportion (docs/benchmarks.md, bench/bench_mcts.py) [rowsim; issue 16].
+    beam_width: int = bounded(48, 1, 10_000)
     uct_c: float = bounded(1.0, 0.0, 100.0, low_open=True)  # exploration constant of UCT selection [rowsim]
     #: A rollout takes the candidate that reaches its cells earliest with this probability, else a
     #: seeded random candidate [rowsim reading of SPEC §6.3].
@@ -47,6 +57,8 @@ class MctsParams(FollowsChannelDelay):
     def validate(self, model: ModelParams) -> MctsParams:
         """Itself, checked (``model``: the parameters it is used with); :class:`ConfigError` if out of range."""
         check_bounds(self, "mcts_")
+        if self.planner not in PLANNERS:
+            raise ConfigError(f"mcts_planner must be one of {', '.join(PLANNERS)}, got {self.planner!r}")
         if round(self.replan_period_s / model.dt_s) < 2:
             raise ConfigError("mcts_replan_period_s must be at least two ticks: a round takes two ticks to deliver")
         if not self.channel_delay_ticks < round(self.replan_period_s / model.dt_s) - 1:

@@ -12,7 +12,8 @@ A planning round, every ``mcts_replan_period_s`` (tick k with k a multiple of th
    can no longer stop before the junction once the plan arrives (two ticks later) keep their
    place, in the previous plan's order; the others, up to ``mcts_max_per_lane`` per lane, are
    ordered by the tree search (:mod:`shared.strategies.mcts.search`, budget ``mcts_iterations``, the planner's own
-   seeded stream) or exactly (:func:`shared.strategies.mcts.schedule.exact_order`) when there are at most
+   seeded stream; or with ``mcts_planner = "beam"`` the beam search of :mod:`shared.strategies.mcts.beam`,
+   budget ``mcts_beam_width``) or exactly (:func:`shared.strategies.mcts.schedule.exact_order`) when there are at most
    ``mcts_exact_up_to`` of them. It broadcasts the ``plan`` — the whole order with entry times —
    in one message to every vehicle in range (the next planner must know it);
 3. tick k+2 — every vehicle drives by the newest plan it holds.
@@ -43,6 +44,7 @@ from shared.model.perception import Perception
 from shared.protocol.statecodec import register
 from shared.strategies.base import Decision, Ego, Message, Outgoing
 from shared.strategies.driving import before_line, cannot_stop_before, follow_accel, keep_behind, stop_line_accel
+from shared.strategies.mcts.beam import beam_order
 from shared.strategies.mcts.bodies import PlanBody, Slot, StateShare
 from shared.strategies.mcts.params import MctsParams
 from shared.strategies.mcts.schedule import Problem, Vehicle, exact_order, follow_order
@@ -184,7 +186,10 @@ class MctsStrategy:
                 order = None
         if order is None:
             carried = follow_order(problem, [s.vehicle_id for s in previous.slots])[0] if previous else None
-            order = search(problem, p.iterations, rng, p.uct_c, p.rollout_greedy_prob, carried).order
+            if p.planner == "beam":  # deterministic: the random stream is left alone
+                order = beam_order(problem, p.beam_width, carried).order
+            else:
+                order = search(problem, p.iterations, rng, p.uct_c, p.rollout_greedy_prob, carried).order
         times, _ = problem.times(order)
         times.update(problem.prefix_times)
         slots = [
