@@ -34,10 +34,10 @@ import time
 import numpy as np
 
 from shared.model.params import ModelParams
-from shared.strategies.mcts.beam import beam_order
+from shared.strategies.mcts.beam import BeamResult, beam_order
 from shared.strategies.mcts.params import MctsParams
 from shared.strategies.mcts.schedule import exact_order, greedy_order
-from shared.strategies.mcts.search import search
+from shared.strategies.mcts.search import SearchResult, search
 from shared.strategies.mcts.snapshots import random_problem
 
 
@@ -97,7 +97,7 @@ def _snapshot(p: ModelParams, m: MctsParams, n: int, k: int, budgets: list[int],
     """Snapshot ``k`` of size ``n``: every planner's gap and CPU time (s)."""
     problem = random_problem(p, n, np.random.default_rng([n, k]))
     out: dict[str, float] = {}
-    found = {}
+    found: dict[str, SearchResult | BeamResult] = {}
     for b in budgets:
         t0 = time.process_time()
         found[f"{b}"] = search(problem, b, np.random.default_rng([n, k, b]), m.uct_c, m.rollout_greedy_prob)
