@@ -6,18 +6,20 @@ order is summarised by the vector of counts per lane and when each cell is free 
 (:func:`shared.strategies.mcts.schedule.exact_order`) works on. The beam search walks the same
 levels (one per vehicle placed) but keeps only the ``width`` most promising states of each,
 ranked by the programme's own lower bound: delay so far plus the least delay the unplaced
-vehicles can still have (:func:`lower_bound_to_go`), at most ``LABELS_PER_COUNTS`` of them with
-the same counts per lane (diversity). Within a level a state that is no better in
-delay and no earlier in any cell than another is dropped (it can never lead to a better order),
-as are states whose bound already exceeds the best complete order known (greedy or the
-``incumbent``).
+vehicles can still have (:func:`lower_bound_to_go`); a full level takes at most
+``LABELS_PER_COUNTS`` states with the same counts per lane while others wait (diversity). Within
+a level a state that is no better in delay and no earlier in any cell than another is dropped
+(it can never lead to a better order), as are states whose bound already exceeds the best
+complete order known (greedy, or the ``incumbent``: the previous plan carried over).
 
-Its cost is bounded by the width: at most ``width × lanes`` states are built per level, so the
-CPU time per plan grows as ``width × vehicles × lanes × vehicles``; no random stream, so a plan
-is a pure function of the problem. With a width at least the number of states a level can hold
-(and ``LABELS_PER_COUNTS`` at least the Pareto labels of one) it is exact. The least bound among the states it
-dropped is a lower bound on the optimum (every order passes through a kept or a dropped state of
-each level), so each result carries a certified gap.
+Its cost is bounded by the width: at most ``width × lanes`` states are built per level, each in
+time linear in the vehicles, so the CPU time per plan grows linearly with the width (about
+0.7 ms per unit at 40 vehicles, docs/benchmarks.md). No random stream: a plan is a pure
+function of the problem. A width at least the number of states a level can hold makes it the
+exact programme. The least bound among the states it dropped is a lower bound on the optimum
+(every order passes through a kept or a dropped state of each level, or is beaten by the best
+order known), so each result carries a certified gap — a loose one, as the bound ignores the
+lanes' conflicts.
 
 Times are in seconds on the run's clock.
 """
@@ -33,9 +35,10 @@ from shared.strategies.mcts.schedule import NEG_INF, Placement, Problem, Vehicle
 
 #: slack on delay comparisons (s): floating-point ties are ties
 EPS_S = 1e-9
-#: A level keeps at most this many partial orders with the same counts per lane (the Pareto set
-#: of one state of the programme can fill a beam with near-copies; measured on
-#: ``bench/bench_mcts.py``'s snapshots at 40 vehicles, width 48: 4 % gap with 2, 6 % unlimited).
+#: A full level keeps at most this many partial orders with the same counts per lane before it
+#: takes a third (the Pareto set of one state of the programme can fill a beam with near-copies;
+#: on ``bench/bench_mcts.py``'s 20 snapshots at 40 vehicles, width 48: a 3.8 % gap with 2, 4.4 %
+#: with 3, 5.9 % with 1, about 6 % with no limit).
 LABELS_PER_COUNTS = 2
 
 
@@ -143,7 +146,7 @@ def beam_order(
         children = _expand(problem, lanes, layer, cutoff, memo)
         built += len(children)
         children.sort(key=lambda c: c[0])  # stable: ties keep the expansion order
-        if len(children) > width or per_counts < len(children):
+        if len(children) > width:
             children, first_out = _select(children, width, per_counts)
             dropped = min(dropped, first_out)
         layer = children
@@ -187,19 +190,25 @@ def _expand(problem: Problem, lanes: Sequence[_Lane], layer: list[tuple], cutoff
 
 
 def _select(children: list[tuple], width: int, per_counts: int) -> tuple[list[tuple], float]:
-    """The first ``width`` of ``children`` (sorted by bound) with at most ``per_counts`` of one
-    counts vector, and the least bound of those left out."""
-    kept: list[tuple] = []
+    """The first ``width`` of ``children`` (sorted by bound), at most ``per_counts`` of one
+    counts vector while others wait (the rest fill what room is left, best first), and the
+    least bound of those left out (inf if none)."""
+    first: list[tuple] = []
+    extra: list[tuple] = []
     seen: dict[tuple[int, ...], int] = {}
-    first_out: float | None = None
     for c in children:
         n = seen.get(c[1].counts, 0)
-        if len(kept) < width and n < per_counts:
-            kept.append(c)
+        if n < per_counts:
+            first.append(c)
             seen[c[1].counts] = n + 1
-        elif first_out is None:
-            first_out = c[0]
-    return kept, math.inf if first_out is None else first_out
+        else:
+            extra.append(c)
+    if len(first) >= width:
+        kept, left = first[:width], first[width:] + extra
+    else:
+        room = width - len(first)
+        kept, left = first + extra[:room], extra[room:]
+    return kept, min((c[0] for c in left), default=math.inf)
 
 
 def _unwind(path: tuple | None) -> list[int]:
