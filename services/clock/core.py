@@ -55,7 +55,8 @@ from shared.protocol.messages import (
     decode_or_log,
     encode,
 )
-from shared.protocol.topics import MANAGER_HOST, Topics
+from shared.protocol.parts import PartReader
+from shared.protocol.topics import CKPT, FRAME, MANAGER_HOST, Topics
 from shared.strategies import REGISTRY
 from shared.strategies.base import MANAGER_ID
 
@@ -126,8 +127,10 @@ class ClockCore:
         self.malformed = 0
         #: the acceptance rules (it knows the current tick: a frame of a later one is a violation)
         self.accept = Acceptance(self.topics, log, MANAGER_ID, future_ticks=0)
+        self.parts = PartReader(self.topics, self.accept.violations, log, (FRAME, CKPT))
 
     def start(self) -> None:
+        self.bus.subscribe(self.topics.parts)  # each part's frame and checkpoint, in one sample
         self.bus.subscribe(self.topics.frames)
         if self.checkpoints:
             self.bus.subscribe(self.topics.checkpoints)
@@ -142,20 +145,27 @@ class ClockCore:
         if isinstance(d, Liveliness):
             self._liveliness(d)
             return
-        msg = decode_or_log(d.payload, d.topic, log)
+        seen = self.accept.violations.total
+        samples = self.parts.expand(d.topic, d.payload)  # a part: its frame and checkpoint
+        if samples is None:
+            self.malformed += 1
+        for topic, payload in samples or ():
+            self._sample(topic, payload)
+        if self.accept.violations.total > seen:
+            self.done = True
+            raise RunAborted(f"{self.accept.violations.describe()}: the run's results cannot be trusted")
+
+    def _sample(self, topic: str, payload: bytes) -> None:
+        msg = decode_or_log(payload, topic, log)
         if msg is None:
             self.malformed += 1
             return
         if self.tick is None or self.done:
             return
-        seen = self.accept.violations.total
-        for m, _ in self.accept.admit(d.topic, msg, d.payload):  # what the acceptance rules let through
+        for m, _ in self.accept.admit(topic, msg, payload):  # what the acceptance rules let through
             self._take(m)
         if self._complete():
             self._finish_tick()
-        if self.accept.violations.total > seen:
-            self.done = True
-            raise RunAborted(f"{self.accept.violations.describe()}: the run's results cannot be trusted")
 
     def _take(self, msg) -> None:
         assert self.tick is not None  # only asked once the first tick is out

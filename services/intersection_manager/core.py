@@ -33,9 +33,11 @@ from shared.protocol.delivery import Deliveries
 from shared.protocol.fields import MessageError
 from shared.protocol.messages import V2X, Checkpoint, End, Frame, Tick, decode_or_log, encode
 from shared.protocol.messages import Message as WireMessage
+from shared.protocol.parts import PartReader, encode_part
 from shared.protocol.sequence import InSequence
 from shared.protocol.statecodec import pack_states
-from shared.protocol.topics import MANAGER_HOST, Topics
+from shared.protocol.topics import FRAME, MANAGER_HOST, Topics
+from shared.protocol.topics import V2X as V2X_CHANNEL
 from shared.strategies import REGISTRY
 from shared.strategies.base import MANAGER_ID, Message
 
@@ -79,25 +81,32 @@ class ManagerNode:
         self.malformed = 0
         self.dropped = 0
         self.accept = Acceptance(self.topics, log, MANAGER_ID)
+        self.parts = PartReader(self.topics, self.accept.violations, log, (V2X_CHANNEL, FRAME))
 
     def start(self) -> None:
         # takeovers only for the acceptance rules: an adopter publishes its adopted part's messages
-        for prefix in (self.topics.tick, self.topics.end, self.topics.frames, self.topics.v2x, self.topics.takeover):
+        t = self.topics
+        for prefix in (t.tick, t.end, t.parts, t.frames, t.v2x, t.takeover):
             self.bus.subscribe(prefix)
         self.bus.declare_alive(self.topics.alive_of(MANAGER_HOST))
 
     def handle(self, d: Delivery) -> None:
         if d.kind != "sample" or self.done:
             return
-        msg = decode_or_log(d.payload, d.topic, log)
-        if msg is None:
+        samples = self.parts.expand(d.topic, d.payload)  # a part: its V2X messages and frame
+        if samples is None:
             self.malformed += 1
             return
-        for m, _ in self.accept.admit(d.topic, msg, d.payload):  # what the acceptance rules let through
-            if isinstance(m, End):
-                self.done = True
-                return
-            self._take(m)
+        for topic, payload in samples:
+            msg = decode_or_log(payload, topic, log)
+            if msg is None:
+                self.malformed += 1
+                continue
+            for m, _ in self.accept.admit(topic, msg, payload):  # what the acceptance rules let through
+                if isinstance(m, End):
+                    self.done = True
+                    return
+                self._take(m)
         self._advance()
 
     def _take(self, msg: WireMessage) -> None:
@@ -173,14 +182,16 @@ class ManagerNode:
         events += [VehicleEvent(MANAGER_ID, V2X_DROPPED, t_s, kind, 0.0) for kind in step.dropped]
         self.dropped += len(events)
         seq = 0
+        t = self.topics
+        part: list[tuple[str, bytes]] = []
         for out in step.messages:
             if self.silent_to.intersection(out.receivers):
                 continue
             m = V2X(out.kind, k, MANAGER_ID, out.receivers, seq, out.body.to_wire())
-            self.bus.publish(self.topics.v2x_of(MANAGER_HOST, m.kind, MANAGER_ID), encode(m))
+            part.append((t.v2x_of(MANAGER_HOST, m.kind, MANAGER_ID), encode(m)))
             seq += 1
-        frame = Frame(k, MANAGER_HOST, (), tuple(events), seq)
-        self.bus.publish(self.topics.frame(MANAGER_HOST), encode(frame))
+        part.append((t.frame(MANAGER_HOST), encode(Frame(k, MANAGER_HOST, (), tuple(events), seq))))
         if self.checkpoints:
             ckpt = Checkpoint(k, MANAGER_HOST, MANAGER_HOST, pack_states(()))
-            self.bus.publish(self.topics.checkpoint(MANAGER_HOST), encode(ckpt))
+            part.append((t.checkpoint(MANAGER_HOST), encode(ckpt)))
+        self.bus.publish(t.part(MANAGER_HOST), encode_part(t, part))  # one sample (shared.protocol.parts)

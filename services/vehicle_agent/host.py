@@ -21,9 +21,10 @@ What it believes (issue 17): everything it receives goes through the acceptance 
 adopter, V2X messages only from vehicles their publisher hosts, ticks in turn — so the barrier
 counts only accepted messages. It publishes under its own keys (``frame/<it>``,
 ``v2x/<it>/<kind>/<sender>``, ``ckpt/<it>``), a redone part too (the payload says whose part it
-is). A protocol violation is counted (``violations``) and never acted upon; on a tick with two
-different frames of one part, or two different ``Tick`` messages, it does not step (which copy
-is true cannot be told; the clock fails the run).
+is), all of one part as one sample on ``part/<it>`` (:mod:`shared.protocol.parts`). A protocol
+violation is counted (``violations``) and never acted upon; on a tick with two different frames
+of one part, or two different ``Tick`` messages, it does not step (which copy is true cannot be
+told; the clock fails the run).
 """
 
 from __future__ import annotations
@@ -39,9 +40,11 @@ from shared.model.records import VehicleEvent, VehicleRecord
 from shared.protocol.acceptance import Acceptance, Violations
 from shared.protocol.delivery import Deliveries
 from shared.protocol.messages import V2X, Checkpoint, End, Frame, Message, Takeover, Tick, decode_or_log, encode
+from shared.protocol.parts import PartReader, encode_part
 from shared.protocol.sequence import InSequence
 from shared.protocol.statecodec import StateError, pack_states, unpack_states
-from shared.protocol.topics import MANAGER_HOST, Topics
+from shared.protocol.topics import FRAME, MANAGER_HOST, Topics
+from shared.protocol.topics import V2X as V2X_CHANNEL
 from shared.strategies import REGISTRY, make_strategy
 from shared.strategies.base import MANAGER_ID
 
@@ -81,6 +84,7 @@ class AgentHost:
         self.removed = False  # declared failed by the clock: its output no longer counts
         self.malformed = 0
         self.accept = Acceptance(self.topics, log, MANAGER_ID)
+        self.parts = PartReader(self.topics, self.accept.violations, log, (V2X_CHANNEL, FRAME))
 
     @property
     def violations(self) -> Violations:
@@ -88,20 +92,26 @@ class AgentHost:
         return self.accept.violations
 
     def start(self) -> None:
-        for prefix in (self.topics.tick, self.topics.end, self.topics.frames, self.topics.v2x, self.topics.takeover):
+        t = self.topics
+        for prefix in (t.tick, t.end, t.parts, t.frames, t.v2x, t.takeover):
             self.bus.subscribe(prefix)
         self.bus.declare_alive(self.topics.alive_of(self.host_id))
 
     def handle(self, d: Delivery) -> None:
         if d.kind != "sample" or self.done:
             return
-        msg = decode_or_log(d.payload, d.topic, log)
-        if msg is None:
+        samples = self.parts.expand(d.topic, d.payload)  # a part: its V2X messages and frame
+        if samples is None:
             self.malformed += 1
             return
-        for m, _ in self.accept.admit(d.topic, msg, d.payload):  # what the acceptance rules let through
-            if self._take(m):
-                return
+        for topic, payload in samples:
+            msg = decode_or_log(payload, topic, log)
+            if msg is None:
+                self.malformed += 1
+                continue
+            for m, _ in self.accept.admit(topic, msg, payload):  # what the acceptance rules let through
+                if self._take(m):
+                    return
         self._advance()
 
     def _take(self, msg: Message) -> bool:
@@ -240,11 +250,10 @@ class AgentHost:
                 agents[sp.vehicle_id] = agent
                 records.append(agent.record())
         records.sort(key=lambda r: r.vehicle_id)
-        for m in outbox:
-            self.bus.publish(self.topics.v2x_of(self.host_id, m.kind, m.sender), encode(m))
-        self.bus.publish(
-            self.topics.frame(self.host_id), encode(Frame(k, identity, tuple(records), tuple(events), len(outbox)))
-        )
+        t, me = self.topics, self.host_id
+        part = [(t.v2x_of(me, m.kind, m.sender), encode(m)) for m in outbox]
+        part.append((t.frame(me), encode(Frame(k, identity, tuple(records), tuple(events), len(outbox)))))
         if self.checkpoints:
             blob = pack_states(agents[vid].state() for vid in sorted(agents))
-            self.bus.publish(self.topics.checkpoint(self.host_id), encode(Checkpoint(k, identity, self.host_id, blob)))
+            part.append((t.checkpoint(me), encode(Checkpoint(k, identity, me, blob))))
+        self.bus.publish(t.part(me), encode_part(t, part))  # one sample (shared.protocol.parts)

@@ -9,8 +9,8 @@ layout of :mod:`shared.protocol.topics`, in which every key a process writes nam
 user                       may publish (put) / declare
 =========================  =====================================================================
 ``clock``                  ``tick``, ``info``, ``end``, ``takeover``
-``<hid>`` (``agent-0``…,   ``frame/<hid>``, ``v2x/<hid>/**``, ``ckpt/<hid>``; liveliness token
-``intersection-manager``)  ``alive/<hid>``
+``<hid>`` (``agent-0``…,   ``part/<hid>`` (its frames, V2X messages and checkpoints, one sample
+``intersection-manager``)  a part: :mod:`shared.protocol.parts`); liveliness token ``alive/<hid>``
 ``agent`` (compose only)   the same under any process name but the manager's (its replicas'
                            names are their container host names, unknown in advance)
 ``recorder``, ``metrics``  nothing
@@ -37,7 +37,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from shared.protocol.topics import ALIVE, CKPT, END, FRAME, INFO, MANAGER_HOST, ROOT, TAKEOVER, TICK, V2X
+from shared.protocol.topics import ALIVE, END, INFO, MANAGER_HOST, PART, ROOT, TAKEOVER, TICK
 
 CLOCK, RECORDER, METRICS = "clock", "recorder", "metrics"
 #: compose's vehicle agents share one user: a replica's name is its container's host name
@@ -220,9 +220,10 @@ def _rule(rule_id: str, messages: list[str], flow: str, keys: list[str]) -> dict
 
 
 def publisher_keys(run: str, host: str) -> tuple[list[str], list[str]]:
-    """The keys ``host`` may put on, and the liveliness token it may declare."""
+    """The keys ``host`` may put on, and the liveliness token it may declare: its parts only (a
+    frame, V2X message or checkpoint published alone under its own key is dropped)."""
     root = f"{ROOT}/{run}"
-    return [f"{root}/{FRAME}/{host}", f"{root}/{V2X}/{host}/**", f"{root}/{CKPT}/{host}"], [f"{root}/{ALIVE}/{host}"]
+    return [f"{root}/{PART}/{host}"], [f"{root}/{ALIVE}/{host}"]
 
 
 def access_control(access: Access) -> dict:

@@ -2,7 +2,9 @@
 
 Every key of run ``R`` is ``ROOT/R/<channel>[/<rest>]``; channels: ``info``, ``tick``, ``end``
 (control, the clock's), ``frame/<process>`` (sensing), ``v2x/<process>/<kind>/<sender>``,
-``ckpt/<process>`` and ``takeover`` (recovery), ``alive/<process>`` (liveliness). Every key a
+``ckpt/<process>`` and ``takeover`` (recovery), ``alive/<process>`` (liveliness), and
+``part/<process>``: what one part of a tick sends (its V2X messages, frame and checkpoint) as one
+sample, each message under its own key of the layout inside (:mod:`shared.protocol.parts`). Every key a
 process writes names that process (its Zenoh user, so that the router's access control can make
 keys unforgeable): an adopter redoing a failed process's part publishes under its own keys, the
 payload saying whose part it is (:mod:`shared.protocol.acceptance`). Subscribing to :data:`ROOT`
@@ -21,6 +23,7 @@ ROOT = "rowsim"
 MANAGER_HOST = "intersection-manager"
 
 INFO, TICK, END, FRAME, V2X, ALIVE, CKPT, TAKEOVER = "info", "tick", "end", "frame", "v2x", "alive", "ckpt", "takeover"
+PART = "part"
 
 
 class Key(NamedTuple):
@@ -33,7 +36,7 @@ class Key(NamedTuple):
     @property
     def publisher(self) -> str:
         """The process a frame, V2X, checkpoint or liveliness key names ("" on a control key)."""
-        return self.rest.split("/", 1)[0] if self.channel in (FRAME, V2X, CKPT, ALIVE) else ""
+        return self.rest.split("/", 1)[0] if self.channel in (FRAME, V2X, CKPT, ALIVE, PART) else ""
 
 
 def parse(topic: str) -> Key | None:
@@ -60,6 +63,7 @@ class Topics:
         self.alive = f"{self.root}/{ALIVE}"
         self.checkpoints = f"{self.root}/{CKPT}"
         self.takeover = f"{self.root}/{TAKEOVER}"
+        self.parts = f"{self.root}/{PART}"
 
     def frame(self, host: str) -> str:
         return f"{self.frames}/{host}"
@@ -67,6 +71,10 @@ class Topics:
     def v2x_of(self, publisher: str, kind: str, sender: int) -> str:
         """The key of a V2X message of vehicle ``sender``, published by the process ``publisher``."""
         return f"{self.v2x}/{publisher}/{kind}/{sender}"
+
+    def part(self, host: str) -> str:
+        """The key of the parts ``host`` publishes (its own and those it redoes)."""
+        return f"{self.parts}/{host}"
 
     def checkpoint(self, host: str) -> str:
         return f"{self.checkpoints}/{host}"

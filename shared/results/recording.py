@@ -37,8 +37,10 @@ from shared.model.geometry import World
 from shared.model.records import V2X_DROPPED, VehicleRecord
 from shared.protocol.acceptance import WATCHER_FUTURE_TICKS, Acceptance
 from shared.protocol.messages import V2X, End, Frame, RunInfo, Takeover, Tick, decode_or_log
+from shared.protocol.parts import PartReader
 from shared.protocol.sequence import InSequence
-from shared.protocol.topics import Topics
+from shared.protocol.topics import FRAME, Topics
+from shared.protocol.topics import V2X as V2X_CHANNEL
 from shared.results.channel_stats import ChannelStats
 from shared.results.metrics import VehicleRow
 from shared.results.result import Count, RunProgress, RunResult, TraceRow, V2XRow
@@ -93,6 +95,7 @@ class Recorder:
         self._channel_start: dict[int, list[VehicleRecord]] = {0: []}  # by tick: the records after it
         self._ckpt_prefix = self.topics.checkpoints + "/"
         self.accept = Acceptance(self.topics, log, MANAGER_ID, future_ticks=WATCHER_FUTURE_TICKS)
+        self.parts = PartReader(self.topics, self.accept.violations, log, (V2X_CHANNEL, FRAME))
         self.frames_of: set[str] = set()  # the processes whose frames the safety checker was fed
 
     def result(self) -> RunResult:
@@ -148,7 +151,7 @@ class Recorder:
 
     def subscribe(self, bus) -> None:
         t = self.topics
-        for prefix in (t.info, t.tick, t.end, t.frames, t.v2x, t.takeover):
+        for prefix in (t.info, t.tick, t.end, t.parts, t.frames, t.v2x, t.takeover):
             bus.subscribe(prefix)
 
     @property
@@ -162,12 +165,17 @@ class Recorder:
     def handle(self, d: Delivery) -> None:
         if isinstance(d, Liveliness) or d.topic.startswith(self._ckpt_prefix):
             return
-        msg = decode_or_log(d.payload, d.topic, log)
-        if msg is None:
+        samples = self.parts.expand(d.topic, d.payload)  # a part: its V2X messages and frame
+        if samples is None:
             self.malformed += 1
             return
-        for m, payload in self.accept.admit(d.topic, msg, d.payload):  # what the acceptance rules let through
-            self._take(m, len(payload))
+        for topic, payload in samples:
+            msg = decode_or_log(payload, topic, log)
+            if msg is None:
+                self.malformed += 1
+                continue
+            for m, wire in self.accept.admit(topic, msg, payload):  # what the acceptance rules let through
+                self._take(m, len(wire))
         self._advance()
         # V2X messages of an open tick t are judged by the frames of t-1: keep those, and a few
         # ticks more for a redone copy whose Takeover is late (what is held is judged when forgotten)

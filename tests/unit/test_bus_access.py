@@ -43,6 +43,12 @@ def may_put(access: Access, user: str, key: str) -> bool:
 
 
 def keys_of(t: Topics, host: str) -> list[str]:
+    """The keys a process publishes on: its parts (frames, V2X messages, checkpoints inside)."""
+    return [t.part(host)]
+
+
+def alone_keys(t: Topics, host: str) -> list[str]:
+    """A part's messages under their own keys: only ever inside a part, never put alone."""
     return [t.frame(host), f"{t.v2x}/{host}/rwa/7", t.checkpoint(host)]
 
 
@@ -50,13 +56,13 @@ def test_each_user_may_publish_exactly_its_own_keys():
     access = generate(RUN, HOSTS)
     t = Topics(RUN)
     clock_keys = [t.tick, t.info, t.end, t.takeover]
-    every = clock_keys + [k for h in HOSTS for k in keys_of(t, h)]
+    every = clock_keys + [k for h in HOSTS for k in keys_of(t, h) + alone_keys(t, h)]
     allowed = {"clock": clock_keys, **{h: keys_of(t, h) for h in HOSTS}, "recorder": [], "metrics": []}
     for user, own in allowed.items():
         assert [k for k in every if may_put(access, user, k)] == own, user
     other_run = Topics("r2")
     assert not may_put(access, "clock", other_run.tick)
-    assert not may_put(access, "agent-0", other_run.frame("agent-0"))
+    assert not may_put(access, "agent-0", other_run.part("agent-0"))
 
 
 def test_acl_is_default_deny_with_a_subject_per_user():
@@ -72,7 +78,8 @@ def test_compose_agent_role_publishes_under_any_process_name():
     env = {compose_var(u): f"pw-{u}" for u in ("clock", "metrics", MANAGER_HOST, AGENT_ROLE)}
     access = from_compose_env("demo", env)
     t = Topics("demo")
-    assert may_put(access, AGENT_ROLE, t.frame("c0ffee-12"))
+    assert may_put(access, AGENT_ROLE, t.part("c0ffee-12"))
+    assert not may_put(access, AGENT_ROLE, t.frame("c0ffee-12"))
     assert not may_put(access, AGENT_ROLE, t.tick)
     assert not any(may_put(access, AGENT_ROLE, k) for k in keys_of(t, MANAGER_HOST))
     assert all(may_put(access, MANAGER_HOST, k) for k in keys_of(t, MANAGER_HOST))

@@ -74,23 +74,28 @@ class Harness:
     def die_when(self, hid: str, tick: int, after: int = 0, on_topic: str | None = None) -> None:
         """Kill ``hid`` (its bus closes) inside its step of the first tick from ``tick`` on in which
         it is about to publish on a topic containing ``on_topic`` — or, without one, once it has
-        published ``after`` V2X messages of that tick (0: before publishing anything)."""
+        published ``after`` parts of that tick (0: before publishing anything; 1: right after its
+        part is out, before the clock has seen the vanished token). A part (its V2X messages,
+        frame and checkpoint) is one sample (shared.protocol.parts): no process dies half-way
+        through one."""
         host, bus = self.hosts[hid], self.buses[hid]
         publish = bus.publish
-        state = {"tick": -1, "v2x": 0}  # the tick being counted, and its V2X messages so far
+        state = {"tick": -1, "parts": 0}  # the tick being counted, and its parts so far
 
         def faulty(topic: str, payload: bytes) -> None:
             if bus.closed:
                 return
-            if host.next_tick >= tick:  # inside its step of next_tick
-                if state["tick"] != host.next_tick:
-                    state["tick"], state["v2x"] = host.next_tick, 0
-                if (on_topic is not None and on_topic in topic) or (on_topic is None and state["v2x"] >= after):
-                    self.kill(hid)
-                    return
-                if "/v2x/" in topic:
-                    state["v2x"] += 1
+            counting = host.next_tick >= tick  # inside its step of next_tick
+            if counting and state["tick"] != host.next_tick:
+                state["tick"], state["parts"] = host.next_tick, 0
+            if counting and ((on_topic is not None and on_topic in topic) or (on_topic is None and after == 0)):
+                self.kill(hid)
+                return
             publish(topic, payload)
+            if counting and "/part/" in topic:
+                state["parts"] += 1
+                if on_topic is None and state["parts"] >= after:
+                    self.kill(hid)
 
         bus.publish = faulty  # type: ignore[method-assign]  # the test wraps this bus's publish
 
@@ -169,9 +174,9 @@ def test_every_strategy_can_be_taken_over(tmp_path, strategy):
     "victim, tick, after, on_topic",
     [
         ("agent-1", 150, 0, None),  # before publishing anything of the tick
-        ("agent-0", 151, 2, None),  # after a few V2X messages of the tick
-        ("agent-2", 152, 0, "/frame/"),  # every V2X message out, not its frame
-        ("agent-1", 153, 0, "/ckpt/"),  # its frame out, not its checkpoint
+        ("agent-0", 151, 1, None),  # its part of the tick out (V2X, frame, checkpoint): redone anyway
+        ("agent-2", 152, 0, "/part/"),  # about to publish its part
+        ("agent-1", 153, 1, None),  # its part out, the tick's other parts maybe not yet
         ("agent-2", 1, 0, None),  # at the very first tick
     ],
 )
@@ -191,9 +196,9 @@ def test_takeover_of_a_takeover(reference, tmp_path):
     h = Harness(reference[0])
     h.die_when("agent-1", 120)
     # agent-1's part (index 1) goes to sorted survivors [agent-0, agent-2][1 % 2] = agent-2, which
-    # redoes it after its own step of 120 (its next tick is then 121) and dies publishing its frame
-    # (under its own key: the first frame it publishes once its next tick is 121 is the redone one)
-    h.die_when("agent-2", 121, on_topic="/frame/agent-2")
+    # redoes it after its own step of 120 (its next tick is then 121) and dies publishing that part
+    # (under its own key: the first part it publishes once its next tick is 121 is the redone one)
+    h.die_when("agent-2", 121, on_topic="/part/agent-2")
     h.pump()
     assert h.clock.failed == ["agent-1", "agent-2"]
     out, summary = finish(h, tmp_path, "kill2")
