@@ -2,19 +2,25 @@
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable, Sequence
 
 from services.clock.core import ClockCore
 from services.intersection_manager.core import ManagerNode
 from services.vehicle_agent.host import AgentHost
-from shared.bus import Delivery, MemoryBus, MemoryNetwork
+from shared.bus import Delivery, MemoryBus, MemoryNetwork, Sample
 from shared.config import RunConfig
 from shared.model.demand import Arrival
+from shared.protocol.acceptance import Violations
+from shared.protocol.parts import PartReader
+from shared.protocol.topics import FRAME, V2X
 from shared.results.recording import Recorder
 from shared.results.result import RunResult
 from shared.strategies import REGISTRY
 
 from .progress import Progress
+
+log = logging.getLogger("rowsim.inprocess")
 
 
 def host_ids(n: int) -> list[str]:
@@ -34,7 +40,8 @@ def run_inprocess(
     """Play a run with ``config.agents`` agent hosts, all in this process; what it produced.
 
     ``arrivals`` replaces the Poisson demand with a hand-built scene; ``tap`` sees every payload
-    the recorder receives, in delivery order (used by golden-trace tests to list the messages);
+    the recorder receives, in delivery order, a part's V2X messages and frame each under its own
+    key (:mod:`shared.protocol.parts`; used by golden-trace tests to list the messages);
     each of ``nodes`` is given a bus endpoint of its own on the run's network, subscribes with it
     and returns its handler (tests use one to inject forged messages). A strategy with an
     intersection manager (``StrategySpec.manager``) gets a :class:`ManagerNode` on a bus of its own;
@@ -50,8 +57,13 @@ def run_inprocess(
     clock = ClockCore(config, clock_bus, run_id, expect_hosts=config.agents, arrivals=arrivals, checkpoints=False)
     clock.start()
 
+    unwrap = PartReader(rec.topics, Violations(log), log, (V2X, FRAME))  # the tap's own: counts nothing
+
     def record(d: Delivery) -> None:
-        if tap is not None:
+        if tap is not None and isinstance(d, Sample):
+            for topic, payload in unwrap.expand(d.topic, d.payload) or ():
+                tap(Sample(topic, payload))
+        elif tap is not None:
             tap(d)
         rec.handle(d)
 

@@ -83,19 +83,20 @@ def test_an_agent_cannot_publish_a_tick_or_another_agents_keys(router, router_ac
     ):
         watcher.subscribe(t.root)
         watcher.watch_alive(t.alive)
-        routed(agent, watcher, t.checkpoint("agent-0"))
-        for forged in (t.tick, t.info, t.end, t.takeover, t.frame("agent-1"), t.checkpoint(MANAGER_HOST)):
+        routed(agent, watcher, t.part("agent-0"))
+        for forged in (t.tick, t.info, t.end, t.takeover, t.part("agent-1"), t.part(MANAGER_HOST)):
             agent.publish(forged, b"forged")
-        agent.publish(f"{t.v2x}/agent-1/rwa/3", b"forged")
+        # a part's messages alone, even under its own name: only ever inside a part
+        for alone in (t.frame("agent-0"), f"{t.v2x}/agent-0/rwa/3", t.checkpoint("agent-0"), t.frame("agent-1")):
+            agent.publish(alone, b"alone")
         agent.declare_alive(t.alive_of("agent-1"))
         agent.declare_alive(t.alive_of("agent-0"))
-        agent.publish(f"{t.v2x}/agent-0/rwa/3", b"own")
-        agent.publish(t.frame("agent-0"), b"own")
-        seen = samples_until(watcher, t.frame("agent-0"))
+        agent.publish(t.part("agent-0"), b"own")
+        seen = samples_until(watcher, t.part("agent-0"))
         if t.alive_of("agent-0") not in seen:  # a token travels apart from the puts: no order between them
             seen += samples_until(watcher, t.alive_of("agent-0"))
-        assert sorted(seen) == sorted([t.alive_of("agent-0"), f"{t.v2x}/agent-0/rwa/3", t.frame("agent-0")])
-        clock.publish(t.frame("agent-0"), b"forged by the clock")
+        assert sorted(seen) == sorted([t.alive_of("agent-0"), t.part("agent-0")])
+        clock.publish(t.part("agent-0"), b"forged by the clock")
         clock.publish(t.tick, b"the clock's")
         assert samples_until(watcher, t.tick) == [t.tick]
 
@@ -111,7 +112,7 @@ def test_the_metrics_and_recorder_users_cannot_publish(router, router_access: Ac
         watcher.subscribe(t.root)
         routed(clock, watcher, t.info)
         for user in (metrics, recorder):
-            for forged in (t.info, t.end, t.tick, t.frame("agent-0")):
+            for forged in (t.info, t.end, t.tick, t.part("agent-0"), t.frame("agent-0")):
                 user.publish(forged, b"forged")
         # another session's marker: no order across sessions, so wait a little past it as well
         clock.publish(t.end, b"marker")

@@ -33,7 +33,9 @@ from shared.bus.zenoh_bus import ZenohBus, zenoh_config
 from shared.config import RunConfig
 from shared.model.records import VehicleRecord
 from shared.protocol.messages import V2X, Frame, Tick, decode, encode
-from shared.protocol.topics import Topics
+from shared.protocol.parts import decode_items, encode_part
+from shared.protocol.topics import FRAME, Topics, parse
+from shared.protocol.topics import V2X as V2X_CHANNEL
 from shared.results.outputs import build_summary
 from shared.results.recording import Recorder
 from shared.strategies.mcts.bodies import PlanBody, Slot
@@ -63,23 +65,31 @@ class Forger:
         self.frames: dict[int, dict[str, Frame]] = {}  # tick -> host -> its frame
         self.struck = False
         bus.subscribe(self.topics.tick)
-        bus.subscribe(self.topics.frames)
+        bus.subscribe(self.topics.parts)  # the frames are inside the parts
 
     def handle(self, d: Delivery) -> None:
         if not isinstance(d, Sample):
             return
-        msg = decode(d.payload)
-        if isinstance(msg, Frame):
-            self.frames.setdefault(msg.tick, {})[msg.host] = msg
-        elif isinstance(msg, Tick) and msg.tick == FIRE_AT and not self.struck:
-            self.struck = True
-            self.strike(self, msg)
+        in_part = d.topic.startswith(self.topics.parts)
+        for msg in map(decode, [p for _, p in decode_items(d.payload)] if in_part else [d.payload]):
+            if isinstance(msg, Frame):
+                self.frames.setdefault(msg.tick, {})[msg.host] = msg
+            elif isinstance(msg, Tick) and msg.tick == FIRE_AT and not self.struck:
+                self.struck = True
+                self.strike(self, msg)
 
     def last_frames(self, before: int) -> dict[str, Frame]:
         return self.frames[max(k for k in self.frames if k < before)]
 
     def publish(self, topic: str, msg) -> None:
-        self.bus.publish(topic, encode(msg))
+        """A frame or V2X message goes out as the processes send theirs: in a part (one message
+        each) under the key of the process ``topic`` names; a control message alone."""
+        key = parse(topic)
+        assert key is not None
+        if key.channel in (FRAME, V2X_CHANNEL):
+            self.bus.publish(self.topics.part(key.publisher), encode_part(self.topics, [(topic, encode(msg))]))
+        else:
+            self.bus.publish(topic, encode(msg))
 
 
 def forged_run(strategy: str, strike, tap=None):

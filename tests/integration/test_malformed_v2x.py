@@ -29,6 +29,7 @@ from shared.bus.zenoh_bus import ZenohBus, zenoh_config
 from shared.config import RunConfig
 from shared.protocol.acceptance import FUTURE_TICKS
 from shared.protocol.messages import V2X, Frame, Tick, decode, encode
+from shared.protocol.parts import decode_items, encode_part
 from shared.protocol.topics import Topics
 from shared.results.outputs import build_summary
 from shared.strategies import REGISTRY
@@ -126,12 +127,18 @@ class Attacker:
         self.unhosted = 0  # sent from made-up senders (never accepted)
         self.seq = 10_000
         bus.subscribe(self.topics.tick)
-        bus.subscribe(self.topics.frames)
+        bus.subscribe(self.topics.parts)  # the frames are inside the parts
 
     def handle(self, d) -> None:
         if d.kind != "sample":  # a Liveliness delivery has no payload
             return
-        msg = decode(d.payload)
+        if d.topic.startswith(self.topics.parts):
+            for _, payload in decode_items(d.payload):
+                self.take(decode(payload))
+        else:
+            self.take(decode(d.payload))
+
+    def take(self, msg) -> None:
         if isinstance(msg, Frame):
             self.frames.setdefault(msg.tick, {}).update({r.vehicle_id: r.s_m for r in msg.records})
             self.host_of.update({r.vehicle_id: msg.host for r in msg.records})
@@ -155,7 +162,8 @@ class Attacker:
             self.seq += 1
             forged = V2X(kind, tick + LEAD, sender, (receiver,), self.seq, body)
             publisher = self.host_of.get(sender, "agent-0")
-            self.bus.publish(self.topics.v2x_of(publisher, kind, sender), encode(forged))
+            item = (self.topics.v2x_of(publisher, kind, sender), encode(forged))
+            self.bus.publish(self.topics.part(publisher), encode_part(self.topics, [item]))  # as processes send
             if sender >= MADE_UP:
                 self.unhosted += 1
             else:

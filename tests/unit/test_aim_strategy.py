@@ -14,6 +14,7 @@ from shared.model.demand import Arrival
 from shared.model.perception import Perception
 from shared.model.records import VehicleRecord
 from shared.protocol.messages import V2X, Frame, Tick, decode, encode
+from shared.protocol.parts import decode_items, encode_part
 from shared.protocol.topics import Topics
 from shared.results.outputs import build_summary
 from shared.strategies import REGISTRY, make_strategy
@@ -217,18 +218,24 @@ def test_malformed_requests_to_the_manager_are_dropped_and_counted():
         # tests/integration/test_forged_frames.py), ten ticks ahead: in before the manager serves it
         topics = Topics("local")
         bus.subscribe(topics.tick)
-        bus.subscribe(topics.frames)
+        bus.subscribe(topics.parts)  # the frames are inside the parts (shared.protocol.parts)
         last: list = []
 
         def handle(d):
-            msg = decode(d.payload)
-            if isinstance(msg, Frame) and msg.records:
-                last[:] = msg.records
-            if isinstance(msg, Tick) and msg.tick == 30:
-                sender = min(last, key=lambda r: r.s_m).vehicle_id  # on the road ten ticks later
-                for seq, (kind, body) in enumerate(forged, start=10_000):
-                    m = V2X(kind, 40, sender, (MANAGER_ID,), seq, body)
-                    bus.publish(topics.v2x_of("agent-0", kind, sender), encode(m))
+            payloads = [p for _, p in decode_items(d.payload)] if d.topic.startswith(topics.parts) else [d.payload]
+            for msg in map(decode, payloads):
+                if isinstance(msg, Frame) and msg.records:
+                    last[:] = msg.records
+                if isinstance(msg, Tick) and msg.tick == 30:
+                    sender = min(last, key=lambda r: r.s_m).vehicle_id  # on the road ten ticks later
+                    items = [
+                        (
+                            topics.v2x_of("agent-0", kind, sender),
+                            encode(V2X(kind, 40, sender, (MANAGER_ID,), seq, body)),
+                        )
+                        for seq, (kind, body) in enumerate(forged, start=10_000)
+                    ]
+                    bus.publish(topics.part("agent-0"), encode_part(topics, items))
 
         return handle
 

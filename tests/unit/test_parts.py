@@ -1,0 +1,98 @@
+"""A part of a tick as one sample (shared.protocol.parts): what goes in comes out under its own
+keys, byte for byte; a part may carry only its publisher's frame, V2X and checkpoint messages."""
+
+from __future__ import annotations
+
+import logging
+
+import msgpack
+import pytest
+
+from shared.protocol.acceptance import KEY_MISMATCH, Violations
+from shared.protocol.messages import SCHEMA_VERSION, V2X, Checkpoint, Frame, encode
+from shared.protocol.parts import PartReader, decode_items, encode_part
+from shared.protocol.topics import CKPT, FRAME, Topics
+from shared.protocol.topics import V2X as V2X_CHANNEL
+
+T = Topics("run-1")
+log = logging.getLogger("test.parts")
+
+
+def items_of(host: str) -> list[tuple[str, bytes]]:
+    v2x = V2X("release", 3, 7, (8,), 0, ())
+    return [
+        (T.v2x_of(host, v2x.kind, v2x.sender), encode(v2x)),
+        (T.frame(host), encode(Frame(3, host, (), (), 1))),
+        (T.checkpoint(host), encode(Checkpoint(3, host, host, b"\x90"))),
+    ]
+
+
+def forged_part(items: list[tuple[str, str | bytes]]) -> bytes:
+    """A part built by hand, as a forger would: keys relative to the run's root."""
+    rel = [(k.removeprefix(T.root + "/"), p) for k, p in items]
+    return msgpack.packb([SCHEMA_VERSION, 8, rel], use_bin_type=True)
+
+
+def reader(*channels: str) -> PartReader:
+    return PartReader(T, Violations(log), log, channels or (V2X_CHANNEL, FRAME, CKPT))
+
+
+def test_a_part_gives_back_its_messages_in_order_byte_for_byte():
+    items = items_of("agent-0")
+    assert reader().expand(T.part("agent-0"), encode_part(T, items)) == items
+
+
+def test_a_reader_skips_the_channels_it_does_not_read():
+    items = items_of("agent-0")
+    payload = encode_part(T, items)
+    assert reader(FRAME, CKPT).expand(T.part("agent-0"), payload) == items[1:]
+    assert reader(V2X_CHANNEL, FRAME).expand(T.part("agent-0"), payload) == items[:2]
+
+
+def test_any_other_sample_is_handed_on_as_it_is():
+    topic, payload = items_of("agent-0")[1]
+    assert reader().expand(topic, payload) == [(topic, payload)]
+
+
+def test_items_under_another_publisher_or_channel_are_violations():
+    r = reader()
+    forged = [
+        *items_of("agent-1"),  # another process's keys inside agent-0's part
+        (T.tick, b"x"),  # a control key
+        (T.part("agent-0"), b"x"),  # a part inside a part
+        ("bogus/agent-0", b"x"),  # not a channel of the layout
+        ("", b"x"),  # the root itself
+    ]
+    own = items_of("agent-0")[1]
+    assert r.expand(T.part("agent-0"), forged_part([*forged, own])) == [own]
+    assert r.violations.by_kind == {KEY_MISMATCH: len(forged)}
+
+
+def test_a_part_key_must_name_one_publisher():
+    r = reader()
+    assert r.expand(f"{T.parts}/agent-0/more", encode_part(T, items_of("agent-0"))) == []
+    assert r.violations.by_kind == {KEY_MISMATCH: 1}
+
+
+@pytest.mark.parametrize(
+    "payload",
+    [
+        b"\xc1",  # not msgpack
+        msgpack.packb([SCHEMA_VERSION + 1, 8, []]),  # another schema version
+        msgpack.packb([SCHEMA_VERSION, 2, []]),  # another type code
+        msgpack.packb([SCHEMA_VERSION, 8, [["frame/agent-0"]]]),  # an item without payload
+        forged_part([("frame/agent-0", "text")]),  # a str payload
+        msgpack.packb([SCHEMA_VERSION, 8, {"a": 1}]),  # items not an array
+    ],
+)
+def test_a_malformed_part_is_refused(payload):
+    with pytest.raises(Exception, match="part|msgpack"):
+        decode_items(payload)
+    assert reader().expand(T.part("agent-0"), payload) is None
+
+
+def test_encode_refuses_keys_of_another_run():
+    with pytest.raises(ValueError, match="not a key of run"):
+        encode_part(T, [(Topics("run-2").frame("agent-0"), b"x")])
+    with pytest.raises(ValueError, match="carries only"):
+        PartReader(T, Violations(log), log, ("tick",))
