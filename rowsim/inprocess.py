@@ -40,8 +40,8 @@ def run_inprocess(
     """Play a run with ``config.agents`` agent hosts, all in this process; what it produced.
 
     ``arrivals`` replaces the Poisson demand with a hand-built scene; ``tap`` sees every payload
-    the recorder receives, in delivery order, a part's V2X messages and frame each under its own
-    key (:mod:`shared.protocol.parts`; used by golden-trace tests to list the messages);
+    the recorder receives, in delivery order, the V2X messages and frames relayed in a tick each under
+    its own key (:mod:`shared.protocol.parts`; used by golden-trace tests to list the messages);
     each of ``nodes`` is given a bus endpoint of its own on the run's network, subscribes with it
     and returns its handler (tests use one to inject forged messages). A strategy with an
     intersection manager (``StrategySpec.manager``) gets a :class:`ManagerNode` on a bus of its own;
@@ -57,7 +57,7 @@ def run_inprocess(
     clock = ClockCore(config, clock_bus, run_id, expect_hosts=config.agents, arrivals=arrivals, checkpoints=False)
     clock.start()
 
-    unwrap = PartReader(rec.topics, Violations(log), log, (V2X, FRAME))  # the tap's own: counts nothing
+    unwrap = PartReader(rec.topics, Violations(log), log, (V2X, FRAME), parts=False)  # the tap's own: counts nothing
 
     def record(d: Delivery) -> None:
         if tap is not None and isinstance(d, Sample):

@@ -55,8 +55,9 @@ from shared.protocol.messages import (
     decode_or_log,
     encode,
 )
-from shared.protocol.parts import PartReader
+from shared.protocol.parts import PartReader, encode_relay
 from shared.protocol.topics import CKPT, FRAME, MANAGER_HOST, Topics
+from shared.protocol.topics import V2X as V2X_CHANNEL
 from shared.strategies import REGISTRY
 from shared.strategies.base import MANAGER_ID
 
@@ -127,7 +128,11 @@ class ClockCore:
         self.malformed = 0
         #: the acceptance rules (it knows the current tick: a frame of a later one is a violation)
         self.accept = Acceptance(self.topics, log, MANAGER_ID, future_ticks=0)
-        self.parts = PartReader(self.topics, self.accept.violations, log, (FRAME, CKPT))
+        self.parts = PartReader(self.topics, self.accept.violations, log, (FRAME, V2X_CHANNEL, CKPT))
+        #: the frames and V2X messages of the parts in since the last Tick, relayed in the next one
+        self.relay: list[tuple[str, bytes]] = []
+        self._ckpt_prefix, self._v2x_prefix = self.topics.checkpoints + "/", self.topics.v2x + "/"
+        self._part_prefix = self.topics.parts + "/"
 
     def start(self) -> None:
         self.bus.subscribe(self.topics.parts)  # each part's frame and checkpoint, in one sample
@@ -149,8 +154,12 @@ class ClockCore:
         samples = self.parts.expand(d.topic, d.payload)  # a part: its frame and checkpoint
         if samples is None:
             self.malformed += 1
+        relay = self.tick is not None and not self.done and d.topic.startswith(self._part_prefix)
         for topic, payload in samples or ():
-            self._sample(topic, payload)
+            if relay and not topic.startswith(self._ckpt_prefix):
+                self.relay.append((topic, payload))  # judged by its receivers, as if it came alone
+            if not topic.startswith(self._v2x_prefix):
+                self._sample(topic, payload)
         if self.accept.violations.total > seen:
             self.done = True
             raise RunAborted(f"{self.accept.violations.describe()}: the run's results cannot be trusted")
@@ -289,7 +298,9 @@ class ClockCore:
         if k >= cfg.n_demand_ticks and ((not records and self.queues.empty) or k >= cfg.n_max_ticks):
             drained = not records and self.queues.empty
             self.done = True
-            self.bus.publish(self.topics.end, encode(End(k, drained, tuple(self.queues.queued_ids()))))
+            end = encode(End(k, drained, tuple(self.queues.queued_ids())))
+            self.bus.publish(self.topics.end, encode_relay(self.topics, end, self.relay))
+            self.relay = []
             return
         self._send_tick(k + 1, records, v2x_sent, expect_frames=len(tick.hosts))
 
@@ -318,4 +329,5 @@ class ClockCore:
             self._arm(h)
         payload = encode(self.tick)
         self.accept.sent_tick(self.tick, payload)
-        self.bus.publish(self.topics.tick, payload)
+        self.bus.publish(self.topics.tick, encode_relay(self.topics, payload, self.relay))  # shared.protocol.parts
+        self.relay = []

@@ -93,14 +93,14 @@ class AgentHost:
 
     def start(self) -> None:
         t = self.topics
-        for prefix in (t.tick, t.end, t.parts, t.frames, t.v2x, t.takeover):
+        for prefix in (t.tick, t.end, t.frames, t.v2x, t.takeover):  # the parts come relayed in the ticks
             self.bus.subscribe(prefix)
         self.bus.declare_alive(self.topics.alive_of(self.host_id))
 
     def handle(self, d: Delivery) -> None:
         if d.kind != "sample" or self.done:
             return
-        samples = self.parts.expand(d.topic, d.payload)  # a part: its V2X messages and frame
+        samples = self.parts.expand(d.topic, d.payload)  # a tick with the parts relayed: V2X, frames
         if samples is None:
             self.malformed += 1
             return

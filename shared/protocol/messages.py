@@ -136,6 +136,8 @@ _CODES: dict[type[Message], int] = {Tick: 1, Frame: 2, V2X: 3, End: 4, RunInfo: 
 _TYPES: dict[int, type[Message]] = {v: k for k, v in _CODES.items()}
 #: the type code of a part's envelope (:mod:`shared.protocol.parts`: messages of the codes above inside)
 PART_CODE = 8
+#: the type code of the clock's relay envelope around a ``Tick`` or ``End`` (:mod:`shared.protocol.parts`)
+RELAY_CODE = 9
 #: trailing fields added later, with defaults: a message without them still decodes
 _OPTIONAL: dict[type[Message], int] = {RunInfo: 1}
 _MOVEMENTS = MOVEMENTS

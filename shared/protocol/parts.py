@@ -1,20 +1,31 @@
-"""A part of a tick as one sample: its V2X messages, frame and checkpoint in one delivery.
+"""A part of a tick as one sample to the clock, and the clock's relay of the parts in its next tick.
 
 Each part a process plays in a tick (its own, or one it redoes after a takeover) sends V2X
 messages, then its ``Frame``, then (when the run keeps them) its ``Checkpoint``. Published one by
-one, every receiver woke once per message and the clock waited for two deliveries per process
-(frame and checkpoint) on the lockstep's critical path. So they travel as one sample on
-``part/<publisher>`` (:meth:`~shared.protocol.topics.Topics.part`):
-``msgpack([SCHEMA_VERSION, PART_CODE, [[key, payload], ...]])``, each ``payload`` the message's
-exact bytes as :func:`~shared.protocol.messages.encode` gives them and ``key`` its key in the
-run's layout, relative to the run's root (``frame/agent-0``, ``v2x/agent-0/plan/12``,
-``ckpt/agent-0``), in the order they were sent.
+one, every receiver woke once per message, the clock waited for two deliveries per process (frame
+and checkpoint), and every process received every other process's frame and V2X messages: with N
+processes, about N² deliveries a tick on the lockstep's critical path. So:
 
-A receiver hands each item on as if it had arrived alone under its key (:class:`PartReader`), so
-the acceptance rules, the barrier's counts and the recorder's byte counts are those of the
-messages inside, whatever the wrapping. The one rule of the wrapping itself: a part may only
-carry messages under keys naming its own publisher (the router's access control lets a process
-put only under ``part/<itself>``), on the frame, V2X and checkpoint channels; any other item is a
+- **A part is one sample**, to the clock only, on ``part/<publisher>``
+  (:meth:`~shared.protocol.topics.Topics.part`):
+  ``msgpack([SCHEMA_VERSION, PART_CODE, [[key, payload], ...]])``, each ``payload`` the message's
+  exact bytes as :func:`~shared.protocol.messages.encode` gives them and ``key`` its key in the
+  run's layout, relative to the run's root (``frame/agent-0``, ``v2x/agent-0/plan/12``,
+  ``ckpt/agent-0``), in the order they were sent.
+- **The clock relays** every frame and V2X message (not the checkpoints) of the parts that reached
+  it since its last ``Tick``, in arrival order, inside its next ``Tick`` (or its ``End``):
+  ``msgpack([SCHEMA_VERSION, RELAY_CODE, tick_payload, [[key, payload], ...]])`` on the ``tick``
+  (or ``end``) key. The agent processes, the intersection manager and the recorder subscribe to
+  the ticks, not to the parts: one delivery a tick each.
+
+A receiver hands each message on as if it had arrived alone under its key (:class:`PartReader`):
+the relayed messages first, then the control message. So the acceptance rules (which judge the
+key a message names: the publisher of a relayed frame is the process whose part carried it), the
+barrier's counts, the recorder's byte counts and every result are those of the messages inside,
+whatever the wrapping. The rules of the wrapping itself: a part may only carry messages under keys
+naming its own publisher (the router's access control lets a process put only under
+``part/<itself>``), on the frame, V2X and checkpoint channels; a relay only frames and V2X
+messages (the router lets only the clock put on ``tick`` and ``end``). Any other item is a
 protocol violation (``key_mismatch``), dropped.
 """
 
@@ -27,52 +38,102 @@ import msgpack
 
 from shared.protocol.acceptance import KEY_MISMATCH, Violations
 from shared.protocol.fields import MessageError
-from shared.protocol.messages import PART_CODE, SCHEMA_VERSION
-from shared.protocol.topics import CKPT, FRAME, V2X, Topics, parse
+from shared.protocol.messages import PART_CODE, RELAY_CODE, SCHEMA_VERSION
+from shared.protocol.topics import CKPT, FRAME, PART, V2X, Topics, parse
 
-#: The channels a part carries messages of.
+#: The channels a part carries messages of; those a relay carries.
 ITEM_CHANNELS = frozenset((FRAME, V2X, CKPT))
+RELAYED_CHANNELS = frozenset((FRAME, V2X))
+#: How a relay envelope begins (a 4-array, the schema version, the code): told apart from a bare Tick
+_RELAY_HEAD = msgpack.packb([SCHEMA_VERSION, RELAY_CODE, b"", []])[:3]
 
 
-def encode_part(topics: Topics, items: Iterable[tuple[str, bytes]]) -> bytes:
-    """The bytes of one part: ``items`` are (full key, encoded message), in the order sent."""
+def _relative(topics: Topics, items: Iterable[tuple[str, bytes]]) -> list[tuple[str, bytes]]:
     cut = len(topics.root) + 1
     rel = []
     for key, payload in items:
         if not key.startswith(topics.root + "/"):
             raise ValueError(f"{key!r} is not a key of run {topics.run_id}")
         rel.append((key[cut:], payload))
-    return msgpack.packb([SCHEMA_VERSION, PART_CODE, rel], use_bin_type=True)
+    return rel
 
 
-def decode_items(payload: bytes) -> list[tuple[str, bytes]]:
-    """The (relative key, payload) items of a part; :class:`MessageError` on anything else."""
-    try:
-        obj = msgpack.unpackb(payload, raw=False, use_list=False, strict_map_key=True)
-    except Exception as exc:  # msgpack raises several unrelated types
-        raise MessageError(f"not msgpack: {exc}") from None
-    if not isinstance(obj, tuple) or len(obj) != 3 or obj[0] != SCHEMA_VERSION or obj[1] != PART_CODE:
-        raise MessageError("not a part envelope of this schema version")
-    if not isinstance(obj[2], tuple):
+def encode_part(topics: Topics, items: Iterable[tuple[str, bytes]]) -> bytes:
+    """The bytes of one part: ``items`` are (full key, encoded message), in the order sent."""
+    return msgpack.packb([SCHEMA_VERSION, PART_CODE, _relative(topics, items)], use_bin_type=True)
+
+
+def encode_relay(topics: Topics, control: bytes, items: Iterable[tuple[str, bytes]]) -> bytes:
+    """The clock's ``Tick`` or ``End`` (its encoded bytes) with the relayed (full key, message) items."""
+    return msgpack.packb([SCHEMA_VERSION, RELAY_CODE, control, _relative(topics, items)], use_bin_type=True)
+
+
+def _items(raw) -> list[tuple[str, bytes]]:
+    if not isinstance(raw, tuple):
         raise MessageError("a part's items must be an array")
     items = []
-    for item in obj[2]:
+    for item in raw:
         if not (isinstance(item, tuple) and len(item) == 2 and type(item[0]) is str and type(item[1]) is bytes):
             raise MessageError(f"a part's item must be [key, bytes], got {item!r:.80}")
         items.append((item[0], item[1]))
     return items
 
 
+def _unpack(payload: bytes, code: int, n: int) -> tuple:
+    try:
+        obj = msgpack.unpackb(payload, raw=False, use_list=False, strict_map_key=True)
+    except Exception as exc:  # msgpack raises several unrelated types
+        raise MessageError(f"not msgpack: {exc}") from None
+    if not isinstance(obj, tuple) or len(obj) != n or obj[0] != SCHEMA_VERSION or obj[1] != code:
+        raise MessageError(f"not a {'part' if code == PART_CODE else 'relay'} envelope of this schema version")
+    return obj
+
+
+def decode_items(payload: bytes) -> list[tuple[str, bytes]]:
+    """The (relative key, payload) items of a part; :class:`MessageError` on anything else."""
+    return _items(_unpack(payload, PART_CODE, 3)[2])
+
+
+def decode_relay(payload: bytes) -> tuple[bytes, list[tuple[str, bytes]]]:
+    """The control message's bytes and the (relative key, payload) items of a relay."""
+    obj = _unpack(payload, RELAY_CODE, 4)
+    if type(obj[2]) is not bytes:
+        raise MessageError("a relay's control message must be bytes")
+    return obj[2], _items(obj[3])
+
+
+def is_relay(payload: bytes) -> bool:
+    """Whether ``payload`` is a relay envelope (not a bare message)."""
+    return payload[:3] == _RELAY_HEAD
+
+
+def payloads_in(topic: str, payload: bytes) -> list[bytes]:
+    """The messages' bytes a sample holds, unchecked (a relay's items then its control message, a
+    part's items, or the sample itself): for tools and tests that only watch; nodes use
+    :class:`PartReader`."""
+    if is_relay(payload):
+        control, items = decode_relay(payload)
+        return [*(p for _, p in items), control]
+    key = parse(topic)
+    if key is not None and key.channel == PART:
+        return [p for _, p in decode_items(payload)]
+    return [payload]
+
+
 class PartReader:
-    """What a node's deliveries stand for: each part's messages under their own keys.
+    """What a node's deliveries stand for: each part's or relay's messages under their own keys.
 
     ``channels``: the item channels this node reads (the clock: frames and checkpoints; agents and
-    the recorder: V2X messages and frames); the others' items are skipped undecoded. A sample that
-    is not a part is handed on as it is (on a bus without access control the nodes still judge a
-    message published alone under its own key, by the same rules).
+    the recorder: V2X messages and frames); the others' items are skipped undecoded. ``parts``:
+    whether this node reads parts at all (only the clock does; a watcher of every key that also
+    sees the relays skips them). A sample that is neither is handed on as it is (on a bus without
+    access control the nodes still judge a message published alone under its own key, by the same
+    rules).
     """
 
-    def __init__(self, topics: Topics, violations: Violations, log: logging.Logger, channels: Iterable[str]):
+    def __init__(
+        self, topics: Topics, violations: Violations, log: logging.Logger, channels: Iterable[str], parts: bool = True
+    ):
         self.topics = topics
         self.violations = violations
         self.log = log
@@ -80,28 +141,39 @@ class PartReader:
         if not self.channels <= ITEM_CHANNELS:
             extra = sorted(self.channels - ITEM_CHANNELS)
             raise ValueError(f"a part carries only {sorted(ITEM_CHANNELS)}, not {extra}")
+        self.parts = parts
         self._prefix = topics.parts + "/"
+        self._control = (topics.tick, topics.end)
 
     def expand(self, topic: str, payload: bytes) -> list[tuple[str, bytes]] | None:
         """The (key, payload) samples the sample on ``topic`` stands for, in order; None if it is
-        a malformed part (logged)."""
-        if not topic.startswith(self._prefix):
+        a malformed part or relay (logged)."""
+        relay = topic in self._control and is_relay(payload)
+        if not relay and not topic.startswith(self._prefix):
             return [(topic, payload)]
-        publisher = topic[len(self._prefix) :]
-        if not publisher or "/" in publisher:
-            self.violations.add(KEY_MISMATCH, f"no single publisher chunk on {topic}")
-            return []
         try:
-            items = decode_items(payload)
+            if relay:
+                control, items = decode_relay(payload)
+                return [*self._items(topic, None, items, RELAYED_CHANNELS), (topic, control)]
+            if not self.parts:
+                return []
+            publisher = topic[len(self._prefix) :]
+            if not publisher or "/" in publisher:
+                self.violations.add(KEY_MISMATCH, f"no single publisher chunk on {topic}")
+                return []
+            return self._items(topic, publisher, decode_items(payload), ITEM_CHANNELS)
         except MessageError as exc:
-            self.log.warning("dropped a malformed part on %s: %s", topic, exc)
+            self.log.warning("dropped a malformed %s on %s: %s", "relay" if relay else "part", topic, exc)
             return None
+
+    def _items(self, topic: str, publisher: str | None, items, allowed: frozenset[str]) -> list[tuple[str, bytes]]:
+        """The items on ``allowed`` channels naming ``publisher`` (None: any) that this node reads."""
         out: list[tuple[str, bytes]] = []
         root = self.topics.root + "/"
         for rel, item in items:
             key = parse(root + rel)
-            if key is None or key.channel not in ITEM_CHANNELS or key.publisher != publisher:
-                self.violations.add(KEY_MISMATCH, f"an item under {rel!r} in a part on {topic}")
+            if key is None or key.channel not in allowed or not key.publisher or publisher not in (None, key.publisher):
+                self.violations.add(KEY_MISMATCH, f"an item under {rel!r} in a sample on {topic}")
             elif key.channel in self.channels:
                 out.append((root + rel, item))
         return out

@@ -95,7 +95,8 @@ class Recorder:
         self._channel_start: dict[int, list[VehicleRecord]] = {0: []}  # by tick: the records after it
         self._ckpt_prefix = self.topics.checkpoints + "/"
         self.accept = Acceptance(self.topics, log, MANAGER_ID, future_ticks=WATCHER_FUTURE_TICKS)
-        self.parts = PartReader(self.topics, self.accept.violations, log, (V2X_CHANNEL, FRAME))
+        # the parts' V2X messages and frames come relayed in the ticks; a watcher of every key skips the parts
+        self.parts = PartReader(self.topics, self.accept.violations, log, (V2X_CHANNEL, FRAME), parts=False)
         self.frames_of: set[str] = set()  # the processes whose frames the safety checker was fed
 
     def result(self) -> RunResult:
@@ -151,7 +152,7 @@ class Recorder:
 
     def subscribe(self, bus) -> None:
         t = self.topics
-        for prefix in (t.info, t.tick, t.end, t.parts, t.frames, t.v2x, t.takeover):
+        for prefix in (t.info, t.tick, t.end, t.frames, t.v2x, t.takeover):
             bus.subscribe(prefix)
 
     @property
@@ -165,7 +166,7 @@ class Recorder:
     def handle(self, d: Delivery) -> None:
         if isinstance(d, Liveliness) or d.topic.startswith(self._ckpt_prefix):
             return
-        samples = self.parts.expand(d.topic, d.payload)  # a part: its V2X messages and frame
+        samples = self.parts.expand(d.topic, d.payload)  # a tick with the parts relayed: V2X, frames
         if samples is None:
             self.malformed += 1
             return

@@ -33,7 +33,7 @@ from shared.bus.zenoh_bus import ZenohBus, zenoh_config
 from shared.config import RunConfig
 from shared.model.records import VehicleRecord
 from shared.protocol.messages import V2X, Frame, Tick, decode, encode
-from shared.protocol.parts import decode_items, encode_part
+from shared.protocol.parts import encode_part, payloads_in
 from shared.protocol.topics import FRAME, Topics, parse
 from shared.protocol.topics import V2X as V2X_CHANNEL
 from shared.results.outputs import build_summary
@@ -64,14 +64,12 @@ class Forger:
         self.strike = strike
         self.frames: dict[int, dict[str, Frame]] = {}  # tick -> host -> its frame
         self.struck = False
-        bus.subscribe(self.topics.tick)
-        bus.subscribe(self.topics.parts)  # the frames are inside the parts
+        bus.subscribe(self.topics.tick)  # the frames come relayed in the ticks
 
     def handle(self, d: Delivery) -> None:
         if not isinstance(d, Sample):
             return
-        in_part = d.topic.startswith(self.topics.parts)
-        for msg in map(decode, [p for _, p in decode_items(d.payload)] if in_part else [d.payload]):
+        for msg in map(decode, payloads_in(d.topic, d.payload)):
             if isinstance(msg, Frame):
                 self.frames.setdefault(msg.tick, {})[msg.host] = msg
             elif isinstance(msg, Tick) and msg.tick == FIRE_AT and not self.struck:

@@ -29,7 +29,7 @@ from shared.bus.zenoh_bus import ZenohBus, zenoh_config
 from shared.config import RunConfig
 from shared.protocol.acceptance import FUTURE_TICKS
 from shared.protocol.messages import V2X, Frame, Tick, decode, encode
-from shared.protocol.parts import decode_items, encode_part
+from shared.protocol.parts import encode_part, payloads_in
 from shared.protocol.topics import Topics
 from shared.results.outputs import build_summary
 from shared.strategies import REGISTRY
@@ -127,16 +127,13 @@ class Attacker:
         self.unhosted = 0  # sent from made-up senders (never accepted)
         self.seq = 10_000
         bus.subscribe(self.topics.tick)
-        bus.subscribe(self.topics.parts)  # the frames are inside the parts
+        # the frames come relayed in the ticks (shared.protocol.parts)
 
     def handle(self, d) -> None:
         if d.kind != "sample":  # a Liveliness delivery has no payload
             return
-        if d.topic.startswith(self.topics.parts):
-            for _, payload in decode_items(d.payload):
-                self.take(decode(payload))
-        else:
-            self.take(decode(d.payload))
+        for payload in payloads_in(d.topic, d.payload):
+            self.take(decode(payload))
 
     def take(self, msg) -> None:
         if isinstance(msg, Frame):

@@ -14,7 +14,7 @@ from shared.model.demand import Arrival
 from shared.model.perception import Perception
 from shared.model.records import VehicleRecord
 from shared.protocol.messages import V2X, Frame, Tick, decode, encode
-from shared.protocol.parts import decode_items, encode_part
+from shared.protocol.parts import encode_part, payloads_in
 from shared.protocol.topics import Topics
 from shared.results.outputs import build_summary
 from shared.strategies import REGISTRY, make_strategy
@@ -218,12 +218,10 @@ def test_malformed_requests_to_the_manager_are_dropped_and_counted():
         # tests/integration/test_forged_frames.py), ten ticks ahead: in before the manager serves it
         topics = Topics("local")
         bus.subscribe(topics.tick)
-        bus.subscribe(topics.parts)  # the frames are inside the parts (shared.protocol.parts)
-        last: list = []
+        last: list = []  # the frames come relayed in the ticks (shared.protocol.parts)
 
         def handle(d):
-            payloads = [p for _, p in decode_items(d.payload)] if d.topic.startswith(topics.parts) else [d.payload]
-            for msg in map(decode, payloads):
+            for msg in map(decode, payloads_in(d.topic, d.payload)):
                 if isinstance(msg, Frame) and msg.records:
                     last[:] = msg.records
                 if isinstance(msg, Tick) and msg.tick == 30:

@@ -39,15 +39,16 @@ def test_garbage_on_every_channel_changes_nothing():
         topics.end,
         topics.checkpoint("agent-0"),
         topics.takeover,
+        topics.part("agent-0"),
     )
     for topic in channels:
         for g in GARBAGE:
             attacker.publish(topic, g)
     net.pump(handlers, done=lambda: rec.done)
     assert rec.done
-    assert clock.malformed == 2 * len(GARBAGE)  # the clock listens to frames and checkpoints only
-    assert all(h.malformed == 5 * len(GARBAGE) for h in hosts)  # not to checkpoints
-    assert rec.malformed == 5 * len(GARBAGE)  # not to checkpoints either
+    assert clock.malformed == 3 * len(GARBAGE)  # the clock listens to parts, frames and checkpoints only
+    assert all(h.malformed == 5 * len(GARBAGE) for h in hosts)  # not to checkpoints nor parts (relayed in ticks)
+    assert rec.malformed == 5 * len(GARBAGE)  # not to checkpoints nor parts either
     assert clock.failed == []
     rows = lambda r: [
         (v.vehicle_id, v.arrival_s, v.insert_s, v.exit_s)
