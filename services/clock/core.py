@@ -6,6 +6,10 @@ assigned to a live process by id — and waits for the frame of tick k from ever
 it before the next tick. Each frame says how many V2X messages its process sent, so ``Tick k+1``
 tells every receiver how much of tick k to wait for: a barrier that counts, not one that sleeps.
 The run ends after the demand window once every vehicle has left, or after ``max_drain_s``.
+Each process's frame, V2X messages and checkpoint of a tick reach the clock as one sample (its
+*part*); the clock relays the frames and V2X messages of the parts it received, unjudged and in
+arrival order, inside its next ``Tick`` (or ``End``), which is how the other processes and the
+recorder get them (:mod:`shared.protocol.parts`): one delivery a tick for each of them.
 
 Failures (see docs/architecture.md, "Failure handling"). Each process's part of tick k is done
 when the clock holds its frame *and* the checkpoint of its agents after tick k from the process

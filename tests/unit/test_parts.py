@@ -1,5 +1,6 @@
-"""A part of a tick as one sample (shared.protocol.parts): what goes in comes out under its own
-keys, byte for byte; a part may carry only its publisher's frame, V2X and checkpoint messages."""
+"""A part of a tick as one sample, and the clock's relay of the parts in its next tick
+(shared.protocol.parts): what goes in comes out under its own keys, byte for byte; a part may
+carry only its publisher's frame, V2X and checkpoint messages, a relay only frames and V2X."""
 
 from __future__ import annotations
 
@@ -9,8 +10,16 @@ import msgpack
 import pytest
 
 from shared.protocol.acceptance import KEY_MISMATCH, Violations
-from shared.protocol.messages import SCHEMA_VERSION, V2X, Checkpoint, Frame, encode
-from shared.protocol.parts import PartReader, decode_items, encode_part
+from shared.protocol.messages import SCHEMA_VERSION, V2X, Checkpoint, End, Frame, Tick, encode
+from shared.protocol.parts import (
+    PartReader,
+    decode_items,
+    decode_relay,
+    encode_part,
+    encode_relay,
+    is_relay,
+    payloads_in,
+)
 from shared.protocol.topics import CKPT, FRAME, Topics
 from shared.protocol.topics import V2X as V2X_CHANNEL
 
@@ -96,3 +105,52 @@ def test_encode_refuses_keys_of_another_run():
         encode_part(T, [(Topics("run-2").frame("agent-0"), b"x")])
     with pytest.raises(ValueError, match="carries only"):
         PartReader(T, Violations(log), log, ("tick",))
+
+
+# --- the clock's relay of the parts in its next Tick ----------------------------------------------
+def tick_payload(k: int = 4) -> bytes:
+    return encode(Tick(k, k * 0.1, ("agent-0", "agent-1"), (), (), 2, 1))
+
+
+def test_a_relay_gives_back_its_items_then_the_tick():
+    items = items_of("agent-0")[:2] + items_of("agent-1")[:2]  # V2X and frames of two processes
+    payload = encode_relay(T, tick_payload(), items)
+    assert is_relay(payload) and not is_relay(tick_payload())
+    assert reader().expand(T.tick, payload) == [*items, (T.tick, tick_payload())]
+    assert reader(FRAME).expand(T.tick, payload) == [items[1], items[3], (T.tick, tick_payload())]
+    assert payloads_in(T.tick, payload) == [p for _, p in items] + [tick_payload()]
+    end = encode(End(9, True, ()))
+    assert reader().expand(T.end, encode_relay(T, end, items)) == [*items, (T.end, end)]
+
+
+def test_a_bare_tick_is_handed_on_as_it_is():
+    assert reader().expand(T.tick, tick_payload()) == [(T.tick, tick_payload())]
+
+
+def test_a_relay_carries_no_checkpoint_nor_control_message():
+    r = reader()
+    ckpt = items_of("agent-0")[2]
+    forged = [ckpt, (T.takeover, b"x"), (T.frames + "/", b"x")]  # a checkpoint, a control key, no publisher
+    frame = items_of("agent-1")[1]
+    assert r.expand(T.tick, encode_relay(T, tick_payload(), [*forged, frame])) == [frame, (T.tick, tick_payload())]
+    assert r.violations.by_kind == {KEY_MISMATCH: len(forged)}
+
+
+def test_a_relay_only_counts_on_the_control_keys():
+    """On a frame key a relay is not one: handed on, and refused by decoding as no message."""
+    payload = encode_relay(T, tick_payload(), items_of("agent-0")[:2])
+    assert reader().expand(T.frame("agent-0"), payload) == [(T.frame("agent-0"), payload)]
+
+
+def test_a_reader_that_reads_no_parts_skips_them():
+    payload = encode_part(T, items_of("agent-0"))
+    r = PartReader(T, Violations(log), log, (V2X_CHANNEL, FRAME), parts=False)
+    assert r.expand(T.part("agent-0"), payload) == [] and r.violations.total == 0
+
+
+def test_a_malformed_relay_is_refused():
+    bad = msgpack.packb([SCHEMA_VERSION, 9, "not bytes", []])
+    assert is_relay(bad)
+    with pytest.raises(Exception, match="control message must be bytes"):
+        decode_relay(bad)
+    assert reader().expand(T.tick, bad) is None
