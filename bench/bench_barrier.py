@@ -2,18 +2,23 @@
 
     python bench/bench_barrier.py                          # agents 1,2,4; the router's ACL on and off; 3 rounds
     python bench/bench_barrier.py --agents 1,4 --rounds 5 --variants acl --json bench/barrier.json
+    # this tree against another checkout (e.g. the commit before a change), in alternation:
+    python bench/bench_barrier.py --agents 1,2,4 --rounds 3 --variants acl,against --against /tmp/before
 
 Method (docs/benchmarks.md, "The lockstep barrier"): for each variant, a fresh router, then empty
 runs (λ = 0, no drain) of 30 s and 150 s of simulated time; the slope of wall time over the 1200
-ticks between them is the cost of one tick (the clock's ``Tick`` out, a frame and a checkpoint
-back from every agent process, the recorder following), with start-up removed. Beside it, the
+ticks between them is the cost of one tick (the clock's ``Tick`` out, every agent process's part
+back — its frame and checkpoint in one sample — relayed in the next ``Tick``, the recorder
+following), with start-up removed. Beside it, the
 median interval between consecutive ticks the recorder saw complete in the longer run: the same
 cost, robust to a burst of load elsewhere on the machine (which the slope of two wall times is
 not). The machine is shared, so the variants are run in alternation, round after round, and the
 median of each is reported with the load average seen before and after. Variants:
 
 - ``acl``: the router as every run has it (authenticated, default-deny access control);
-- ``noacl``: the same users and passwords, the access control off (what the ACL costs).
+- ``noacl``: the same users and passwords, the access control off (what the ACL costs);
+- ``against``: ``acl`` as the source tree given by ``--against`` has it (its own
+  ``bench/bench_barrier.py``, one case per subprocess with ``PYTHONPATH`` on that tree).
 """
 
 from __future__ import annotations
@@ -22,7 +27,9 @@ import argparse
 import json
 import os
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -34,7 +41,7 @@ from bench_rss import machine  # noqa: E402
 from rowsim.launcher import free_port, run_distributed, shared_access, start_router, stop_processes  # noqa: E402
 from shared.config import RunConfig  # noqa: E402
 
-VARIANTS = ("acl", "noacl")
+VARIANTS = ("acl", "noacl", "against")
 SHORT_S, LONG_S = 30.0, 150.0
 
 
@@ -68,12 +75,24 @@ def barrier_ms(agents: int, variant: str) -> tuple[float, float]:
     return 1000 * (long - short) / ticks, 1000 * statistics.median(gaps)
 
 
+def against_ms(tree: Path, agents: int) -> tuple[float, float]:
+    """The ``acl`` case as the source tree ``tree`` plays it: its own bench script, one round."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "one.json"
+        cmd = [sys.executable, str(tree / "bench" / "bench_barrier.py"), "--agents", str(agents), "--rounds", "1"]
+        env = dict(os.environ, PYTHONPATH=str(tree))
+        subprocess.run([*cmd, "--variants", "acl", "--json", str(out)], cwd=tree, env=env, check=True)
+        got = json.loads(out.read_text())
+    return got["slope_ms_per_tick"][f"acl/{agents}"][0], got["median_tick_ms"][f"acl/{agents}"][0]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--agents", default="1,2,4", help="comma-separated agent-process counts")
     ap.add_argument("--variants", default=",".join(VARIANTS), help=f"comma-separated, of {', '.join(VARIANTS)}")
     ap.add_argument("--rounds", type=int, default=3, help="rounds of alternation (each runs every case once)")
     ap.add_argument("--json", type=Path, help="also write the figures here")
+    ap.add_argument("--against", type=Path, help="the source tree the `against` variant runs")
     args = ap.parse_args()
     counts = [int(x) for x in args.agents.split(",")]
     variants = args.variants.split(",")
@@ -81,13 +100,17 @@ def main() -> None:
         ap.error(f"unknown variants {sorted(unknown)}; known: {', '.join(VARIANTS)}")
     if args.rounds < 1:
         ap.error("--rounds must be at least 1")
+    if ("against" in variants) != (args.against is not None):
+        ap.error("the `against` variant and --against go together")
+    if args.against is not None and not (args.against / "bench" / "bench_barrier.py").is_file():
+        ap.error(f"{args.against} has no bench/bench_barrier.py")
     load_before = os.getloadavg()
     slope: dict[str, list[float]] = {f"{v}/{n}": [] for v in variants for n in counts}
     gap: dict[str, list[float]] = {k: [] for k in slope}
     for r in range(args.rounds):
         for n in counts:
             for v in variants:
-                s, g = barrier_ms(n, v)
+                s, g = against_ms(args.against.resolve(), n) if v == "against" else barrier_ms(n, v)
                 slope[f"{v}/{n}"].append(s)
                 gap[f"{v}/{n}"].append(g)
                 print(f"round {r + 1}: {v}, {n} agents: slope {s:.3f}, median tick {g:.3f} ms", file=sys.stderr)
@@ -104,6 +127,7 @@ def main() -> None:
         out = {
             "machine": machine(),
             "command": " ".join(["python", "bench/bench_barrier.py", *sys.argv[1:]]),
+            "against": str(args.against) if args.against is not None else None,
             "load_average_before": load_before,
             "load_average_after": load_after,
             "slope_ms_per_tick": {k: [round(x, 3) for x in v] for k, v in slope.items()},
