@@ -33,7 +33,7 @@ from shared.bus.zenoh_bus import ZenohBus, zenoh_config
 from shared.config import RunConfig
 from shared.model.records import VehicleRecord
 from shared.protocol.messages import V2X, Frame, Tick, decode, encode
-from shared.protocol.parts import encode_part, payloads_in
+from shared.protocol.parts import decode_items, encode_part, payloads_in
 from shared.protocol.topics import FRAME, Topics, parse
 from shared.protocol.topics import V2X as V2X_CHANNEL
 from shared.results.outputs import build_summary
@@ -159,7 +159,12 @@ def test_a_recorder_fed_forged_frames_reports_them_and_distrusts_its_verdict(nam
     at = next(
         i for i, d in enumerate(clean) if isinstance(decode(d.payload), Tick) and decode(d.payload).tick == FIRE_AT
     )
-    for d in [*clean[: at + 1], *sent, *clean[at + 1 :]]:
+    # the forged parts as the recorder gets their messages, relayed by the clock: each under its own
+    # key (the recorder reads no parts; a relay hands each message on as if it had come alone)
+    root = Topics(RUN).root
+    forged = [Sample(f"{root}/{rel}", p) for d in sent for rel, p in decode_items(d.payload)]
+    assert forged and all(d.topic.startswith(Topics(RUN).parts) for d in sent)
+    for d in [*clean[: at + 1], *forged, *clean[at + 1 :]]:
         rec.handle(d)
     result = rec.result()
     summary = build_summary(result, wall_s=0.0, transport="test")
@@ -336,10 +341,12 @@ def test_rowsim_run_with_a_violation_exits_4_naming_it(tmp_path, monkeypatch, ca
 
 
 def future_frames_and_one_far_ahead(f: Forger, tick: Tick) -> None:
-    """As :func:`future_frames_of_agent_0`, and one frame beyond the recorder's horizon: the
-    recorder sees a violation whenever the clock stops the run."""
+    """As :func:`future_frames_of_agent_0` (in parts: the clock stops the run on them, and relays
+    none), and one frame beyond the recorder's horizon published alone under its key, which a bus
+    without access control carries to every subscriber: the recorder sees a violation whenever
+    the clock stops the run."""
     future_frames_of_agent_0(f, tick)
-    f.publish(f.topics.frame("agent-0"), Frame(tick.tick + 5_000, "agent-0", (), (), 0))
+    f.bus.publish(f.topics.frame("agent-0"), encode(Frame(tick.tick + 5_000, "agent-0", (), (), 0)))
 
 
 @pytest.mark.slow
