@@ -81,7 +81,9 @@ def against_ms(tree: Path, agents: int) -> tuple[float, float]:
         out = Path(tmp) / "one.json"
         cmd = [sys.executable, str(tree / "bench" / "bench_barrier.py"), "--agents", str(agents), "--rounds", "1"]
         env = dict(os.environ, PYTHONPATH=str(tree))
-        subprocess.run([*cmd, "--variants", "acl", "--json", str(out)], cwd=tree, env=env, check=True)
+        done = subprocess.run([*cmd, "--variants", "acl", "--json", str(out)], cwd=tree, env=env, capture_output=True)
+        if done.returncode != 0:
+            sys.exit(f"the bench of {tree} failed (exit {done.returncode}):\n{done.stderr.decode()[-2000:]}")
         got = json.loads(out.read_text())
     return got["slope_ms_per_tick"][f"acl/{agents}"][0], got["median_tick_ms"][f"acl/{agents}"][0]
 
