@@ -171,9 +171,10 @@ class PartReader:
         out: list[tuple[str, bytes]] = []
         root = self.topics.root + "/"
         for rel, item in items:
-            key = parse(root + rel)
-            if key is None or key.channel not in allowed or not key.publisher or publisher not in (None, key.publisher):
+            chunks = rel.split("/", 2)  # channel, publisher[, rest]: what parse() reads, without the root
+            channel, named = chunks[0], chunks[1] if len(chunks) > 1 else ""
+            if channel not in allowed or not named or publisher not in (None, named):
                 self.violations.add(KEY_MISMATCH, f"an item under {rel!r} in a sample on {topic}")
-            elif key.channel in self.channels:
+            elif channel in self.channels:
                 out.append((root + rel, item))
         return out
