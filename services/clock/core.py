@@ -6,6 +6,10 @@ assigned to a live process by id — and waits for the frame of tick k from ever
 it before the next tick. Each frame says how many V2X messages its process sent, so ``Tick k+1``
 tells every receiver how much of tick k to wait for: a barrier that counts, not one that sleeps.
 The run ends after the demand window once every vehicle has left, or after ``max_drain_s``.
+Each process's frame, V2X messages and checkpoint of a tick reach the clock as one sample (its
+*part*); the clock relays the frames and V2X messages of the parts it received, unjudged and in
+arrival order, inside its next ``Tick`` (or ``End``), which is how the other processes and the
+recorder get them (:mod:`shared.protocol.parts`): one delivery a tick for each of them.
 
 Failures (see docs/architecture.md, "Failure handling"). Each process's part of tick k is done
 when the clock holds its frame *and* the checkpoint of its agents after tick k from the process
@@ -55,7 +59,9 @@ from shared.protocol.messages import (
     decode_or_log,
     encode,
 )
-from shared.protocol.topics import MANAGER_HOST, Topics
+from shared.protocol.parts import PartReader, encode_relay
+from shared.protocol.topics import CKPT, FRAME, MANAGER_HOST, Topics
+from shared.protocol.topics import V2X as V2X_CHANNEL
 from shared.strategies import REGISTRY
 from shared.strategies.base import MANAGER_ID
 
@@ -126,8 +132,14 @@ class ClockCore:
         self.malformed = 0
         #: the acceptance rules (it knows the current tick: a frame of a later one is a violation)
         self.accept = Acceptance(self.topics, log, MANAGER_ID, future_ticks=0)
+        self.parts = PartReader(self.topics, self.accept.violations, log, (FRAME, V2X_CHANNEL, CKPT))
+        #: the frames and V2X messages of the parts in since the last Tick, relayed in the next one
+        self.relay: list[tuple[str, bytes]] = []
+        self._ckpt_prefix, self._v2x_prefix = self.topics.checkpoints + "/", self.topics.v2x + "/"
+        self._part_prefix = self.topics.parts + "/"
 
     def start(self) -> None:
+        self.bus.subscribe(self.topics.parts)  # each part's frame and checkpoint, in one sample
         self.bus.subscribe(self.topics.frames)
         if self.checkpoints:
             self.bus.subscribe(self.topics.checkpoints)
@@ -142,20 +154,31 @@ class ClockCore:
         if isinstance(d, Liveliness):
             self._liveliness(d)
             return
-        msg = decode_or_log(d.payload, d.topic, log)
+        seen = self.accept.violations.total
+        samples = self.parts.expand(d.topic, d.payload)  # a part: its frame and checkpoint
+        if samples is None:
+            self.malformed += 1
+        relay = self.tick is not None and not self.done and d.topic.startswith(self._part_prefix)
+        for topic, payload in samples or ():
+            if relay and not topic.startswith(self._ckpt_prefix):
+                self.relay.append((topic, payload))  # judged by its receivers, as if it came alone
+            if not topic.startswith(self._v2x_prefix):
+                self._sample(topic, payload)
+        if self.accept.violations.total > seen:
+            self.done = True
+            raise RunAborted(f"{self.accept.violations.describe()}: the run's results cannot be trusted")
+
+    def _sample(self, topic: str, payload: bytes) -> None:
+        msg = decode_or_log(payload, topic, log)
         if msg is None:
             self.malformed += 1
             return
         if self.tick is None or self.done:
             return
-        seen = self.accept.violations.total
-        for m, _ in self.accept.admit(d.topic, msg, d.payload):  # what the acceptance rules let through
+        for m, _ in self.accept.admit(topic, msg, payload):  # what the acceptance rules let through
             self._take(m)
         if self._complete():
             self._finish_tick()
-        if self.accept.violations.total > seen:
-            self.done = True
-            raise RunAborted(f"{self.accept.violations.describe()}: the run's results cannot be trusted")
 
     def _take(self, msg) -> None:
         assert self.tick is not None  # only asked once the first tick is out
@@ -279,7 +302,9 @@ class ClockCore:
         if k >= cfg.n_demand_ticks and ((not records and self.queues.empty) or k >= cfg.n_max_ticks):
             drained = not records and self.queues.empty
             self.done = True
-            self.bus.publish(self.topics.end, encode(End(k, drained, tuple(self.queues.queued_ids()))))
+            end = encode(End(k, drained, tuple(self.queues.queued_ids())))
+            self.bus.publish(self.topics.end, encode_relay(self.topics, end, self.relay))
+            self.relay = []
             return
         self._send_tick(k + 1, records, v2x_sent, expect_frames=len(tick.hosts))
 
@@ -308,4 +333,5 @@ class ClockCore:
             self._arm(h)
         payload = encode(self.tick)
         self.accept.sent_tick(self.tick, payload)
-        self.bus.publish(self.topics.tick, payload)
+        self.bus.publish(self.topics.tick, encode_relay(self.topics, payload, self.relay))  # shared.protocol.parts
+        self.relay = []

@@ -33,7 +33,9 @@ from shared.bus.zenoh_bus import ZenohBus, zenoh_config
 from shared.config import RunConfig
 from shared.model.records import VehicleRecord
 from shared.protocol.messages import V2X, Frame, Tick, decode, encode
-from shared.protocol.topics import Topics
+from shared.protocol.parts import decode_items, encode_part, payloads_in
+from shared.protocol.topics import FRAME, Topics, parse
+from shared.protocol.topics import V2X as V2X_CHANNEL
 from shared.results.outputs import build_summary
 from shared.results.recording import Recorder
 from shared.strategies.mcts.bodies import PlanBody, Slot
@@ -62,24 +64,30 @@ class Forger:
         self.strike = strike
         self.frames: dict[int, dict[str, Frame]] = {}  # tick -> host -> its frame
         self.struck = False
-        bus.subscribe(self.topics.tick)
-        bus.subscribe(self.topics.frames)
+        bus.subscribe(self.topics.tick)  # the frames come relayed in the ticks
 
     def handle(self, d: Delivery) -> None:
         if not isinstance(d, Sample):
             return
-        msg = decode(d.payload)
-        if isinstance(msg, Frame):
-            self.frames.setdefault(msg.tick, {})[msg.host] = msg
-        elif isinstance(msg, Tick) and msg.tick == FIRE_AT and not self.struck:
-            self.struck = True
-            self.strike(self, msg)
+        for msg in map(decode, payloads_in(d.topic, d.payload)):
+            if isinstance(msg, Frame):
+                self.frames.setdefault(msg.tick, {})[msg.host] = msg
+            elif isinstance(msg, Tick) and msg.tick == FIRE_AT and not self.struck:
+                self.struck = True
+                self.strike(self, msg)
 
     def last_frames(self, before: int) -> dict[str, Frame]:
         return self.frames[max(k for k in self.frames if k < before)]
 
     def publish(self, topic: str, msg) -> None:
-        self.bus.publish(topic, encode(msg))
+        """A frame or V2X message goes out as the processes send theirs: in a part (one message
+        each) under the key of the process ``topic`` names; a control message alone."""
+        key = parse(topic)
+        assert key is not None
+        if key.channel in (FRAME, V2X_CHANNEL):
+            self.bus.publish(self.topics.part(key.publisher), encode_part(self.topics, [(topic, encode(msg))]))
+        else:
+            self.bus.publish(topic, encode(msg))
 
 
 def forged_run(strategy: str, strike, tap=None):
@@ -151,7 +159,12 @@ def test_a_recorder_fed_forged_frames_reports_them_and_distrusts_its_verdict(nam
     at = next(
         i for i, d in enumerate(clean) if isinstance(decode(d.payload), Tick) and decode(d.payload).tick == FIRE_AT
     )
-    for d in [*clean[: at + 1], *sent, *clean[at + 1 :]]:
+    # the forged parts as the recorder gets their messages, relayed by the clock: each under its own
+    # key (the recorder reads no parts; a relay hands each message on as if it had come alone)
+    root = Topics(RUN).root
+    forged = [Sample(f"{root}/{rel}", p) for d in sent for rel, p in decode_items(d.payload)]
+    assert forged and all(d.topic.startswith(Topics(RUN).parts) for d in sent)
+    for d in [*clean[: at + 1], *forged, *clean[at + 1 :]]:
         rec.handle(d)
     result = rec.result()
     summary = build_summary(result, wall_s=0.0, transport="test")
@@ -328,10 +341,12 @@ def test_rowsim_run_with_a_violation_exits_4_naming_it(tmp_path, monkeypatch, ca
 
 
 def future_frames_and_one_far_ahead(f: Forger, tick: Tick) -> None:
-    """As :func:`future_frames_of_agent_0`, and one frame beyond the recorder's horizon: the
-    recorder sees a violation whenever the clock stops the run."""
+    """As :func:`future_frames_of_agent_0` (in parts: the clock stops the run on them, and relays
+    none), and one frame beyond the recorder's horizon published alone under its key, which a bus
+    without access control carries to every subscriber: the recorder sees a violation whenever
+    the clock stops the run."""
     future_frames_of_agent_0(f, tick)
-    f.publish(f.topics.frame("agent-0"), Frame(tick.tick + 5_000, "agent-0", (), (), 0))
+    f.bus.publish(f.topics.frame("agent-0"), encode(Frame(tick.tick + 5_000, "agent-0", (), (), 0)))
 
 
 @pytest.mark.slow
