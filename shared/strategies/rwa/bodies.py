@@ -7,12 +7,26 @@ from typing import ClassVar
 
 from shared.protocol import fields
 from shared.protocol.bodies import Body, checked, kinds
+from shared.protocol.fields import MessageError
 from shared.strategies.rwa.areas import Area
 
 NO_CONFLICT = -1  # the "first" of a pair that does not conflict
 #: how a pair was decided, as a row_assign says (an Area value or one of the rules before the areas)
 #: ("granted", "refused", "deadlock": an order re-sent after it changed, when the first assignment was lost)
-HOWS = (*(a.value for a in Area), "in_junction", "committed", "none", "granted", "refused", "deadlock")
+#: ("platoon": the sender yields to the receiver as a member of a platoon whose vehicle ahead goes
+#: first; "platoon_override": the sender took first over such a member by breaking a deadlock)
+HOWS = (
+    *(a.value for a in Area),
+    *("in_junction", "committed", "none", "granted", "refused", "deadlock", "platoon", "platoon_override"),
+)
+MAX_MEMBERS = 15  # a platoon's members behind its head, at most (rwa_platoon_max is at most 16)
+
+
+def _members(x: object, what: str) -> tuple[int, ...]:
+    got: tuple[int, ...] = fields.array_of(fields.vehicle_id)(x, what)
+    if len(got) > MAX_MEMBERS or len(set(got)) != len(got):
+        raise MessageError(f"{what} must be at most {MAX_MEMBERS} distinct vehicle ids, got {fields.show(x)}")
+    return got
 
 
 @dataclass(frozen=True)
@@ -72,4 +86,57 @@ class RowOverrideRefused(Body):
     kind: ClassVar[str] = "row_override_refused"
 
 
-BODIES = kinds(IntentQuery, IntentReply, RowAssign, RowRequest, RowReply, Release, RowOverride, RowOverrideRefused)
+@dataclass(frozen=True)
+class PlatoonQuery(IntentQuery):
+    """An intent query from the head of a platoon: also its members behind it, in lane order."""
+
+    kind: ClassVar[str] = "platoon_query"
+    members: tuple[int, ...] = checked(_members)
+
+
+@dataclass(frozen=True)
+class PlatoonReply(IntentReply):
+    """An intent reply from the head of a platoon: also its members behind it, in lane order."""
+
+    kind: ClassVar[str] = "platoon_reply"
+    members: tuple[int, ...] = checked(_members)
+
+
+@dataclass(frozen=True)
+class PlatoonInvite(Body):
+    """A lane head asks a close follower of its lane for its intention, to form a platoon."""
+
+    kind: ClassVar[str] = "platoon_invite"
+    movement: str = checked(fields.movement)
+
+
+@dataclass(frozen=True)
+class PlatoonJoin(Body):
+    """A follower's answer to an invitation: its intention."""
+
+    kind: ClassVar[str] = "platoon_join"
+    movement: str = checked(fields.movement)
+
+
+@dataclass(frozen=True)
+class PlatoonAssign(Body):
+    """The order the sender holds with the receiver, a member of a platoon it learned of from the
+    platoon's head, and the sender's intention (the member never exchanged intentions with it)."""
+
+    kind: ClassVar[str] = "platoon_assign"
+    movement: str = checked(fields.movement)
+    first: int = checked(fields.integer)
+    how: str = checked(fields.one_of(HOWS))
+
+
+@dataclass(frozen=True)
+class PlatoonCheck(Body):
+    """A lane head asks a partner it has not heard from for the order it holds with it, if any."""
+
+    kind: ClassVar[str] = "platoon_check"
+
+
+BODIES = kinds(
+    *(IntentQuery, IntentReply, RowAssign, RowRequest, RowReply, Release, RowOverride, RowOverrideRefused),
+    *(PlatoonQuery, PlatoonReply, PlatoonInvite, PlatoonJoin, PlatoonAssign, PlatoonCheck),
+)

@@ -29,6 +29,16 @@ class RwaParams(FollowsChannelDelay):
     #: -1 (the default): the run's channel's largest delay, ``v2x_latency_ticks + v2x_jitter_ticks``
     #: (0 over the ideal channel, so results there are unchanged) [rowsim; issue 14].
     channel_delay_ticks: int = bounded(-1, -1, 200)
+    #: Platoons [paper II.B.2; issue 13]: a lane head and up to this many minus one consecutive
+    #: followers of the same intention cross as one body under one order. 1 (the default): no
+    #: platoons, and RWA is exactly as without this parameter.
+    platoon_max: int = bounded(1, 1, 16)
+    #: A follower is in its predecessor's platoon only if its front is within g0 + 1 m + this
+    #: headway × its speed of the predecessor's rear (s) — the car-following gap with slack [rowsim].
+    platoon_headway_s: float = bounded(1.5, 0.0, 10.0)
+    #: No platoon forms while a lane head of another lane in the control zone has stood this
+    #: long (s): a waiting crossing stream is never made to wait for a platoon [rowsim].
+    platoon_starve_s: float = bounded(0.0, 0.0, 600.0)
 
     def validate(self, model: ModelParams) -> RwaParams:
         """Itself, checked (``model``: the parameters it is used with); :class:`ConfigError` if out of range."""

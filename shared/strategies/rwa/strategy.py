@@ -66,6 +66,12 @@ from shared.strategies.rwa.bodies import (
     NO_CONFLICT,
     IntentQuery,
     IntentReply,
+    PlatoonAssign,
+    PlatoonCheck,
+    PlatoonInvite,
+    PlatoonJoin,
+    PlatoonQuery,
+    PlatoonReply,
     Release,
     RowAssign,
     RowOverride,
@@ -74,6 +80,7 @@ from shared.strategies.rwa.bodies import (
     RowRequest,
 )
 from shared.strategies.rwa.params import RwaParams
+from shared.strategies.rwa.platoon import OwnPlatoon, close_followers, members_of, tail_m
 
 # message kinds, as counted (the bodies are in .bodies)
 INTENT_QUERY = IntentQuery.kind
@@ -84,6 +91,8 @@ ROW_REPLY = RowReply.kind
 RELEASE = Release.kind
 ROW_OVERRIDE = RowOverride.kind  # a deadlock break: the sender goes first
 OVERRIDE_REFUSED = RowOverrideRefused.kind  # the receiver had already entered the junction
+PLATOON_CHECK = PlatoonCheck.kind
+PLATOON_AREAS = ("platoon", "platoon_override")  # orders held with a platoon member, not negotiated
 
 
 @dataclass(frozen=True)
@@ -113,11 +122,14 @@ class RwaMemory:
     overrides: dict[int, tuple[int, bool]] = field(default_factory=dict)
     #: deadlock winner → the tick this vehicle saw it win over it (its override is due the tick after)
     expected: dict[int, int] = field(default_factory=dict)
+    #: platoon head → its members, as its platoon_query or platoon_reply named them [issue 13]
+    platoons: dict[int, tuple[int, ...]] = field(default_factory=dict)
+    own: OwnPlatoon | None = None  # this vehicle's own platoon, once it is a lane head [issue 13]
 
 
 # what a checkpoint may carry of this strategy's memory (shared.protocol.statecodec); bump on field changes
 register(Relation, "rwa.relation", version=2)
-register(RwaMemory, "rwa.memory", version=2)
+register(RwaMemory, "rwa.memory", version=3)
 register(Area, "rwa.area", version=1)
 
 
@@ -133,6 +145,8 @@ class RwaStrategy:
         # the time-outs in ticks; a reply's round trip takes 2 × the channel's delay longer
         self.reply_ticks = round(params.reply_timeout_s / dt) + 2 * max(params.channel_delay_ticks, 0)
         self.release_ticks = round(params.release_timeout_s / dt)
+        self.platoons_on = params.platoon_max >= 2
+        self.round_trip_ticks = 2 + 2 * max(params.channel_delay_ticks, 0)  # an answer is in after this
 
     # --- geometry of a pair ---------------------------------------------------------------
     def conflict(self, lane_a: int, mv_a: str, lane_b: int, mv_b: str) -> Conflict | None:
@@ -143,9 +157,16 @@ class RwaStrategy:
         return cannot_stop_before(s, v, zone_lo, self.model)
 
     def decide_pair(
-        self, me: int, my: tuple[int, str, float, float], other: int, its: tuple[int, str, float, float]
+        self,
+        me: int,
+        my: tuple[int, str, float, float],
+        other: int,
+        its: tuple[int, str, float, float],
+        tails: tuple[float, float] = (0.0, 0.0),
     ) -> tuple[int, str]:
-        """The decider's verdict for a pair: (first vehicle or NO_CONFLICT, how)."""
+        """The decider's verdict for a pair: (first vehicle or NO_CONFLICT, how). ``tails``: the
+        extent (m) of this vehicle's and the other's platoon behind its front, added to its zone
+        length in the mapping so that a platoon is classified as one body (0: no platoon)."""
         c = self.conflict(my[0], my[1], its[0], its[1])
         if c is None:
             return NO_CONFLICT, "none"
@@ -166,8 +187,12 @@ class RwaStrategy:
         its_key = priority_key(its[1], c.b_point_s - its[2], its[0], p.lane_order)
         if my_key <= its_key:
             a, b, sa, va, sb, vb, za, zb = me, other, my[2], my[3], its[2], its[3], c.a_interval, c.b_interval
+            ta, tb = tails
         else:
             a, b, sa, va, sb, vb, za, zb = other, me, its[2], its[3], my[2], my[3], c.b_interval, c.a_interval
+            tb, ta = tails
+        if ta or tb:  # a platoon: its zone reaches back to its last member's
+            za, zb = (za[0], za[1] + ta), (zb[0], zb[1] + tb)
         area, _ = classify(sa, va, za, sb, vb, zb, my[1] == its[1], p)
         return (b if area == Area.FREE_FRONT else a), area.value
 
@@ -225,15 +250,20 @@ class RwaStrategy:
         mem: RwaMemory = memory or RwaMemory()
         t = _Work(ego, view, dict(mem.intents), dict(mem.relations), set(mem.asked))
         t.overrides, t.expected = dict(mem.overrides), dict(mem.expected)
+        t.platoons, t.own = dict(mem.platoons), mem.own
         for m in inbox:  # 1. what the others said
             self._hear(t, m, rng)
         self._missing_deadlock_messages(t, inbox)  # 1b. an override or a refusal that did not come
         self._decide_pairs(t)  # 2. pairs this vehicle decides
         self._forget_and_release(t)  # 3. vehicles gone; pairs this one has cleared
         is_head, resolved, note = self._talk(t)  # 4. a lane head talks to the junction and the heads
+        if self.platoons_on:
+            self._platoon_followers(t)  # 4b. yield to the members of platoons whose head goes first
         waits = self._time_outs(t, mem.waits)  # 5. answers overdue: ask again; releases overdue: expire
         accel = self._accel(t, is_head, resolved)  # 6. acceleration
-        memory_out = RwaMemory(t.intents, frozenset(t.asked), t.relations, waits, t.overrides, t.expected)
+        memory_out = RwaMemory(
+            t.intents, frozenset(t.asked), t.relations, waits, t.overrides, t.expected, t.platoons, t.own
+        )
         return Decision(accel_mps2=accel, messages=tuple(t.out), memory=memory_out, note=note)
 
     def _hear(self, t: _Work, m: Message, rng: np.random.Generator) -> None:
@@ -246,13 +276,18 @@ class RwaStrategy:
         me, x, body = t.ego.vehicle_id, m.sender, m.body
         if x == me:
             raise MessageError(f"a {m.kind} from this vehicle itself")
+        if isinstance(body, (PlatoonInvite, PlatoonJoin, PlatoonAssign, PlatoonCheck)):
+            self._hear_platoon(t, x, body)
+            return
+        if isinstance(body, (PlatoonQuery, PlatoonReply)):
+            t.platoons[x] = self._checked_members(t, x, body.members)
         if not isinstance(body, (IntentQuery, IntentReply)) and x not in t.intents:
             # every other message of a pair comes after both intentions were exchanged
             raise MessageError(f"a {m.kind} from vehicle {x}, whose intention this one does not know")
         rel = t.relations.get(x)
         if isinstance(body, IntentQuery):
             t.intents[x] = body.movement
-            t.send(x, IntentReply(t.ego.path.movement))
+            self._answer_query(t, x, rel)
         elif isinstance(body, IntentReply):
             t.intents[x] = body.movement
             if rel is not None:  # it asks again: the assignment was lost
@@ -284,6 +319,138 @@ class RwaStrategy:
         elif isinstance(body, RowOverrideRefused):
             t.overrides.pop(x, None)
             t.set(x, Relation(x, "in_junction"))
+
+    # --- platoons [issue 13] ----------------------------------------------------------------
+    def _intent_query(self, t: _Work) -> IntentQuery:
+        """This vehicle's intent query: naming its platoon's members if it heads one."""
+        own, mv = t.own, t.ego.path.movement
+        return PlatoonQuery(mv, own.members) if own is not None and own.members else IntentQuery(mv)
+
+    def _intent_reply(self, t: _Work) -> IntentReply:
+        """This vehicle's intent reply: naming its platoon's members if it heads one."""
+        own, mv = t.own, t.ego.path.movement
+        return PlatoonReply(mv, own.members) if own is not None and own.members else IntentReply(mv)
+
+    def _answer_query(self, t: _Work, x: int, rel: Relation | None) -> None:
+        """Answer ``x``'s intent query: once this vehicle's platoon is formed (if one is forming);
+        with the order held, if ``x`` is a member of a platoon this vehicle yields to or took
+        first over (it never exchanged intentions with ``x``); else with its intention."""
+        own = t.own
+        if own is not None and not own.formed:
+            if x not in own.deferred:
+                t.own = replace(own, deferred=(*own.deferred, x))
+        elif rel is not None and rel.area in PLATOON_AREAS:
+            t.send(x, PlatoonAssign(t.ego.path.movement, rel.first, rel.area))
+        else:
+            t.send(x, self._intent_reply(t))
+
+    def _checked_members(self, t: _Work, x: int, members: tuple[int, ...]) -> tuple[int, ...]:
+        """The members ``x`` names that are still seen (in order); :class:`MessageError` if one is
+        this vehicle, ``x`` itself, or seen elsewhere than behind ``x`` in its inbound lane."""
+        r, me, records = t.view.records.get(x), t.ego.vehicle_id, t.view.records
+        for f in members:
+            m = records.get(f)
+            if f in (x, me) or (r is not None and m is not None and (m.lane_in != r.lane_in or m.s_m >= r.s_m)):
+                raise MessageError(f"vehicle {x} names vehicle {f} a member of its platoon")
+        return tuple(f for f in members if f in records)
+
+    def _hear_platoon(self, t: _Work, x: int, body: Body) -> None:
+        """Take in an invitation, an answer to one, an order held with a member, or a check."""
+        me, rel, own = t.ego.vehicle_id, t.relations.get(x), t.own
+        if isinstance(body, PlatoonInvite):  # answered only with the same intention, once
+            if body.movement == t.ego.path.movement and own is None:
+                t.send(x, PlatoonJoin(t.ego.path.movement))
+                t.own = OwnPlatoon(formed=True)  # in a platoon (or about to be): it forms none of its own
+        elif isinstance(body, PlatoonJoin):
+            if own is None or x not in own.candidates:
+                raise MessageError(f"a platoon_join from vehicle {x}, which this one did not invite")
+            if not own.formed and x not in dict(own.joined):  # else late, or a copy
+                t.own = replace(own, joined=(*own.joined, (x, body.movement)))
+        elif isinstance(body, PlatoonAssign):
+            if body.first not in (me, x) or body.how not in PLATOON_AREAS:
+                raise MessageError(f"a platoon_assign from vehicle {x} naming vehicle {body.first} {body.how}")
+            t.intents.setdefault(x, body.movement)
+            if rel is None:  # else old news (a copy), or a pair settled between the two directly
+                t.set(x, Relation(body.first, body.how))
+        elif isinstance(body, PlatoonCheck) and rel is not None and rel.area in PLATOON_AREAS:
+            t.send(x, PlatoonAssign(t.ego.path.movement, rel.first, rel.area), retransmission=True)
+
+    def _formed(self, t: _Work) -> bool:
+        """A lane head's platoon: invite the close followers (unless another lane head in the
+        control zone has stood for ``rwa_platoon_starve_s``: then no platoon, so that no crossing
+        stream waits for one); formed once the joins are in (a round trip), with the run of them
+        that joined (a join lost or late only makes it shorter); then answer the deferred queries."""
+        own, ego, view = t.own, t.ego, t.view
+        if own is None:
+            starve = self.params.platoon_starve_s
+            standing = any(
+                h.in_control_zone and h.stopped_since_s is not None and ego.t_s - h.stopped_since_s >= starve
+                for h in view.lane_heads.values()
+                if h.lane_in != ego.path.lane_in
+            )
+            n = self.params.platoon_max - 1
+            cands = (
+                () if standing else close_followers(view, ego.vehicle_id, n, self.params.platoon_headway_s, self.model)
+            )
+            own = OwnPlatoon(cands, ego.tick, formed=not cands)
+            for c in cands:
+                t.send(c, PlatoonInvite(ego.path.movement))
+        if not own.formed and ego.tick >= own.since + self.round_trip_ticks:  # the joins are in
+            own = replace(own, formed=True, members=members_of(ego.path.movement, own.candidates, own.joined))
+        t.own = own
+        if own.formed and own.deferred:
+            t.own = replace(own, deferred=())
+            for x in own.deferred:
+                self._answer_query(t, x, t.relations.get(x))
+        return own.formed
+
+    def _platoon_followers(self, t: _Work) -> None:
+        """Orders with the members of platoons this vehicle has a pair with. Its head goes first:
+        yield to each member too (and tell it), if this vehicle can still yield and has no pair
+        of its own with it; this vehicle took first over the head by a deadlock break: over the
+        members behind it too (they follow it); the head refused the break: yield to them again."""
+        me, ego = t.ego.vehicle_id, t.ego
+        for x, members in t.platoons.items():
+            rel = t.relations.get(x)
+            if rel is None:
+                continue
+            if rel.first == x:
+                c = self.conflict(ego.path.lane_in, ego.path.movement, t.view.records[x].lane_in, t.intents[x])
+                can = (
+                    c is not None
+                    and before_line(ego)
+                    and not self.committed_to_zone(ego.s_m, ego.speed_mps, c.a_interval[0])
+                )
+                for f in members:
+                    fr = t.relations.get(f)
+                    if fr is None and can and f in t.view.records and f not in t.intents and f not in t.asked:
+                        t.intents[f] = t.intents[x]
+                        t.set(f, Relation(f, "platoon"))
+                        t.send(f, PlatoonAssign(ego.path.movement, f, "platoon"))
+                    elif fr is not None and fr.area == "platoon_override" and not fr.cleared:
+                        t.set(f, Relation(f, "platoon"))
+            elif rel.first == me and rel.area == "deadlock":
+                for f in members:
+                    fr = t.relations.get(f)
+                    if fr is not None and fr.area == "platoon" and fr.binds:
+                        t.set(f, Relation(me, "platoon_override"))
+
+    def _unheard(self, t: _Work) -> list[int]:
+        """Partners a lane head in the control zone waits to be asked by (a lane head of a lower
+        id whose intention it does not know): if one holds an order with it as a platoon member
+        and its ``platoon_assign`` was lost, a ``platoon_check`` gets it again. Over an ideal
+        channel the lower id asks within a tick or two, so the check never goes out."""
+        if not self.platoons_on:
+            return []
+        me, view = t.ego.vehicle_id, t.view
+        head = view.lane_heads.get(t.ego.path.lane_in)
+        if head is None or head.vehicle_id != me or not head.in_control_zone:
+            return []
+        return [
+            h.vehicle_id
+            for h in view.lane_heads.values()
+            if h.in_control_zone and h.vehicle_id < me and h.vehicle_id not in t.intents and h.vehicle_id not in t.asked
+        ]
 
     def _answer_request(self, t: _Work, x: int, rel: Relation | None, rng: np.random.Generator) -> None:
         """A's answer to B's request: drawn once (a retransmitted request gets the same answer
@@ -339,7 +506,11 @@ class RwaStrategy:
             r = t.view.records.get(x)
             if r is None:
                 continue
-            first, how = self.decide_pair(me, mine, x, (r.lane_in, t.intents[x], r.s_m, r.speed_mps))
+            tails = (0.0, 0.0)
+            if t.own is not None or x in t.platoons:  # platoons: each counts with its extent
+                own = t.own.members if t.own is not None else ()
+                tails = (tail_m(t.view, me, own), tail_m(t.view, x, t.platoons.get(x, ())))
+            first, how = self.decide_pair(me, mine, x, (r.lane_in, t.intents[x], r.s_m, r.speed_mps), tails)
             negotiate = how == Area.NEGOTIATION.value
             t.set(x, Relation(first, how, pending=negotiate and first == x))
             t.send(x, RowAssign(first, how))
@@ -358,11 +529,16 @@ class RwaStrategy:
                 c = self.conflict(path.lane_in, path.movement, view.records[x].lane_in, t.intents[x])
                 assert c is not None  # decide_pair names a first vehicle only for a conflicting pair
                 if t.ego.s_m >= c.a_interval[1]:
-                    t.send(x, Release())
+                    if rel.area not in PLATOON_AREAS:  # the other one sees a member leave its zone
+                        t.send(x, Release())
                     relations[x] = replace(rel, cleared=True)
+            elif rel.area == "platoon" and rel.binds and self._left_zone(t, x):  # a member has crossed
+                relations[x] = replace(rel, cleared=True)
         for x in [x for x in t.intents if x not in view.records]:
             del t.intents[x]
         t.asked = {x for x in t.asked if x in view.records}  # = asked & records, without a set of every record
+        if t.platoons:
+            t.platoons = {x: m for x, m in t.platoons.items() if x in view.records}
 
     def _talk(self, t: _Work) -> tuple[bool, bool, str]:
         """A lane head in the control zone asks the intentions of the vehicles in the junction and
@@ -373,13 +549,15 @@ class RwaStrategy:
         is_head = head is not None and head.vehicle_id == me
         if head is None or not is_head or not head.in_control_zone:
             return is_head, False, ""
+        if self.platoons_on and not self._formed(t):  # a platoon forming: talk once it is formed
+            return is_head, False, ""
         partners = [v for v in view.junction_occupants if view.records[v].lane_in != path.lane_in]
         partners += [h.vehicle_id for h in view.lane_heads.values() if h.in_control_zone and h.lane_in != path.lane_in]
         for x in partners:
             if x in t.intents or x in t.asked:
                 continue
             if x in view.junction_occupants or me < x:
-                t.send(x, IntentQuery(path.movement))
+                t.send(x, self._intent_query(t))
                 t.asked.add(x)
         winner, standing = self.deadlock_winner(view, t.ego.t_s)
         note = ""
@@ -406,7 +584,7 @@ class RwaStrategy:
         its conflict zone, is taken as given. Returns the waits to remember."""
         tick, view = t.ego.tick, t.view
         waits: dict[int, tuple[str, int]] = {}
-        for x in sorted(t.asked.union(t.intents, t.relations)):
+        for x in sorted(t.asked.union(t.intents, t.relations, self._unheard(t))):
             rel, r = t.relations.get(x), view.records.get(x)
             if r is None:
                 continue
@@ -418,6 +596,8 @@ class RwaStrategy:
                 what = ROW_REPLY
             elif rel is not None and rel.binds and rel.first == x and self._left_zone(t, x):
                 what = RELEASE
+            elif rel is None and x not in t.intents and x not in t.asked:
+                what = PLATOON_CHECK  # a partner of a lowerid that has not asked (below)
             else:
                 continue
             was = before.get(x)
@@ -428,9 +608,10 @@ class RwaStrategy:
                     t.relations[x] = replace(rel, cleared=True)
                     continue
                 body: Body = {
-                    INTENT_REPLY: IntentQuery(t.ego.path.movement),
-                    ROW_ASSIGN: IntentReply(t.ego.path.movement),
+                    INTENT_REPLY: self._intent_query(t),
+                    ROW_ASSIGN: self._intent_reply(t),
                     ROW_REPLY: RowRequest(),
+                    PLATOON_CHECK: PlatoonCheck(),
                 }[what]
                 t.send(x, body, retransmission=True)
             waits[x] = (what, since)
@@ -482,6 +663,8 @@ class _Work:
     to_decide: list[int] = field(default_factory=list)  # vehicles whose intention came in reply
     overrides: dict[int, tuple[int, bool]] = field(default_factory=dict)
     expected: dict[int, int] = field(default_factory=dict)
+    platoons: dict[int, tuple[int, ...]] = field(default_factory=dict)
+    own: OwnPlatoon | None = None
 
     def send(self, to: int, body: Body, retransmission: bool = False) -> None:
         self.out.append(Outgoing((to,), body, retransmission))
