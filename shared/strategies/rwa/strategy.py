@@ -405,35 +405,43 @@ class RwaStrategy:
         return own.formed
 
     def _platoon_followers(self, t: _Work) -> None:
-        """Orders with the members of platoons this vehicle has a pair with. Its head goes first:
-        yield to each member too (and tell it), if this vehicle can still yield and has no pair
-        of its own with it; this vehicle took first over the head by a deadlock break: over the
-        members behind it too (they follow it); the head refused the break: yield to them again."""
-        me, ego = t.ego.vehicle_id, t.ego
+        """Orders with the members of the platoons this vehicle holds a settled pair with, one per
+        member it has no pair of its own with, and told to it (``platoon_assign``): the head goes
+        first → so does each member, if this vehicle can still yield; this vehicle goes first →
+        also over each member that can still stop at its line. A member's order is never
+        renegotiated, with one exception that needs no message: when this vehicle's order with
+        the head turns to "this vehicle first" (a grant or a deadlock break), it goes first over
+        the members it yielded to as well (they follow the head, which now yields to it), and
+        yields to them again if the head's turns back (a refused break)."""
+        me, ego, view = t.ego.vehicle_id, t.ego, t.view
         for x, members in t.platoons.items():
             rel = t.relations.get(x)
-            if rel is None:
+            if rel is None or rel.pending or rel.first not in (x, me):
+                continue
+            c = self.conflict(ego.path.lane_in, ego.path.movement, view.records[x].lane_in, t.intents[x])
+            if c is None:
                 continue
             if rel.first == x:
-                c = self.conflict(ego.path.lane_in, ego.path.movement, t.view.records[x].lane_in, t.intents[x])
-                can = (
-                    c is not None
-                    and before_line(ego)
-                    and not self.committed_to_zone(ego.s_m, ego.speed_mps, c.a_interval[0])
-                )
-                for f in members:
-                    fr = t.relations.get(f)
-                    if fr is None and can and f in t.view.records and f not in t.intents and f not in t.asked:
-                        t.intents[f] = t.intents[x]
-                        t.set(f, Relation(f, "platoon"))
-                        t.send(f, PlatoonAssign(ego.path.movement, f, "platoon"))
-                    elif fr is not None and fr.area == "platoon_override" and not fr.cleared:
-                        t.set(f, Relation(f, "platoon"))
-            elif rel.first == me and rel.area == "deadlock":
-                for f in members:
-                    fr = t.relations.get(f)
-                    if fr is not None and fr.area == "platoon" and fr.binds:
-                        t.set(f, Relation(me, "platoon_override"))
+                can = before_line(ego) and not self.committed_to_zone(ego.s_m, ego.speed_mps, c.a_interval[0])
+            for f in members:
+                fr, r = t.relations.get(f), view.records.get(f)
+                if r is None:
+                    continue
+                if fr is None and f not in t.intents and f not in t.asked:
+                    path = self.world.path(r.lane_in, t.intents[x])
+                    if rel.first == me and (
+                        r.past_line or cannot_stop_before(r.s_m, r.speed_mps, path.s_entry, self.model)
+                    ):
+                        continue
+                    if rel.first == x and not can:
+                        continue
+                    t.intents[f] = t.intents[x]
+                    t.set(f, Relation(f if rel.first == x else me, "platoon"))
+                    t.send(f, PlatoonAssign(ego.path.movement, t.relations[f].first, "platoon"))
+                elif fr is not None and fr.binds and rel.first == me and (fr.first, fr.area) == (f, "platoon"):
+                    t.set(f, Relation(me, "platoon_override"))
+                elif fr is not None and fr.binds and rel.first == x and fr.area == "platoon_override":
+                    t.set(f, Relation(f, "platoon"))
 
     def _unheard(self, t: _Work) -> list[int]:
         """Partners a lane head in the control zone waits to be asked by (a lane head of a lower
