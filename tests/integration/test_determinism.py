@@ -84,3 +84,21 @@ def test_different_seeds_differ():
     a = run_inprocess(RunConfig(rate_veh_per_lane_h=400, duration_s=60, seed=1, agents=1))
     b = run_inprocess(RunConfig(rate_veh_per_lane_h=400, duration_s=60, seed=2, agents=1))
     assert [r.arrival_s for r in a.vehicles.values()] != [r.arrival_s for r in b.vehicles.values()]
+
+
+def test_identical_with_rwa_platoons_across_agent_processes_and_transports(tmp_path):
+    """RWA with platoons on (issue 13): identical in every layout, on either transport."""
+    base = RunConfig(strategy="rwa", rate_veh_per_lane_h=600, duration_s=60, seed=11, max_drain_s=30)
+    base = base.with_params({"rwa_platoon_max": 4}).validate()
+    runs = {
+        f"{transport}-{n}": run_to(tmp_path, f"{transport}{n}", dataclasses.replace(base, agents=n), transport)
+        for transport in ("inprocess", "zenoh")
+        for n in (1, 3)
+    }
+    ref_dir, ref_summary = runs["inprocess-1"]
+    assert ref_summary["safe"]["safe"]
+    assert {"platoon_invite", "platoon_join", "platoon_query", "platoon_assign"} <= set(ref_summary["v2x"])
+    for name, (out, summary) in runs.items():
+        assert (out / "vehicles.csv").read_bytes() == (ref_dir / "vehicles.csv").read_bytes(), name
+        assert (out / "trace.csv").read_bytes() == (ref_dir / "trace.csv").read_bytes(), name
+        assert comparable(summary) == comparable(ref_summary), name

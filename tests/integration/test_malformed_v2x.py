@@ -52,6 +52,12 @@ KINDS: dict[str, tuple[tuple, tuple[str, ...]]] = {
     "release": ((), ()),
     "row_override": ((), ()),
     "row_override_refused": ((), ()),
+    "platoon_query": (("L", (3,)), ("movement", "members")),
+    "platoon_reply": (("S", (3, 4)), ("movement", "members")),
+    "platoon_invite": (("S",), ("movement",)),
+    "platoon_join": (("S",), ("movement",)),
+    "platoon_assign": (("S", 0, "platoon"), ("movement", "int", "how")),
+    "platoon_check": ((), ()),
     "state_share": ((40, 3, "R", 150.25, 4.5), ("int", "lane", "movement", "float", "speed")),
     "plan": ((39, (SLOT,)), ("int", "slots")),
     "aim_request": ((12.5, 4.5, 3, "L"), ("float", "speed", "lane", "movement")),
@@ -70,6 +76,7 @@ BAD: dict[str, list[object]] = {
     "how": ["bogus", 1],
     "reason": ["bogus", "confirmed", 1, None],
     "done": ["later", True, None],
+    "members": ["x", (1.5,), (-1,), (True,), (3, 3), tuple(range(16)), None],
     "slots": [
         "slots",
         ((math.inf, 3, "L", 12.5),),  # a vehicle id of inf (int(inf) would overflow)
@@ -105,7 +112,16 @@ def forgeries(strategy: str) -> list[tuple[str, tuple, bool]]:
     out += [(kind, KINDS[kind][0], False) for kind in KINDS if kind not in own]
     out.append(("no_such_kind", ("L",), False))
     if strategy == "rwa":
-        for kind in ("row_assign", "row_request", "row_reply", "release", "row_override", "row_override_refused"):
+        for kind in (
+            "row_assign",
+            "row_request",
+            "row_reply",
+            "release",
+            "row_override",
+            "row_override_refused",
+            "platoon_assign",
+            "platoon_join",
+        ):
             out.append((kind, KINDS[kind][0], True))
     if strategy == "aim":  # well formed, but not from the manager (real or made-up senders)
         out += [(kind, KINDS[kind][0], False) for kind in AIM_KINDS]
@@ -198,6 +214,21 @@ def test_malformed_v2x_in_a_live_run_is_dropped_and_counted(strategy):
 
     def attacker(bus):
         attackers.append(Attacker(bus, "forged", strategy))
+        return attackers[0].handle
+
+    rec = run_inprocess(cfg, run_id="forged", nodes=[attacker])
+    assert_dropped_and_nothing_else(rec, attackers[0], clean)
+
+
+def test_malformed_v2x_with_rwa_platoons_on_is_dropped_and_counted():
+    """The same with RWA's platoons on (issue 13): its platoon kinds too, malformed, dropped."""
+    cfg = RunConfig(strategy="rwa", agents=2, **CFG).with_params({"rwa_platoon_max": 4}).validate()
+    clean = run_inprocess(cfg, run_id="forged")
+    assert any(k.startswith("platoon_") for k in build_summary(clean, wall_s=0.0, transport="test")["v2x"])
+    attackers: list[Attacker] = []
+
+    def attacker(bus):
+        attackers.append(Attacker(bus, "forged", "rwa"))
         return attackers[0].handle
 
     rec = run_inprocess(cfg, run_id="forged", nodes=[attacker])

@@ -165,6 +165,23 @@ def test_every_strategy_can_be_taken_over(tmp_path, strategy):
     same_as_reference((cfg, ref, ref_summary), out, summary)
 
 
+def test_rwa_with_platoons_can_be_taken_over(tmp_path):
+    """RWA's platoon memory (issue 13) goes into checkpoints too, and a takeover changes nothing."""
+    cfg = RunConfig(strategy="rwa", rate_veh_per_lane_h=800, duration_s=40, seed=8, max_drain_s=20, agents=2)
+    cfg = cfg.with_params({"rwa_platoon_max": 4, "rwa_platoon_starve_s": 600.0}).validate()
+    rec = run_inprocess(cfg, keep_trace=True)
+    ref = tmp_path / "ref"
+    ref_summary = build_summary(rec, wall_s=0.0, transport="inprocess")
+    write_outputs(ref, rec, ref_summary)
+    assert "platoon_query" in ref_summary["v2x"]  # a platoon formed
+    h = Harness(cfg)
+    h.die_when("agent-0", 160)
+    h.pump()
+    assert h.clock.failed == ["agent-0"]
+    out, summary = finish(h, tmp_path, "kill")
+    same_as_reference((cfg, ref, ref_summary), out, summary)
+
+
 @pytest.mark.parametrize(
     "victim, tick, after, on_topic",
     [

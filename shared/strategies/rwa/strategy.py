@@ -276,6 +276,11 @@ class RwaStrategy:
         me, x, body = t.ego.vehicle_id, m.sender, m.body
         if x == me:
             raise MessageError(f"a {m.kind} from this vehicle itself")
+        platoon = isinstance(
+            body, (PlatoonInvite, PlatoonJoin, PlatoonAssign, PlatoonCheck, PlatoonQuery, PlatoonReply)
+        )
+        if platoon and not self.platoons_on:
+            raise MessageError(f"a {m.kind} from vehicle {x}, but platoons are off (rwa_platoon_max = 1)")
         if isinstance(body, (PlatoonInvite, PlatoonJoin, PlatoonAssign, PlatoonCheck)):
             self._hear_platoon(t, x, body)
             return
