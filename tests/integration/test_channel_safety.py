@@ -15,6 +15,7 @@ import pytest
 from rowsim.inprocess import run_inprocess
 from shared.config import RunConfig, default_strategy_params
 from shared.model.channel import ChannelParams
+from shared.results.outputs import build_summary
 
 pytestmark = pytest.mark.slow
 
@@ -45,3 +46,28 @@ def test_safe_under_loss_bursts_and_latency(strategy):
         assert counts["lost"] > 0, counts
     if strategy == "rwa":
         assert rec.channel.retransmissions > 0
+
+
+@pytest.mark.parametrize("platoon_max", [4, 8])
+def test_rwa_platoons_safe_under_loss_bursts_and_latency(platoon_max):
+    """RWA with platoons on (issue 13), the same corner: a lost invitation, join, member list or
+    platoon_assign costs time only; platoons did form, and the run stays collision-free."""
+    sp = default_strategy_params()
+    sp["rwa"] = replace(sp["rwa"], platoon_max=platoon_max, platoon_starve_s=600.0)
+    cfg = RunConfig(
+        strategy="rwa",
+        rate_veh_per_lane_h=600,
+        duration_s=90,
+        seed=2,
+        agents=1,
+        max_drain_s=60,
+        channel=CHANNEL,
+        strategy_params=sp,
+    )
+    rec = run_inprocess(cfg)
+    assert rec.safety["safe"], rec.safety
+    assert rec.safety["ticks_checked"] == rec.end.last_tick
+    assert sum(1 for r in rec.vehicles.values() if r.exit_s is not None) > 0
+    assert rec.channel.to_dict(cfg)["lost"] > 0 and rec.channel.retransmissions > 0
+    kinds = build_summary(rec, wall_s=0.0, transport="inprocess")["v2x"]
+    assert kinds["platoon_query"]["messages"] > 0 and kinds["platoon_assign"]["messages"] > 0

@@ -16,6 +16,12 @@ from shared.strategies.mcts.bodies import PlanBody, Slot, StateShare
 from shared.strategies.rwa.bodies import (
     IntentQuery,
     IntentReply,
+    PlatoonAssign,
+    PlatoonCheck,
+    PlatoonInvite,
+    PlatoonJoin,
+    PlatoonQuery,
+    PlatoonReply,
     Release,
     RowAssign,
     RowOverride,
@@ -37,6 +43,12 @@ GOOD = [
     (Release(), ()),
     (RowOverride(), ()),
     (RowOverrideRefused(), ()),
+    (PlatoonQuery("L", (3, 4)), ("L", (3, 4))),
+    (PlatoonReply("S", (5,)), ("S", (5,))),
+    (PlatoonInvite("R"), ("R",)),
+    (PlatoonJoin("R"), ("R",)),
+    (PlatoonAssign("S", 7, "platoon"), ("S", 7, "platoon")),
+    (PlatoonCheck(), ()),
     (StateShare(40, 3, "R", 150.25, 4.5), (40, 3, "R", 150.25, 4.5)),
     (PlanBody(39, (Slot(3, 3, "L", 12.5), Slot(1, 1, "S", 14.0))), (39, ((3, 3, "L", 12.5), (1, 1, "S", 14.0)))),
     (PlanBody(39, ()), (39, ())),
@@ -69,6 +81,7 @@ def test_every_strategy_registers_the_kinds_it_sends():
         "release",
         "row_override",
         "row_override_refused",
+        *("platoon_query", "platoon_reply", "platoon_invite", "platoon_join", "platoon_assign", "platoon_check"),
     }
     assert set(REGISTRY["mcts"].bodies) == {"state_share", "plan"}
 
