@@ -36,6 +36,12 @@ by it. One that started to move in the very tick of the break, and is past its l
 hears, refuses (``row_override_refused``) and keeps going first; the winner, barely off its line,
 yields when it hears. The break is recorded on the
 winner's junction entry.
+
+Platoons (``rwa_platoon_max`` ≥ 2; issue 13; :mod:`.platoon`). A lane head invites its close
+followers of the same intention; the run of them that join are its members, named in its intent
+query or reply; the pair is classified with the platoon's extent, and a partner with a settled
+order with the head holds the same order with each member (telling it, ``platoon_assign``), which
+then never negotiates with it. docs/model.md, "RWA", has each rule and why it is safe.
 """
 
 from __future__ import annotations
