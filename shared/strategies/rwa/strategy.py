@@ -264,7 +264,8 @@ class RwaStrategy:
         self._forget_and_release(t)  # 3. vehicles gone; pairs this one has cleared
         is_head, resolved, note = self._talk(t)  # 4. a lane head talks to the junction and the heads
         if self.platoons_on:
-            self._platoon_followers(t)  # 4b. yield to the members of platoons whose head goes first
+            self._platoon_followers(t)  # 4b. orders with the members of platoons
+            self._behind_my_seconds(t)  # 4c. first over members that follow one this vehicle goes first over
         waits = self._time_outs(t, mem.waits)  # 5. answers overdue: ask again; releases overdue: expire
         accel = self._accel(t, is_head, resolved)  # 6. acceleration
         memory_out = RwaMemory(
@@ -419,11 +420,8 @@ class RwaStrategy:
         """Orders with the members of the platoons this vehicle holds a settled pair with, one per
         member it has no pair of its own with, and told to it (``platoon_assign``): the head goes
         first → so does each member, if this vehicle can still yield; this vehicle goes first →
-        also over each member that can still stop at its line. A member's order is never
-        renegotiated, with one exception that needs no message: when this vehicle's order with
-        the head turns to "this vehicle first" (a grant or a deadlock break), it goes first over
-        the members it yielded to as well (they follow the head, which now yields to it), and
-        yields to them again if the head's turns back (a refused break)."""
+        also over each member that can still stop at its line. (The one change of such an order
+        afterwards: :meth:`_behind_my_seconds`.)"""
         me, ego, view = t.ego.vehicle_id, t.ego, t.view
         for x, members in t.platoons.items():
             rel = t.relations.get(x)
@@ -449,10 +447,32 @@ class RwaStrategy:
                     t.intents[f] = t.intents[x]
                     t.set(f, Relation(f if rel.first == x else me, "platoon"))
                     t.send(f, PlatoonAssign(ego.path.movement, t.relations[f].first, "platoon"))
-                elif fr is not None and fr.binds and rel.first == me and (fr.first, fr.area) == (f, "platoon"):
+
+    def _behind_my_seconds(self, t: _Work) -> None:
+        """A member this vehicle yields to ("platoon") that follows, on the same path, a vehicle
+        this vehicle goes first over (a settled order, a deadlock break once it can no longer be
+        refused) reaches its zone only after that one, which waits for this vehicle: so this
+        vehicle goes first over the member too, without a message (the member, which thinks it
+        goes first, keeps following). This is what lets a deadlock break or a granted request
+        over a member get through a platoon; it never turns back."""
+        me, view = t.ego.vehicle_id, t.view
+        seconds = []
+        for y, rel in t.relations.items():
+            r = view.records.get(y)
+            if (
+                rel.first == me
+                and not rel.pending
+                and r is not None
+                and not (rel.area == "deadlock" and y in t.overrides)
+            ):
+                seconds.append((r.lane_in, t.intents.get(y), r.s_m))
+        if not seconds:
+            return
+        for f, fr in list(t.relations.items()):
+            r = view.records.get(f)
+            if fr.binds and (fr.first, fr.area) == (f, "platoon") and r is not None:
+                if any(lane == r.lane_in and mv == t.intents.get(f) and s > r.s_m for lane, mv, s in seconds):
                     t.set(f, Relation(me, "platoon_override"))
-                elif fr is not None and fr.binds and rel.first == x and fr.area == "platoon_override":
-                    t.set(f, Relation(f, "platoon"))
 
     def _unheard(self, t: _Work) -> list[int]:
         """Partners a lane head in the control zone waits to be asked by (a lane head of a lower
