@@ -148,3 +148,52 @@ def test_member_lists_are_checked():
     for bad in [(3, 3), tuple(range(16)), (-1,), ("3",)]:
         with pytest.raises(MessageError):
             decode_body("platoon_query", ("S", bad), BODIES)
+
+
+def _standing_scene(override_pending: bool, member_movement: str = "S"):
+    """W (id 9, lane 7 straight) stands at its line; it broke a deadlock over 4 (lane 5 straight,
+    standing at its line), and yields, by a platoon order, to 6, standing right behind 4 in
+    lane 5 (a member of a platoon whose head has left). Returns W's decision."""
+    from shared.model.geometry import World
+    from shared.model.perception import Perception
+    from shared.model.records import VehicleRecord
+    from shared.strategies.base import Ego
+    from shared.strategies.rwa.params import RwaParams
+    from shared.strategies.rwa.strategy import Relation, RwaMemory
+
+    world = World(MODEL)
+    line7, line5 = world.path(7, "S").s_entry, world.path(5, "S").s_entry
+    behind = line5 - MODEL.vehicle_length_m - MODEL.standstill_gap_m
+    records = [
+        VehicleRecord(9, 7, "S", line7, 0.0, 0.0, 10.0),
+        VehicleRecord(4, 5, "S", line5, 0.0, 0.0, 10.0),
+        VehicleRecord(6, 5, member_movement, behind, 0.0, 0.0, 10.0),
+    ]
+    view = Perception(records, world)
+    strategy = RwaStrategy(world, RwaParams(platoon_max=4).validate(MODEL))
+    relations = {4: Relation(9, "deadlock", since=100), 6: Relation(6, "platoon", since=90)}
+    mem = RwaMemory(
+        intents={4: "S", 6: member_movement},
+        relations=relations,
+        overrides={4: (119, False)} if override_pending else {},
+    )
+    ego = Ego(9, world.path(7, "S"), line7, 0.0, 11.9, 120)
+    return strategy.decide(ego, view, [], mem, None)
+
+
+def test_first_over_a_member_makes_first_over_the_members_behind_it():
+    """W goes first over 4 (its break can no longer be refused): 6 follows 4 on 4's path, so it
+    reaches the zone after 4, which waits for W — W goes first over 6 too, with no message, and
+    moves off its line. (Without this rule the three stood for good: a run at λ = 600 with
+    platoons of 8 stalled so.)"""
+    d = _standing_scene(override_pending=False)
+    assert d.memory.relations[6].first == 9 and d.memory.relations[6].area == "platoon_override"
+    assert d.accel_mps2 > 0 and d.messages == ()
+
+
+def test_not_while_the_break_can_still_be_refused_nor_over_another_path():
+    """While 4 may still refuse the break (two ticks), or if 6 turns (another path: it may reach
+    its zone before 4 reaches its own), W keeps yielding to 6 and holds at its line."""
+    for d in (_standing_scene(override_pending=True), _standing_scene(False, member_movement="R")):
+        assert (d.memory.relations[6].first, d.memory.relations[6].area) == (6, "platoon")
+        assert d.accel_mps2 <= 0
