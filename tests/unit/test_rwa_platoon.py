@@ -7,6 +7,7 @@ platoon gap g0 + 1 m + 1.5 s × 10 m/s = 17 m) and 2 is 15 m behind 0 on its own
 the control zone (97 m before its line) first, at t = 10.2 s; 2 at 11.7 s.
 """
 
+import numpy as np
 import pytest
 
 from rowsim.inprocess import run_inprocess
@@ -178,7 +179,7 @@ def _standing_scene(override_pending: bool, member_movement: str = "S"):
         overrides={4: (119, False)} if override_pending else {},
     )
     ego = Ego(9, world.path(7, "S"), line7, 0.0, 11.9, 120)
-    return strategy.decide(ego, view, [], mem, None)
+    return strategy.decide(ego, view, [], mem, np.random.default_rng(0))  # no request: no draw
 
 
 def test_first_over_a_member_makes_first_over_the_members_behind_it():
