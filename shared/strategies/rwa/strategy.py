@@ -417,40 +417,27 @@ class RwaStrategy:
         return own.formed
 
     def _platoon_followers(self, t: _Work) -> None:
-        """Orders with the members of the platoons this vehicle holds a settled pair with, one per
-        member it has no pair of its own with, and told to it (``platoon_assign``): the head goes
-        first → so does each member, if this vehicle can still yield; this vehicle goes first →
-        also over each member that can still stop at its line. (The one change of such an order
+        """Orders with the members of the platoons this vehicle holds a settled pair with: the
+        head goes first → so does each member it has no pair of its own with, if this vehicle can
+        still yield (told to the member: ``platoon_assign``). (The one change of such an order
         afterwards: :meth:`_behind_my_seconds`.)"""
-        me, ego, view = t.ego.vehicle_id, t.ego, t.view
+        ego, view = t.ego, t.view
         for x, members in t.platoons.items():
             rel = t.relations.get(x)
-            if rel is None or rel.pending or rel.first not in (x, me):
+            if rel is None or rel.pending or rel.first != x:
                 continue
             c = self.conflict(ego.path.lane_in, ego.path.movement, view.records[x].lane_in, t.intents[x])
-            if c is None:
+            if c is None or not before_line(ego) or self.committed_to_zone(ego.s_m, ego.speed_mps, c.a_interval[0]):
                 continue
-            if rel.first == x:
-                can = before_line(ego) and not self.committed_to_zone(ego.s_m, ego.speed_mps, c.a_interval[0])
             for f in members:
-                fr, r = t.relations.get(f), view.records.get(f)
-                if r is None:
-                    continue
-                if fr is None and f not in t.intents and f not in t.asked:
-                    path = self.world.path(r.lane_in, t.intents[x])
-                    if rel.first == me and (
-                        r.past_line or cannot_stop_before(r.s_m, r.speed_mps, path.s_entry, self.model)
-                    ):
-                        continue
-                    if rel.first == x and not can:
-                        continue
+                if f in view.records and f not in t.relations and f not in t.intents and f not in t.asked:
                     t.intents[f] = t.intents[x]
-                    t.set(f, Relation(f if rel.first == x else me, "platoon"))
-                    t.send(f, PlatoonAssign(ego.path.movement, t.relations[f].first, "platoon"))
+                    t.set(f, Relation(f, "platoon"))
+                    t.send(f, PlatoonAssign(ego.path.movement, f, "platoon"))
 
     def _behind_my_seconds(self, t: _Work) -> None:
         """A member this vehicle yields to ("platoon") that follows, on the same path, a vehicle
-        this vehicle goes first over (a settled order, a deadlock break once it can no longer be
+        still at its line that this vehicle goes first over (a settled order, a deadlock break once it can no longer be
         refused) reaches its zone only after that one, which waits for this vehicle: so this
         vehicle goes first over the member too, without a message (the member, which thinks it
         goes first, keeps following). This is what lets a deadlock break or a granted request
@@ -462,8 +449,10 @@ class RwaStrategy:
             if (
                 rel.first == me
                 and not rel.pending
+                and rel.area not in PLATOON_AREAS  # an order agreed at both ends
                 and r is not None
-                and not (rel.area == "deadlock" and y in t.overrides)
+                and not r.past_line  # it still waits at its line
+                and not (rel.area == "deadlock" and y in t.overrides)  # and can no longer refuse
             ):
                 seconds.append((r.lane_in, t.intents.get(y), r.s_m))
         if not seconds:
