@@ -437,11 +437,12 @@ class RwaStrategy:
 
     def _behind_my_seconds(self, t: _Work) -> None:
         """A member this vehicle yields to ("platoon") that follows, on the same path, a vehicle
-        still at its line that this vehicle goes first over (a settled order, a deadlock break once it can no longer be
-        refused) reaches its zone only after that one, which waits for this vehicle: so this
-        vehicle goes first over the member too, without a message (the member, which thinks it
-        goes first, keeps following). This is what lets a deadlock break or a granted request
-        over a member get through a platoon; it never turns back."""
+        still at its line that this vehicle goes first over (an order agreed at both ends, a
+        deadlock break once it can no longer be refused) reaches its zone only after that one,
+        which waits for this vehicle: so this vehicle goes first over the member too, without a
+        message (the member, which thinks it goes first, keeps following). Checked every tick:
+        if that order turns (the vehicle ahead breaks a deadlock over this one, or is granted
+        its request: both only while this one can still yield), it yields to the member again."""
         me, view = t.ego.vehicle_id, t.view
         seconds = []
         for y, rel in t.relations.items():
@@ -451,17 +452,22 @@ class RwaStrategy:
                 and not rel.pending
                 and rel.area not in PLATOON_AREAS  # an order agreed at both ends
                 and r is not None
-                and not r.past_line  # it still waits at its line
-                and not (rel.area == "deadlock" and y in t.overrides)  # and can no longer refuse
+                and not (rel.area == "deadlock" and y in t.overrides)  # that can no longer be refused
             ):
-                seconds.append((r.lane_in, t.intents.get(y), r.s_m))
-        if not seconds:
-            return
+                seconds.append((r.lane_in, t.intents.get(y), r.s_m, r.past_line))
         for f, fr in list(t.relations.items()):
             r = view.records.get(f)
-            if fr.binds and (fr.first, fr.area) == (f, "platoon") and r is not None:
-                if any(lane == r.lane_in and mv == t.intents.get(f) and s > r.s_m for lane, mv, s in seconds):
-                    t.set(f, Relation(me, "platoon_override"))
+            flipped = fr.area == "platoon_override"
+            if r is None or fr.cleared or not (flipped or (fr.first, fr.area) == (f, "platoon")):
+                continue
+            ahead = any(
+                lane == r.lane_in and mv == t.intents.get(f) and s > r.s_m and (flipped or not past)
+                for lane, mv, s, past in seconds
+            )
+            if ahead and not flipped:
+                t.set(f, Relation(me, "platoon_override"))
+            elif flipped and not ahead:
+                t.set(f, Relation(f, "platoon"))
 
     def _unheard(self, t: _Work) -> list[int]:
         """Partners a lane head in the control zone waits to be asked by (a lane head of a lower
