@@ -39,9 +39,9 @@ winner's junction entry.
 
 Platoons (``rwa_platoon_max`` ≥ 2; issue 13; :mod:`.platoon`). A lane head invites its close
 followers of the same intention; the run of them that join are its members, named in its intent
-query or reply; the pair is classified with the platoon's extent, and a partner with a settled
-order with the head holds the same order with each member (telling it, ``platoon_assign``), which
-then never negotiates with it. docs/model.md, "RWA", has each rule and why it is safe.
+query or reply; the pair is classified with the platoon's extent, and a partner that yields to the head
+(a settled order) yields to each member too (telling it, ``platoon_assign``), which then never
+negotiates with it. docs/model.md, "RWA", has each rule and why it is safe.
 """
 
 from __future__ import annotations
