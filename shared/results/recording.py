@@ -48,6 +48,16 @@ from shared.strategies.base import MANAGER_ID
 
 log = logging.getLogger("rowsim.recorder")
 packb = msgpack.Packer(use_bin_type=True).pack
+
+
+def packed_items_size(items: tuple) -> int:
+    """Bytes the items take packed one by one (``sum(len(packb(x)) for x in items)``), from one
+    packing of them as an array: msgpack packs an array as its header and then its items."""
+    n = len(items)
+    header = 1 if n <= 15 else 3 if n <= 0xFFFF else 5  # fixarray, array 16, array 32
+    return len(packb(items)) - header
+
+
 #: Ticks the recorder's acceptance rules keep beyond what judging a V2X message needs
 FORGET_AFTER_TICKS = 5
 
@@ -55,6 +65,7 @@ FORGET_AFTER_TICKS = 5
 class Recorder:
     def __init__(self, config: RunConfig, run_id: str, keep_trace: bool = False, keep_v2x: bool | None = None):
         self.config = config
+        self.decode = decode_or_log  # payload -> message (an in-process run shares a DecodeMemo's)
         self.topics = Topics(run_id)
         self.world = World(config.model)
         self.safety = SafetyChecker(self.world, cross_lane_expected=REGISTRY[config.strategy].reference)
@@ -162,7 +173,7 @@ class Recorder:
     def handle(self, d: Delivery) -> None:
         if isinstance(d, Liveliness) or d.topic.startswith(self._ckpt_prefix):
             return
-        msg = decode_or_log(d.payload, d.topic, log)
+        msg = self.decode(d.payload, d.topic, log)
         if msg is None:
             self.malformed += 1
             return
@@ -278,7 +289,7 @@ class Recorder:
             self.frames_of.add(frame.host)
             self.transport["frame"].add(size)
             self.sensing.messages += len(frame.records)
-            self.sensing.bytes += sum(len(packb(r)) for r in frame.records)
+            self.sensing.bytes += packed_items_size(frame.records)
             self.v2x_reported += frame.v2x_sent
             records.extend(frame.records)
             for ev in frame.events:
