@@ -10,6 +10,7 @@ from services.vehicle_agent.host import AgentHost
 from shared.bus import Delivery, MemoryBus, MemoryNetwork
 from shared.config import RunConfig
 from shared.model.demand import Arrival
+from shared.protocol.messages import DecodeMemo
 from shared.results.recording import Recorder
 from shared.results.result import RunResult
 from shared.strategies import REGISTRY
@@ -42,12 +43,15 @@ def run_inprocess(
     """
     config.validate()
     net = MemoryNetwork()
+    memo = DecodeMemo()  # every node is handed the same bytes: each payload decoded once
     rec_bus = net.bus()
     rec = Recorder(config, run_id, keep_trace=keep_trace)
+    rec.decode = memo.decode_or_log
     rec.subscribe(rec_bus)
     clock_bus = net.bus()
     # nothing can fail alone in one process: no checkpoints (tests of takeovers build their own)
     clock = ClockCore(config, clock_bus, run_id, expect_hosts=config.agents, arrivals=arrivals, checkpoints=False)
+    clock.decode = memo.decode_or_log
     clock.start()
 
     def record(d: Delivery) -> None:
@@ -59,11 +63,13 @@ def run_inprocess(
     for hid in host_ids(config.agents):
         bus = net.bus()
         host = AgentHost(config, bus, run_id, hid, checkpoints=False)
+        host.decode = memo.decode_or_log
         host.start()
         handlers[bus] = host.handle
     if REGISTRY[config.strategy].manager is not None:
         bus = net.bus()
         node = manager(bus) if manager is not None else ManagerNode(config, bus, run_id, checkpoints=False)
+        node.decode = memo.decode_or_log
         node.start()
         handlers[bus] = node.handle
     for make in nodes:

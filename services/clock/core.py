@@ -100,6 +100,7 @@ class ClockCore:
         if host_timeout_s is not None and not host_timeout_s > 0:
             raise ValueError(f"host_timeout_s must be > 0, got {host_timeout_s}")
         self.config = config
+        self.decode = decode_or_log  # payload -> message (an in-process run shares a DecodeMemo's)
         self.bus = bus
         self.topics = Topics(run_id)
         self.expect_hosts = expect_hosts
@@ -142,7 +143,7 @@ class ClockCore:
         if isinstance(d, Liveliness):
             self._liveliness(d)
             return
-        msg = decode_or_log(d.payload, d.topic, log)
+        msg = self.decode(d.payload, d.topic, log)
         if msg is None:
             self.malformed += 1
             return

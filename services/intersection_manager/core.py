@@ -58,6 +58,7 @@ class ManagerNode:
         if spec.manager is None:
             raise ValueError(f"strategy {config.strategy!r} has no intersection manager")
         self.config = config
+        self.decode = decode_or_log  # payload -> message (an in-process run shares a DecodeMemo's)
         self.bus = bus
         self.topics = Topics(run_id)
         self.checkpoints = checkpoints
@@ -89,7 +90,7 @@ class ManagerNode:
     def handle(self, d: Delivery) -> None:
         if d.kind != "sample" or self.done:
             return
-        msg = decode_or_log(d.payload, d.topic, log)
+        msg = self.decode(d.payload, d.topic, log)
         if msg is None:
             self.malformed += 1
             return

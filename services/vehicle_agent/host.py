@@ -59,6 +59,7 @@ class AgentHost:
         if host_id == MANAGER_HOST:
             raise ValueError(f"{MANAGER_HOST!r} is the intersection manager's name, not an agent process's")
         self.config = config
+        self.decode = decode_or_log  # payload -> message (an in-process run shares a DecodeMemo's)
         self.bus = bus
         self.topics = Topics(run_id)
         self.host_id = host_id
@@ -95,7 +96,7 @@ class AgentHost:
     def handle(self, d: Delivery) -> None:
         if d.kind != "sample" or self.done:
             return
-        msg = decode_or_log(d.payload, d.topic, log)
+        msg = self.decode(d.payload, d.topic, log)
         if msg is None:
             self.malformed += 1
             return

@@ -323,3 +323,32 @@ def decode_or_log(payload: bytes, topic: str, log) -> Message | None:
     except MessageError as exc:
         log.warning("dropped a malformed message on %s: %s", topic, exc)
         return None
+
+
+class DecodeMemo:
+    """:func:`decode_or_log` for several nodes of one process that receive the same payloads (an
+    in-process run: every node is handed the same bytes): each payload is decoded once and the
+    others get the same message object — decoding is a pure function of the bytes and messages
+    are immutable, so what a node sees is unchanged. Each node still receives and counts the bytes.
+
+    Keeps the last ``capacity`` payloads (all nodes of a run read a payload within one round of
+    the in-memory pump). A malformed payload is not kept: each node logs and counts it itself.
+    """
+
+    def __init__(self, capacity: int = 8192):
+        if capacity < 1:
+            raise ValueError(f"capacity must be at least 1, got {capacity}")
+        self.capacity = capacity
+        self._decoded: dict[bytes, Message] = {}
+
+    def decode_or_log(self, payload: bytes, topic: str, log) -> Message | None:
+        """The message of ``payload``, decoded once (see :func:`decode_or_log`)."""
+        decoded = self._decoded
+        msg = decoded.get(payload)
+        if msg is None:
+            msg = decode_or_log(payload, topic, log)
+            if msg is not None:
+                if len(decoded) >= self.capacity:
+                    del decoded[next(iter(decoded))]  # the oldest
+                decoded[payload] = msg
+        return msg
