@@ -72,8 +72,13 @@ def max_accel_for_bound(
     half_dt = 0.5 * dt
     # keep the vehicle moving at the end of the tick: both terms of the max must hold
     v_linear = (bound - s) / half_dt - v
-    v_quad = _positive_root(quad, lin + half_dt, s + v * half_dt - const - bound)
-    v_next = min(v_linear, v_quad)
+    a1, a0 = lin + half_dt, s + v * half_dt - const - bound  # _positive_root(quad, a1, a0), inline
+    if quad == 0.0:
+        v_quad = -a0 / a1
+    else:
+        disc = a1 * a1 - 4.0 * quad * a0
+        v_quad = -math.inf if disc < 0.0 else (-a1 + math.sqrt(disc)) / (2.0 * quad)
+    v_next = v_quad if v_quad < v_linear else v_linear  # min(v_linear, v_quad)
     if v_next >= 0.0:
         return (v_next - v) / dt
     # it must stop inside the tick, within the distance left
@@ -91,7 +96,14 @@ def accel_to_follow(s: float, v: float, s_leader_front: float, v_leader: float, 
     ``s_leader_front`` is the leader's front bumper expressed in the follower's arc length.
     """
     b_max, dt = p.brake_max_mps2, p.dt_s
-    s_a, v_a = advance(s_leader_front, v_leader, -b_max, dt, math.inf)  # braking_advance, one call less
+    # the leader's braking_advance(s_leader_front, v_leader, b_max, dt), inline: advance at -b_max
+    v_a = v_leader + -b_max * dt
+    if v_a <= 0.0:
+        stopped = -b_max >= 0.0 or v_leader <= 0.0  # advance's own test (a >= 0 or v <= 0)
+        s_a = s_leader_front if stopped else s_leader_front + v_leader * v_leader / (2.0 * b_max)
+        v_a = 0.0
+    else:
+        s_a = s_leader_front + (v_leader + v_a) / 2.0 * dt
     return max_accel_for_bound(  # positional: bound, quad, lin, const, dt, brake_max
         s,
         v,

@@ -79,3 +79,37 @@ def test_stop_before_a_line_comfortably_from_afar():
         assert kin.can_stop_before(s, v, line, P.brake_min_mps2, tol=1e-6)
     assert s <= line + 1e-9 and line - s < 0.05 and v < 0.05
     assert min(decels) >= -P.brake_min_mps2 - 0.5  # only the last centimetres may need a little more
+
+
+def _max_accel_for_bound_by_calls(s, v, bound, quad, lin, const, dt, brake_max):
+    """max_accel_for_bound as written with its helper calls (kin._positive_root, min)."""
+    half_dt = 0.5 * dt
+    v_linear = (bound - s) / half_dt - v
+    v_next = min(v_linear, kin._positive_root(quad, lin + half_dt, s + v * half_dt - const - bound))
+    if v_next >= 0.0:
+        return (v_next - v) / dt
+    room = bound - s
+    if v <= 0.0:
+        return 0.0
+    if room <= 0.0:
+        return -brake_max
+    return -min(brake_max, max(v / dt, v * v / (2.0 * room)))
+
+
+def test_inlined_kinematics_give_the_helper_calls_floats_bit_for_bit():
+    """max_accel_for_bound and accel_to_follow inline their helpers; the floats must be those of
+    the calls (kin.braking_advance for the leader), over states that brake, stop and cruise."""
+    p = ModelParams()
+    rng = np.random.default_rng(7)
+    for _ in range(20000):
+        s, v = float(rng.uniform(0, 300)), float(rng.choice([0.0, rng.uniform(0, 0.5), rng.uniform(0, 20)]))
+        s_l, v_l = s + float(rng.uniform(-1, 40)), float(rng.choice([0.0, rng.uniform(0, 0.5), rng.uniform(0, 20)]))
+        s_a, v_a = kin.braking_advance(s_l, v_l, p.brake_max_mps2, p.dt_s)
+        want = _max_accel_for_bound_by_calls(
+            s, v, s_a - p.vehicle_length_m - p.standstill_gap_m, 1.0 / (2.0 * p.brake_max_mps2),
+            p.reaction_time_s, v_a * v_a / (2.0 * p.brake_max_mps2), p.dt_s, p.brake_max_mps2,
+        )  # fmt: skip
+        assert kin.accel_to_follow(s, v, s_l, v_l, p) == want
+        bound, quad = s + float(rng.uniform(-2, 60)), float(rng.choice([0.0, rng.uniform(0.01, 0.5)]))
+        args = (s, v, bound, quad, float(rng.choice([0.0, 1.0])), float(rng.uniform(0, 5)), p.dt_s, p.brake_max_mps2)
+        assert kin.max_accel_for_bound(*args) == _max_accel_for_bound_by_calls(*args)
