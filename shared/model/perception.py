@@ -62,12 +62,14 @@ class Perception:
         p = world.params
         self.world = world
         self.length = p.vehicle_length_m
+        self.junction_half = p.junction_half_m
         self.records: dict[int, Sensed] = {}
         self._paths: dict[int, Path] = {}  # the ground truth's, to place bodies (never exposed)
         by_lane: dict[int, list[tuple[float, float, int, str]]] = {lane: [] for lane in INBOUND_LANES}
         outbound: dict[int, list[tuple[float, float, int]]] = {}
         occupants: list[int] = []
         heads: dict[int, LaneHead] = {}
+        ahead: dict[int, tuple[float, int, float, float | None, float]] = {}
         cz_start = p.spawn_distance_m - p.control_zone_radius_m
         paths, occupancy, length = world.paths, world.junction_occupancy, self.length
         for r in sorted(records, key=_vehicle_id):
@@ -84,18 +86,12 @@ class Perception:
                 occupants.append(vid)
             self.records[vid] = _new_tuple(Sensed, (vid, lane, s, v, stopped, s > path.s_entry + 1e-9, inside))
             if s <= path.s_entry + 1e-9:
-                head = heads.get(lane)
-                if head is None or s > path.s_entry - head.distance_m:
-                    dist = max(0.0, path.s_entry - s)
-                    heads[lane] = LaneHead(
-                        vid,
-                        lane,
-                        dist,
-                        v,
-                        stopped,
-                        committed=v**2 / (2 * p.brake_max_mps2) > dist + 1e-9,
-                        in_control_zone=s >= cz_start,
-                    )
+                head = ahead.get(lane)  # (distance, id, speed, stopped, s) of the lane's head so far
+                if head is None or s > path.s_entry - head[0]:
+                    ahead[lane] = (max(0.0, path.s_entry - s), vid, v, stopped, s)
+        for lane, (dist, vid, v, stopped, s) in ahead.items():  # the LaneHeads, built once each
+            committed = v**2 / (2 * p.brake_max_mps2) > dist + 1e-9
+            heads[lane] = LaneHead(vid, lane, dist, v, stopped, committed=committed, in_control_zone=s >= cz_start)
         for inbound in by_lane.values():
             inbound.sort()
         for leaving in outbound.values():
@@ -137,18 +133,22 @@ class Perception:
         positions and headings alone.
         """
         world = self.world
-        path = world.path(lane_in, movement)
+        path = world.paths[(lane_in, movement)]
         best = None
-        for s_a, v_a, vid, mv_a in self._ahead(lane_in, s):
-            if s_a < world.divergence(lane_in, mv_a, movement):  # its body can still touch my path
-                best = (s_a, v_a, vid)
+        lst = self._by_lane[lane_in]
+        divergence = world._divergence  # World.divergence, inline: infinite for the same movement
+        for i in range(bisect.bisect_right(lst, (s, _INF, 1 << 62, "")), len(lst)):  # _ahead, inline
+            s_a, v_a, vid, mv_a = lst[i]
+            if s_a < (_INF if mv_a == movement else divergence[(lane_in, mv_a, movement)]):
+                best = (s_a, v_a, vid)  # its body can still touch my path
                 break
         out = self._outbound.get(path.lane_out)
         if out:
-            u = path.outbound_coordinate(s)
+            jh, s_exit = self.junction_half, path.s_exit
+            u = jh + (s - s_exit)  # path.outbound_coordinate(s)
             j = bisect.bisect_right(out, (u, _INF, 1 << 62))
             if j < len(out):
-                cand_s = path.s_at_outbound_coordinate(out[j][0])
+                cand_s = s_exit + (out[j][0] - jh)  # path.s_at_outbound_coordinate
                 if best is None or cand_s < best[0]:
                     best = (cand_s, out[j][1], out[j][2])
         return best
