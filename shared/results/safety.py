@@ -68,23 +68,22 @@ class SafetyChecker:
         self.ticks_checked += 1
         prev = self._prev
         now: dict[int, tuple[float, float]] = {}
-        for r in records:
-            path = self.world.path(r.lane_in, r.movement)
-            v_lim = path.speed_limit_mps
-            if not (-TOL <= r.speed_mps <= v_lim + TOL):
-                self._flag(t_s, "speed", (r.vehicle_id,), f"speed {r.speed_mps:.4f} m/s outside [0, {v_lim}]")
-            before = prev.get(r.vehicle_id)
+        paths, dt = self.world.paths, p.dt_s
+        acc_lo, acc_hi = -p.brake_max_mps2 - TOL, p.accel_max_mps2 + TOL
+        for vid, lane, mv, s, v, _, _ in records:  # a VehicleRecord's fields, unpacked once
+            v_lim = paths[(lane, mv)].speed_limit_mps
+            if not (-TOL <= v <= v_lim + TOL):
+                self._flag(t_s, "speed", (vid,), f"speed {v:.4f} m/s outside [0, {v_lim}]")
+            before = prev.get(vid)
             if before is not None:
                 s0, v0 = before
-                acc = (r.speed_mps - v0) / p.dt_s
-                if not (-p.brake_max_mps2 - TOL <= acc <= p.accel_max_mps2 + TOL):
-                    self._flag(t_s, "accel", (r.vehicle_id,), f"acceleration {acc:.4f} m/s² outside bounds")
-                ds = r.s_m - s0
-                if ds < -TOL or ds > (v0 + r.speed_mps) / 2 * p.dt_s + TOL:
-                    self._flag(
-                        t_s, "motion", (r.vehicle_id,), f"moved {ds:.4f} m at speeds {v0:.4f} → {r.speed_mps:.4f}"
-                    )
-            now[r.vehicle_id] = (r.s_m, r.speed_mps)
+                acc = (v - v0) / dt
+                if not (acc_lo <= acc <= acc_hi):
+                    self._flag(t_s, "accel", (vid,), f"acceleration {acc:.4f} m/s² outside bounds")
+                ds = s - s0
+                if ds < -TOL or ds > (v0 + v) / 2 * dt + TOL:
+                    self._flag(t_s, "motion", (vid,), f"moved {ds:.4f} m at speeds {v0:.4f} → {v:.4f}")
+            now[vid] = (s, v)
         self._prev = now
         if len(records) > 1:
             self._check_overlaps(t_s, records)
@@ -93,16 +92,20 @@ class SafetyChecker:
     def _check_overlaps(self, t_s: float, records: list[VehicleRecord]) -> None:
         p = self.world.params
         paths = self.world.paths
-        poses = [paths[(r.lane_in, r.movement)].pose_at(r.s_m - p.vehicle_length_m / 2) for r in records]
+        half = p.vehicle_length_m / 2
+        poses = [paths[(lane, mv)].pose_at(s - half) for _, lane, mv, s, _, _, _ in records]
         xs, ys, hs = (np.array(c) for c in zip(*poses))
         reach = np.hypot(p.vehicle_length_m, p.vehicle_width_m)  # two half-diagonals
         d2 = (xs[:, None] - xs[None, :]) ** 2 + (ys[:, None] - ys[None, :]) ** 2
-        i, j = np.nonzero(np.triu(d2 < reach * reach, k=1))
-        if len(i) == 0:
+        i, j = np.nonzero(d2 < reach * reach)  # row-major: the order np.triu(..., k=1) keeps
+        upper = i < j
+        if not upper.any():
             return
-        corners = footprint_corners(xs, ys, hs, p.vehicle_length_m, p.vehicle_width_m).tolist()
-        pairs = zip(i.tolist(), j.tolist())
-        for a, b in [(a, b) for a, b in pairs if rectangle_pair_overlaps(corners[a], corners[b], margin=TOL)]:
+        pairs = list(zip(i[upper].tolist(), j[upper].tolist()))
+        rows = sorted({k for pair in pairs for k in pair})  # only the corners of close vehicles as floats
+        corners = footprint_corners(xs, ys, hs, p.vehicle_length_m, p.vehicle_width_m)
+        corners_of = dict(zip(rows, corners[rows].tolist()))
+        for a, b in [(a, b) for a, b in pairs if rectangle_pair_overlaps(corners_of[a], corners_of[b], margin=TOL)]:
             ra, rb = records[a], records[b]
             self._flag(
                 t_s,
@@ -118,12 +121,13 @@ class SafetyChecker:
         p = self.world.params
         L = p.vehicle_length_m
         lanes: dict[tuple[str, int], list[tuple[float, int, int]]] = defaultdict(list)
-        for r in records:
-            path = self.world.path(r.lane_in, r.movement)
-            if r.s_m <= path.s_entry:  # whole body on the inbound lane
-                lanes[("in", r.lane_in)].append((r.s_m, r.vehicle_id, r.lane_in))
-            elif r.s_m - L >= path.s_exit:  # whole body on the outbound lane
-                lanes[("out", path.lane_out)].append((path.outbound_coordinate(r.s_m), r.vehicle_id, r.lane_in))
+        paths = self.world.paths
+        for vid, lane_in, mv, s, _, _, _ in records:
+            path = paths[(lane_in, mv)]
+            if s <= path.s_entry:  # whole body on the inbound lane
+                lanes[("in", lane_in)].append((s, vid, lane_in))
+            elif s - L >= path.s_exit:  # whole body on the outbound lane
+                lanes[("out", path.lane_out)].append((path.outbound_coordinate(s), vid, lane_in))
         for (_, lane), lst in lanes.items():
             lst.sort()
             for (u_f, vf, lf), (u_l, vl, ll) in zip(lst, lst[1:]):
