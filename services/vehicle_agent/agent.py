@@ -188,8 +188,12 @@ class VehicleAgent:
         dt = p.dt_s
         v_lim = path.speed_limit_mps
         ego = _new_tuple(Ego, (self.vehicle_id, path, self.s, self.v, t_start, tick))  # Ego(...), cheaper
-        messages, drops = self.read(inbox, cache) if inbox else ([], [])
-        decision = self.decide(ego, view, messages, drops)
+        if inbox:
+            messages, drops = self.read(inbox, cache)
+            decision = self.decide(ego, view, messages, drops)
+        else:  # what decide does with an empty inbox, without its frame
+            drops = []
+            decision = self.strategy.decide(ego, view, [], self.memory, self.rng)
         self.memory = decision.memory
         s0, v0 = self.s, self.v
         s1, v1 = kin.tick_update(s0, v0, decision.accel_mps2, v_lim, p)
@@ -212,11 +216,15 @@ class VehicleAgent:
                     self.vehicle_id, "enter_junction", _crossing(t_start, dt, s0, s1, path.s_entry), decision.note, 0.0
                 )
             )
-        outbox = tuple(
-            [
-                V2X(m.kind, tick, self.vehicle_id, m.receivers, seq, m.body.to_wire())
-                for seq, m in enumerate(decision.messages)
-            ]
+        outbox = (
+            tuple(
+                [
+                    V2X(m.kind, tick, self.vehicle_id, m.receivers, seq, m.body.to_wire())
+                    for seq, m in enumerate(decision.messages)
+                ]
+            )
+            if decision.messages
+            else ()
         )
         if s1 >= path.length:
             t_exit = _crossing(t_start, dt, s0, s1, path.length)
@@ -228,7 +236,8 @@ class VehicleAgent:
                 self.stopped_since = t_start + dt
         else:
             self.stopped_since = None
-        return StepResult(self.record(), tuple(events), outbox)
+        record = (self.vehicle_id, path.lane_in, path.movement, s1, v1, self.a, self.stopped_since)
+        return _new_tuple(StepResult, (_new_tuple(VehicleRecord, record), tuple(events), outbox))  # self.record()
 
 
 def _crossing(t_start: float, dt: float, s0: float, s1: float, mark: float) -> float:

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import logging
 from collections import defaultdict
+from operator import itemgetter
 
 from shared.bus import Bus, Delivery
 from shared.config import RunConfig
@@ -217,14 +218,16 @@ class AgentHost:
         outbox: list[V2X] = []
         decoded: DecodeCache = {}  # each message's body decoded once, whoever receives it
         for vid in sorted(agents):
-            inbox = inboxes.get(vid, [])  # in (tick sent, sender, seq) order
-            res = agents[vid].step(k, t_start, view, inbox, decoded)
-            events.extend(res.events)
-            outbox.extend(res.outbox)
-            if res.record is None:
+            inbox = inboxes.get(vid, ())  # in (tick sent, sender, seq) order
+            record, happened, sent = agents[vid].step(k, t_start, view, inbox, decoded)
+            if happened:
+                events.extend(happened)
+            if sent:
+                outbox.extend(sent)
+            if record is None:
                 del agents[vid]
             else:
-                records.append(res.record)
+                records.append(record)
         for sp in tick.spawns:
             if sp.host == identity:
                 agent = VehicleAgent(
@@ -240,7 +243,7 @@ class AgentHost:
                 )
                 agents[sp.vehicle_id] = agent
                 records.append(agent.record())
-        records.sort(key=lambda r: r.vehicle_id)
+        records.sort(key=itemgetter(0))  # by vehicle id
         for m in outbox:
             self.bus.publish(self.topics.v2x_of(self.host_id, m.kind, m.sender), encode(m))
         self.bus.publish(
