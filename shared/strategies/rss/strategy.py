@@ -78,4 +78,4 @@ class RssStrategy:
                 accel = min(accel, stop_line_accel(ego, self.world))
             elif tie:
                 note = "lane_order_tie"
-        return Decision(accel_mps2=accel, note=note)
+        return Decision(accel, (), None, note)

@@ -234,7 +234,7 @@ class RwaStrategy:
         waits = self._time_outs(t, mem.waits)  # 5. answers overdue: ask again; releases overdue: expire
         accel = self._accel(t, is_head, resolved)  # 6. acceleration
         memory_out = RwaMemory(t.intents, frozenset(t.asked), t.relations, waits, t.overrides, t.expected)
-        return Decision(accel_mps2=accel, messages=tuple(t.out), memory=memory_out, note=note)
+        return Decision(accel, tuple(t.out), memory_out, note)
 
     def _hear(self, t: _Work, m: Message, rng: np.random.Generator) -> None:
         """Take one message in; :class:`MessageError` for one that cannot be part of a pair.
@@ -362,7 +362,8 @@ class RwaStrategy:
                     relations[x] = replace(rel, cleared=True)
         for x in [x for x in t.intents if x not in view.records]:
             del t.intents[x]
-        t.asked = {x for x in t.asked if x in view.records}  # = asked & records, without a set of every record
+        if t.asked:  # = asked & records, without a set of every record
+            t.asked = {x for x in t.asked if x in view.records}
 
     def _talk(self, t: _Work) -> tuple[bool, bool, str]:
         """A lane head in the control zone asks the intentions of the vehicles in the junction and
@@ -456,7 +457,7 @@ class RwaStrategy:
             # a vehicle that still has to let someone go first waits at its line — it may follow
             # into the junction only vehicles already in it and moving. Vehicles in the junction
             # then only wait for ones that entered before them: no cycle can form inside it.
-            yields = any(
+            yields = bool(t.relations) and any(
                 rel.binds and rel.first != me and not self._moving_inside(view, rel.first)
                 for rel in t.relations.values()
             )
