@@ -11,6 +11,7 @@ from shared.protocol.messages import (
     V2X,
     ArrivalInfo,
     Checkpoint,
+    DecodeMemo,
     End,
     Frame,
     MessageError,
@@ -104,3 +105,36 @@ def test_topics_parse_reads_back_every_key_it_builds():
     assert topics.parse(t.alive_of("h")).channel == topics.ALIVE
     for other in ("rowsim", "rowsim/run-1", "other/run-1/tick", "rowsim//tick", "rowsim/run-1/", "test/alive/pub"):
         assert topics.parse(other) is None, other
+
+
+class _Log:
+    def __init__(self) -> None:
+        self.warnings: list[str] = []
+
+    def warning(self, fmt: str, *args) -> None:
+        self.warnings.append(fmt % args)
+
+
+def test_decode_memo_decodes_each_payload_once_and_hands_the_same_message():
+    memo, log = DecodeMemo(capacity=3), _Log()
+    payloads = [encode(m) for m in SAMPLES]
+    first = [memo.decode_or_log(bytes(p), "t", log) for p in payloads[:3]]
+    assert first == SAMPLES[:3]
+    again = [memo.decode_or_log(bytes(p), "t", log) for p in payloads[:3]]  # equal bytes, other objects
+    assert all(a is b for a, b in zip(first, again))
+    memo.decode_or_log(payloads[3], "t", log)  # a fourth: the oldest is let go, decoded anew (equal, not the same)
+    assert memo.decode_or_log(payloads[0], "t", log) == SAMPLES[0]
+    assert memo.decode_or_log(payloads[0], "t", log) is not first[0]
+    assert not log.warnings
+
+
+def test_decode_memo_logs_a_malformed_payload_every_time():
+    memo, log = DecodeMemo(), _Log()
+    assert memo.decode_or_log(b"\xc1", "bad/topic", log) is None
+    assert memo.decode_or_log(b"\xc1", "bad/topic", log) is None
+    assert len(log.warnings) == 2 and "bad/topic" in log.warnings[0]
+
+
+def test_decode_memo_needs_room():
+    with pytest.raises(ValueError, match="capacity"):
+        DecodeMemo(capacity=0)
