@@ -106,6 +106,7 @@ class ClockCore:
         if host_timeout_s is not None and not host_timeout_s > 0:
             raise ValueError(f"host_timeout_s must be > 0, got {host_timeout_s}")
         self.config = config
+        self.decode = decode_or_log  # payload -> message (an in-process run shares a DecodeMemo's)
         self.bus = bus
         self.topics = Topics(run_id)
         self.expect_hosts = expect_hosts
@@ -169,7 +170,7 @@ class ClockCore:
             raise RunAborted(f"{self.accept.violations.describe()}: the run's results cannot be trusted")
 
     def _sample(self, topic: str, payload: bytes) -> None:
-        msg = decode_or_log(payload, topic, log)
+        msg = self.decode(payload, topic, log)
         if msg is None:
             self.malformed += 1
             return

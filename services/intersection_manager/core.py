@@ -60,6 +60,7 @@ class ManagerNode:
         if spec.manager is None:
             raise ValueError(f"strategy {config.strategy!r} has no intersection manager")
         self.config = config
+        self.decode = decode_or_log  # payload -> message (an in-process run shares a DecodeMemo's)
         self.bus = bus
         self.topics = Topics(run_id)
         self.checkpoints = checkpoints
@@ -98,7 +99,7 @@ class ManagerNode:
             self.malformed += 1
             return
         for topic, payload in samples:
-            msg = decode_or_log(payload, topic, log)
+            msg = self.decode(payload, topic, log)
             if msg is None:
                 self.malformed += 1
                 continue

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import logging
 from collections import defaultdict
+from operator import itemgetter
 
 from shared.bus import Bus, Delivery
 from shared.config import RunConfig
@@ -62,6 +63,7 @@ class AgentHost:
         if host_id == MANAGER_HOST:
             raise ValueError(f"{MANAGER_HOST!r} is the intersection manager's name, not an agent process's")
         self.config = config
+        self.decode = decode_or_log  # payload -> message (an in-process run shares a DecodeMemo's)
         self.bus = bus
         self.topics = Topics(run_id)
         self.host_id = host_id
@@ -105,7 +107,7 @@ class AgentHost:
             self.malformed += 1
             return
         for topic, payload in samples:
-            msg = decode_or_log(payload, topic, log)
+            msg = self.decode(payload, topic, log)
             if msg is None:
                 self.malformed += 1
                 continue
@@ -226,14 +228,16 @@ class AgentHost:
         outbox: list[V2X] = []
         decoded: DecodeCache = {}  # each message's body decoded once, whoever receives it
         for vid in sorted(agents):
-            inbox = inboxes.get(vid, [])  # in (tick sent, sender, seq) order
-            res = agents[vid].step(k, t_start, view, inbox, decoded)
-            events.extend(res.events)
-            outbox.extend(res.outbox)
-            if res.record is None:
+            inbox = inboxes.get(vid, ())  # in (tick sent, sender, seq) order
+            record, happened, sent = agents[vid].step(k, t_start, view, inbox, decoded)
+            if happened:
+                events.extend(happened)
+            if sent:
+                outbox.extend(sent)
+            if record is None:
                 del agents[vid]
             else:
-                records.append(res.record)
+                records.append(record)
         for sp in tick.spawns:
             if sp.host == identity:
                 agent = VehicleAgent(
@@ -249,7 +253,7 @@ class AgentHost:
                 )
                 agents[sp.vehicle_id] = agent
                 records.append(agent.record())
-        records.sort(key=lambda r: r.vehicle_id)
+        records.sort(key=itemgetter(0))  # by vehicle id
         t, me = self.topics, self.host_id
         part = [(t.v2x_of(me, m.kind, m.sender), encode(m)) for m in outbox]
         part.append((t.frame(me), encode(Frame(k, identity, tuple(records), tuple(events), len(outbox)))))
