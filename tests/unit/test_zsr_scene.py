@@ -228,3 +228,55 @@ def test_zsr_booking_at_the_line_is_one_every_receiver_takes():
     [msg] = decision.messages
     assert msg.body.distance_m == 0.0
     assert BODIES["zsr_book"].from_wire(msg.body.to_wire()) == msg.body
+
+
+#: Extracted from ``rowsim run --strategy zsr --rate 700 --seed 4 --duration 1200`` (the sweep cell
+#: whose checker found 839 (1S) and 840 (3L) overlapping at 1120.8 s): the 13 vehicles of its
+#: demand arriving in 1060 … 1080 s that still reproduce it, renumbered from 0 (828 → 0 … 840 → 12)
+#: and shifted by −1060 s (a whole number of ticks); dropping any one of them makes the collision go.
+FOLLOWER_SCENE = [
+    Arrival(i, lane, mv, t)
+    for i, (lane, mv, t) in enumerate(
+        [
+            (3, "L", 2.014743),
+            (1, "R", 3.981251),
+            (1, "S", 7.375201),
+            (1, "R", 8.532524),
+            (5, "L", 8.687592),
+            (3, "L", 9.123179),
+            (3, "L", 10.100612),
+            (7, "R", 10.724719),
+            (1, "R", 11.412125),
+            (5, "S", 11.61807),
+            (1, "L", 12.290241),
+            (1, "S", 18.034648),
+            (3, "L", 19.255713),
+        ]
+    )
+]
+
+
+def test_zsr_platoon_follower_gives_up_when_its_leader_does():
+    """Regression (issue 13 sweep, λ = 700, seed 4). Lane 1 queues 3 (R), 8 (R), 10 (L), 11 (S).
+    Without the rule, 11 booked at tick 526 as 10's platoon follower, its plan checked clear
+    behind 10's booking (line at 56.16 s); 10 then cancelled (tick 538, its guard bound behind 8,
+    which had cancelled behind 3) and booked anew for 58.67 s. 11 kept its plan: 10's new booking
+    was free of 11's in the book (AIM's same-lane rule looks only inside the junction), but 11's
+    approach was not clear behind it any more, and its guard bound once it was committed — it
+    crossed at 59.98 s at 6.6 m/s instead of its booked 59.96 s at 7.7 m/s, into the tiles 12 (3L)
+    had booked right after its own, and the checker found them overlapping from 60.8 s.
+    With it, a follower cancels the tick it hears its leader's cancel or new booking (here 8 at
+    tick 499, the tick after 3's cancel of 498), every vehicle crosses its line at the very time
+    it booked, and the scene is safe (``play`` asserts it)."""
+    rec, _, log = play(FOLLOWER_SCENE)
+    cancels = [(tick, sender) for tick, sender, kind, _, _ in log if kind == "zsr_cancel"]
+    assert (498, 3) in cancels and (499, 8) in cancels
+    last: dict[int, float] = {}
+    for tick, sender, kind, _, body in log:
+        if kind == "zsr_book":
+            last[sender] = body[2]  # (tick, distance, T, v, lane, movement)
+        elif kind == "zsr_cancel":
+            last.pop(sender)
+    assert sorted(last) == list(range(13))  # every vehicle crossed on a booking it kept
+    for vid, arrival_s in last.items():
+        assert rec.vehicles[vid].enter_junction_s == pytest.approx(arrival_s, abs=1e-3)

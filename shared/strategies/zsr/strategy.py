@@ -77,9 +77,12 @@ class ZsrMemory:
     #: until go_tick the plan approaches a stop here (m): the stop line for a lane head, a point
     #: behind its leader for a platoon follower
     stop_at_m: float = 0.0
+    #: a platoon follower's leader's booking its plan keeps clear behind (None for a lane head):
+    #: once the leader no longer holds it (cancelled or replaced), the follower gives its own up
+    lead: Booking | None = None
 
 
-register(ZsrMemory, "zsr.memory", version=2)
+register(ZsrMemory, "zsr.memory", version=3)
 
 
 class ZsrStrategy:
@@ -144,7 +147,7 @@ class ZsrStrategy:
             return replace(mem, known=kept)
         if mine in valid:
             return replace(mem, phase=HELD, known=kept)
-        return replace(mem, phase=IDLE, mine=None, known=kept, informed=frozenset(), next_book_tick=ego.tick)
+        return replace(mem, phase=IDLE, mine=None, known=kept, informed=frozenset(), next_book_tick=ego.tick, lead=None)
 
     def _heard(self, ego: Ego, m: Message, known: dict[int, Booking]) -> Fresh | None:
         """Take one message into ``known`` (held, cancel) or return it as a fresh booking."""
@@ -211,11 +214,22 @@ class ZsrStrategy:
             return min(planned, self._guard(ego, view)), mem
         a_free = min(planned, (path.speed_limit_mps - ego.speed_mps) / p.dt_s)
         on_plan = ego.tick != mem.go_tick or (ego.s_m, ego.speed_mps) == (mem.go_s_m, mem.go_speed_mps)
-        if self._guard(ego, view) < a_free - _TOL or not on_plan:  # cannot keep it: give it up, hold at the line
+        if self._guard(ego, view) < a_free - _TOL or not on_plan or self._leader_left(ego, mem):  # give it up
             out.append(Outgoing(self._before_line(ego, view), ZsrCancel()))
-            idle = replace(mem, phase=IDLE, mine=None, informed=frozenset(), next_book_tick=ego.tick + self.retry_ticks)
+            idle = replace(
+                mem, phase=IDLE, mine=None, informed=frozenset(), next_book_tick=ego.tick + self.retry_ticks, lead=None
+            )
             return min(follow, stop_line_accel(ego, self.world)), idle
         return planned, mem
+
+    @staticmethod
+    def _leader_left(ego: Ego, mem: ZsrMemory) -> bool:
+        """Whether a platoon follower's leader gave up the booking its plan keeps clear behind
+        (cancelled it, or booked anew) while it still held something: the plan was checked
+        (:meth:`_clear_behind`) only against that booking, and a leader that crosses later would
+        bind the follower's guard, perhaps once it is committed and late on its own tiles."""
+        lead = mem.lead
+        return lead is not None and lead.until_s >= ego.t_s and lead not in mem.known
 
     def _guard(self, ego: Ego, view: Perception) -> float:
         """Largest acceleration keeping a stop g0 behind wherever the leader could stop (m/s²): AIM's."""
@@ -275,7 +289,8 @@ class ZsrStrategy:
                 arrival_v = min(v_lim, math.sqrt(v * v + 2.0 * a_max * d))
                 b = self.ledger.booking(ego.vehicle_id, path.lane_in, path.movement, arrival_s, arrival_v)
                 if b is not None and self.ledger.free(rg, b, ego.t_s):
-                    return self._announce(ego, view, replace(mem, stop_at_m=stop_at), b, g, (s, v), out)
+                    planned = replace(mem, stop_at_m=stop_at, lead=None if lead is None else lead[0])
+                    return self._announce(ego, view, planned, b, g, (s, v), out)
             s, v = kin.tick_update(s, v, kin.accel_to_stop_comfortably(s, v, stop_at, 0.0, p), v_lim, p)
         return replace(mem, next_book_tick=ego.tick + self.retry_ticks)
 
