@@ -272,7 +272,7 @@ def test_zsr_platoon_follower_gives_up_when_its_leader_does():
     cancels = [(tick, sender) for tick, sender, kind, _, _ in log if kind == "zsr_cancel"]
     assert (498, 3) in cancels and (499, 8) in cancels
     last: dict[int, float] = {}
-    for tick, sender, kind, _, body in log:
+    for _, sender, kind, _, body in log:
         if kind == "zsr_book":
             last[sender] = body[2]  # (tick, distance, T, v, lane, movement)
         elif kind == "zsr_cancel":
