@@ -20,8 +20,9 @@ A vehicle goes through four phases (its memory, :class:`ZsrMemory`):
   vehicle is idle again and books anew from the knowledge it has now); else it is *held*.
 * **held** — it drives the plan: the stop-line acceleration until g, a_max from g, which crosses
   the line at exactly T with v. Before it is committed (it can still stop before the line),
-  if car following binds it or its state at g is not the one planned, it cancels
-  (``zsr_cancel``) and is idle again. Past the line it drives a_max with AIM's collision guard
+  if car following binds it, its state at g is not the one planned, or (a platoon follower) its
+  leader has given up the booking its plan keeps clear behind, it cancels (``zsr_cancel``) and
+  is idle again. Past the line it drives a_max with AIM's collision guard
   until its rear has left the junction, then it is *done*. While its booking holds anything it
   tells it (``zsr_held``) to every vehicle before its line that appeared since it booked.
 * **done** — car following only, to its exit (it still tells newcomers its booking until its
