@@ -19,7 +19,7 @@ from shared.model import kinematics as kin
 from shared.model.demand import STREAM_VEHICLE, stream
 from shared.model.geometry import World
 from shared.model.perception import Perception
-from shared.model.records import V2X_DROPPED, VehicleEvent, VehicleRecord
+from shared.model.records import TICK_NOTE, V2X_DROPPED, VehicleEvent, VehicleRecord
 from shared.protocol.bodies import Body, decode_body
 from shared.protocol.fields import MessageError
 from shared.protocol.messages import V2X
@@ -210,6 +210,8 @@ class VehicleAgent:
                 d.reason,
             )
             events.append(VehicleEvent(self.vehicle_id, V2X_DROPPED, t_start, d.kind, 0.0))
+        if decision.tick_note:
+            events.append(VehicleEvent(self.vehicle_id, TICK_NOTE, t_start, decision.tick_note, 0.0))
         if s0 <= path.s_entry < s1:
             events.append(
                 VehicleEvent(

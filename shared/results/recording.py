@@ -34,7 +34,7 @@ import msgpack
 from shared.bus import Delivery, Liveliness
 from shared.config import RunConfig
 from shared.model.geometry import World
-from shared.model.records import V2X_DROPPED, VehicleRecord
+from shared.model.records import TICK_NOTE, V2X_DROPPED, VehicleRecord
 from shared.protocol.acceptance import WATCHER_FUTURE_TICKS, Acceptance
 from shared.protocol.messages import V2X, End, Frame, RunInfo, Takeover, Tick, decode_or_log
 from shared.protocol.parts import PartReader
@@ -304,6 +304,9 @@ class Recorder:
             for ev in frame.events:
                 if ev.kind == V2X_DROPPED:
                     self.v2x_dropped[ev.detail] += 1
+                    continue
+                if ev.kind == TICK_NOTE:
+                    self.notes[ev.detail] += 1
                     continue
                 row = self.vehicles.get(ev.vehicle_id)
                 if row is None:

@@ -66,6 +66,7 @@ class Decision(NamedTuple):
     #: must be built from plain values and types registered with shared.protocol.statecodec.register
     memory: Any = None
     note: str = ""  # recorded on the vehicle's junction-entry event (e.g. a tie-break)
+    tick_note: str = ""  # counted for this tick (a TICK_NOTE event; e.g. ZSR's "off_profile")
 
 
 class Strategy(Protocol):

@@ -46,7 +46,8 @@ class StrategySpec:
     #: frozen dataclass of the strategy's own parameters, with defaults and ``validate(model)``
     params: type[StrategyParams]
     summary: str  # one line: who enters the junction when, and what it communicates
-    #: summary.json key → junction-entry note (``Decision.note``) whose occurrences it counts
+    #: summary.json key → junction-entry note (``Decision.note``) or tick note (``Decision.tick_note``)
+    #: whose occurrences it counts
     counts: Mapping[str, str] = field(default_factory=dict)
     #: a reference, not a strategy (the overpass floor): bodies of different inbound lanes may
     #: overlap by design, so the safety checker reports those apart and the run is never unsafe

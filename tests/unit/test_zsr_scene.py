@@ -21,9 +21,12 @@ from shared.model.geometry import World
 from shared.model.params import ConfigError, ModelParams
 from shared.protocol.messages import decode
 from shared.strategies.base import Ego
+from shared.strategies.reservations import ReservationGrid
 from shared.strategies.tiles import TileGrid
+from shared.strategies.zsr import ledger as zsr_ledger
 from shared.strategies.zsr.ledger import Booking, Fresh, Ledger
 from shared.strategies.zsr.params import ZsrParams
+from shared.strategies.zsr.strategy import OFF_PROFILE
 
 SCENE = [
     Arrival(0, 5, "S", 0.05),
@@ -256,7 +259,7 @@ FOLLOWER_SCENE = [
 ]
 
 
-def test_zsr_platoon_follower_gives_up_when_its_leader_does():
+def test_zsr_platoon_follower_gives_up_when_its_leader_does(monkeypatch):
     """Regression (issue 13 sweep, λ = 700, seed 4). Lane 1 queues 3 (R), 8 (R), 10 (L), 11 (S).
     Without the rule, 11 booked at tick 526 as 10's platoon follower, its plan checked clear
     behind 10's booking (line at 56.16 s); 10 then cancelled (tick 538, its guard bound behind 8,
@@ -267,7 +270,12 @@ def test_zsr_platoon_follower_gives_up_when_its_leader_does():
     had booked right after its own, and the checker found them overlapping from 60.8 s.
     With it, a follower cancels the tick it hears its leader's cancel or new booking (here 8 at
     tick 499, the tick after 3's cancel of 498), every vehicle crosses its line at the very time
-    it booked, and the scene is safe (``play`` asserts it)."""
+    it booked, and the scene is safe (``play`` asserts it).
+    The chain starts with 3's guard binding behind a vehicle of another lane on its outbound lane,
+    which the guard-aware merge rule (``ZsrGrid``) no longer books: the scene then has no cancel
+    at all. So it is played under AIM's merge rule alone (``ReservationGrid``), as it was
+    extracted: the follower rule must hold whatever makes a leader cancel."""
+    monkeypatch.setattr(zsr_ledger, "ZsrGrid", ReservationGrid)
     rec, _, log = play(FOLLOWER_SCENE)
     cancels = [(tick, sender) for tick, sender, kind, _, _ in log if kind == "zsr_cancel"]
     assert (498, 3) in cancels and (499, 8) in cancels
@@ -280,3 +288,40 @@ def test_zsr_platoon_follower_gives_up_when_its_leader_does():
     assert sorted(last) == list(range(13))  # every vehicle crossed on a booking it kept
     for vid, arrival_s in last.items():
         assert rec.vehicles[vid].enter_junction_s == pytest.approx(arrival_s, abs=1e-3)
+
+
+#: Extracted from ``rowsim run --strategy zsr --rate 700 --seed 4 --duration 1200``: the 9 vehicles
+#: of its demand arriving in 30 … 47 s (34, 35, 38, 39, 40, 41, 43, 45, 46, renumbered 0 … 8) that
+#: still make 40 (here 4, 1L) brake off its booked profile, shifted by −30 s (a whole number of ticks).
+MERGE_SCENE = [
+    Arrival(i, lane, mv, t)
+    for i, (lane, mv, t) in enumerate(
+        [
+            (5, "L", 7.219038),
+            (1, "L", 9.268958),
+            (1, "L", 10.342569),
+            (3, "R", 10.927973),
+            (1, "L", 11.991119),
+            (5, "S", 13.244684),
+            (7, "L", 13.920489),
+            (1, "L", 15.970716),
+            (7, "S", 16.616538),
+        ]
+    )
+]
+
+
+@pytest.mark.parametrize("guarded", [True, False])
+def test_zsr_merge_rule_keeps_the_guard_free(monkeypatch, guarded):
+    """Regression (λ = 700, seed 4: 38 off-profile ticks on 27 vehicles). 8 (7S) and 4 (1L) both
+    go to outbound lane 1; AIM's merge rule kept g0 between them only from the moment 4's front
+    reached the outbound lane, while 4's guard sees 8 as soon as 8's front is on it, along 4's path
+    (its arc still ~4 m long): at 59.3 s, committed and 0.745 m behind 8's rear by that measure, its
+    guard braked it at −21 m/s² inside the junction, behind its own tiles. With the guard in the
+    merge rule (``ZsrGrid``) no held vehicle is braked below its profile (``zsr_off_profile_ticks``
+    = 0); with AIM's rule alone (``ReservationGrid``, patched in) the same scene shows it."""
+    if not guarded:
+        monkeypatch.setattr(zsr_ledger, "ZsrGrid", ReservationGrid)
+    rec, _, _ = play(MERGE_SCENE)
+    off = rec.notes.get(OFF_PROFILE, 0)
+    assert off == 0 if guarded else off > 0

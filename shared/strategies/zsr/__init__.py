@@ -9,7 +9,7 @@ checks over the bookings a vehicle has heard, and the total order of same-tick b
 from shared.strategies.registry import StrategySpec
 from shared.strategies.zsr.bodies import BODIES
 from shared.strategies.zsr.params import ZsrParams
-from shared.strategies.zsr.strategy import ZsrStrategy
+from shared.strategies.zsr.strategy import OFF_PROFILE, ZsrStrategy
 
 SPEC = StrategySpec(
     name="zsr",
@@ -17,6 +17,7 @@ SPEC = StrategySpec(
     params=ZsrParams,
     summary="each lane head books the earliest free slot of AIM's space-time tiles in a book every "
     "vehicle keeps from what it hears, same-tick ties by a total order; V2V broadcast, no manager",
+    counts={"zsr_off_profile_ticks": OFF_PROFILE},
     bodies=BODIES,
 )
 

@@ -23,6 +23,7 @@ from typing import NamedTuple
 from shared.protocol.statecodec import register
 from shared.strategies.reservations import Request, Reservation, ReservationGrid
 from shared.strategies.tiles import TileGrid
+from shared.strategies.zsr.guard import ZsrGrid
 
 #: reservations memoised per booking before the memo is emptied (bounds a long run's memory)
 MEMO_SIZE = 4096
@@ -82,14 +83,14 @@ class Ledger:
         if key not in self._memo:
             if len(self._memo) >= MEMO_SIZE:
                 self._memo.clear()
-            empty = ReservationGrid(self.model, grid=self.tiles)
+            empty = ZsrGrid(self.model, grid=self.tiles)
             req = Request(b.vehicle_id, b.lane_in, b.movement, b.arrival_s, b.arrival_speed_mps, b.arrival_s)
             self._memo[key] = empty.check(req).reservation
         return self._memo[key]
 
     def grid(self, bookings: Iterable[Booking]) -> ReservationGrid:
         """A reservation grid holding ``bookings`` (each assumed valid)."""
-        rg = ReservationGrid(self.model, grid=self.tiles)
+        rg = ZsrGrid(self.model, grid=self.tiles)
         for b in bookings:
             res = self.reservation(b)
             if res is not None:

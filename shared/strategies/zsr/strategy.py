@@ -52,10 +52,14 @@ from shared.strategies.driving import before_line, cannot_stop_before, follow_ac
 from shared.strategies.tiles import TileGrid
 from shared.strategies.trajectory import Profile
 from shared.strategies.zsr.bodies import ZsrBook, ZsrCancel, ZsrHeld
+from shared.strategies.zsr.guard import guard_accel
 from shared.strategies.zsr.ledger import Booking, Fresh, Ledger
 from shared.strategies.zsr.params import ZsrParams
 
 IDLE, BOOKED, HELD, DONE = "idle", "booked", "held", "done"
+#: the tick note of a held vehicle that can no longer stop before its line (or is past it) and whose
+#: guard holds it below its booked profile (counted as ``zsr_off_profile_ticks``; zero expected)
+OFF_PROFILE = "off_profile"
 _TOL = 1e-9  # acceleration tolerance of "car following binds" (m/s²)
 #: a platoon forms only behind a queue at the line: the k-th vehicle ahead within (k - 1) platoon
 #: gaps plus this of its line (m)
@@ -109,11 +113,12 @@ class ZsrStrategy:
         mem = self._listen(ego, mem, inbox)
         follow = follow_accel(ego, view, self.model)
         out: list[Outgoing] = []
-        accel = follow
+        accel, note = follow, ""
         if mem.phase == HELD:
-            accel, mem = self._drive(ego, view, mem, follow, out)
+            accel, mem, note = self._drive(ego, view, mem, follow, out)
         if mem.phase in (HELD, DONE):
-            return Decision(accel, (*out, *self._tell_newcomers(ego, view, mem)), self._told(view, mem))
+            told = self._told(view, mem)
+            return Decision(accel, (*out, *self._tell_newcomers(ego, view, mem)), told, tick_note=note)
         if before_line(ego):
             accel = min(follow, stop_line_accel(ego, self.world))
             if not out and self._may_book(ego, view, mem, follow):
@@ -199,29 +204,38 @@ class ZsrStrategy:
     # --- driving a booking --------------------------------------------------------------------
     def _drive(
         self, ego: Ego, view: Perception, mem: ZsrMemory, follow: float, out: list[Outgoing]
-    ) -> tuple[float, ZsrMemory]:
-        """Drive the held booking: its acceleration, and the memory after (idle if it gives it
-        up with a cancel, done once its rear has left the junction)."""
+    ) -> tuple[float, ZsrMemory, str]:
+        """Drive the held booking: its acceleration, the memory after (idle if it gives it up with
+        a cancel, done once its rear has left the junction) and the tick note (:data:`OFF_PROFILE`
+        when the guard holds it below its profile once it can no longer give the booking up)."""
         p, path = self.model, ego.path
+        to_limit = (path.speed_limit_mps - ego.speed_mps) / p.dt_s
         if not before_line(ego):
             if ego.s_m >= self.world.junction_occupancy(path.lane_in, path.movement)[1]:  # the rear is out
-                return follow, replace(mem, phase=DONE)
-            return min(p.accel_max_mps2, self._guard(ego, view)), mem
+                return follow, replace(mem, phase=DONE), ""
+            guard = self._guard(ego, view)
+            return min(p.accel_max_mps2, guard), mem, self._off_profile(guard, min(p.accel_max_mps2, to_limit))
         going = ego.tick >= mem.go_tick
         planned = (
             p.accel_max_mps2 if going else kin.accel_to_stop_comfortably(ego.s_m, ego.speed_mps, mem.stop_at_m, 0.0, p)
         )
+        a_free = min(planned, to_limit)
         if cannot_stop_before(ego.s_m, ego.speed_mps, path.s_entry, p):  # committed: keep to it
-            return min(planned, self._guard(ego, view)), mem
-        a_free = min(planned, (path.speed_limit_mps - ego.speed_mps) / p.dt_s)
+            guard = self._guard(ego, view)
+            return min(planned, guard), mem, self._off_profile(guard, a_free)
         on_plan = ego.tick != mem.go_tick or (ego.s_m, ego.speed_mps) == (mem.go_s_m, mem.go_speed_mps)
         if self._guard(ego, view) < a_free - _TOL or not on_plan or self._leader_left(ego, mem):  # give it up
             out.append(Outgoing(self._before_line(ego, view), ZsrCancel()))
             idle = replace(
                 mem, phase=IDLE, mine=None, informed=frozenset(), next_book_tick=ego.tick + self.retry_ticks, lead=None
             )
-            return min(follow, stop_line_accel(ego, self.world)), idle
-        return planned, mem
+            return min(follow, stop_line_accel(ego, self.world)), idle, ""
+        return planned, mem, ""
+
+    @staticmethod
+    def _off_profile(guard: float, planned: float) -> str:
+        """:data:`OFF_PROFILE` if the guard allows less than the profile's acceleration, else ""."""
+        return OFF_PROFILE if guard < planned - _TOL else ""
 
     @staticmethod
     def _leader_left(ego: Ego, mem: ZsrMemory) -> bool:
@@ -234,16 +248,10 @@ class ZsrStrategy:
 
     def _guard(self, ego: Ego, view: Perception) -> float:
         """Largest acceleration keeping a stop g0 behind wherever the leader could stop (m/s²): AIM's."""
-        p = self.model
         leader = view.leader(ego.path.lane_in, ego.path.movement, ego.s_m)
         if leader is None:
             return math.inf
-        s_a, v_a = kin.braking_advance(leader[0], leader[1], p.brake_max_mps2, p.dt_s)
-        bound = s_a - p.vehicle_length_m - p.standstill_gap_m
-        quad = 1.0 / (2.0 * p.brake_max_mps2)
-        return kin.max_accel_for_bound(
-            ego.s_m, ego.speed_mps, bound, quad, 0.0, v_a * v_a * quad, p.dt_s, p.brake_max_mps2
-        )
+        return guard_accel(ego.s_m, ego.speed_mps, leader[0], leader[1], self.model)
 
     # --- booking ------------------------------------------------------------------------------
     def _may_book(self, ego: Ego, view: Perception, mem: ZsrMemory, follow: float) -> bool:
