@@ -178,6 +178,31 @@ class VehicleAgent:
         self.rng.bit_generator.state = rng_state
         return self.strategy.decide(ego, view, accepted, self.memory, self.rng)
 
+    def _tick_events(
+        self, tick: int, drops: Sequence[Drop], decision: Decision, t_start: float, s0: float, s1: float
+    ) -> list[VehicleEvent]:
+        """This tick's events but its exit: the messages dropped, the strategy's tick note, the
+        junction entry (with its note) if the front crossed the stop line in [s0, s1]."""
+        events: list[VehicleEvent] = []
+        for d in drops:
+            log.warning(
+                "vehicle %d drops a %s message from %d (tick %d, seq %d): %s",
+                self.vehicle_id,
+                d.kind,
+                d.sender,
+                tick - 1,
+                d.seq,
+                d.reason,
+            )
+            events.append(VehicleEvent(self.vehicle_id, V2X_DROPPED, t_start, d.kind, 0.0))
+        if decision.tick_note:
+            events.append(VehicleEvent(self.vehicle_id, TICK_NOTE, t_start, decision.tick_note, 0.0))
+        s_entry = self.path.s_entry
+        if s0 <= s_entry < s1:
+            t_in = _crossing(t_start, self.params.dt_s, s0, s1, s_entry)
+            events.append(VehicleEvent(self.vehicle_id, "enter_junction", t_in, decision.note, 0.0))
+        return events
+
     def step(
         self, tick: int, t_start: float, view: Perception, inbox: Sequence[V2X], cache: DecodeCache | None = None
     ) -> StepResult:
@@ -198,26 +223,7 @@ class VehicleAgent:
         s0, v0 = self.s, self.v
         s1, v1 = kin.tick_update(s0, v0, decision.accel_mps2, v_lim, p)
         self.s, self.v, self.a = s1, v1, (v1 - v0) / dt
-        events: list[VehicleEvent] = []
-        for d in drops:
-            log.warning(
-                "vehicle %d drops a %s message from %d (tick %d, seq %d): %s",
-                self.vehicle_id,
-                d.kind,
-                d.sender,
-                tick - 1,
-                d.seq,
-                d.reason,
-            )
-            events.append(VehicleEvent(self.vehicle_id, V2X_DROPPED, t_start, d.kind, 0.0))
-        if decision.tick_note:
-            events.append(VehicleEvent(self.vehicle_id, TICK_NOTE, t_start, decision.tick_note, 0.0))
-        if s0 <= path.s_entry < s1:
-            events.append(
-                VehicleEvent(
-                    self.vehicle_id, "enter_junction", _crossing(t_start, dt, s0, s1, path.s_entry), decision.note, 0.0
-                )
-            )
+        events = self._tick_events(tick, drops, decision, t_start, s0, s1)
         outbox = (
             tuple(
                 [

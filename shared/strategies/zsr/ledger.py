@@ -3,7 +3,8 @@
 Every vehicle keeps the bookings it has heard on V2V (:class:`Booking`) and runs over them the
 checks of AIM's intersection manager (:class:`~shared.strategies.reservations.ReservationGrid`:
 footprint-derived space-time tiles with their time buffers, the same-inbound-lane g0 and eq. 1
-hand-over rule, the same-outbound-lane merge rule). Nobody serves requests: a lane head looks for
+hand-over rule, the same-outbound-lane merge rule, which ZSR extends so that it keeps the follower's
+collision guard free: :class:`~shared.strategies.zsr.guard.ZsrGrid`). Nobody serves requests: a lane head looks for
 the earliest slot that is free in its own copy (:meth:`Ledger.earliest`) and announces it.
 
 Same-tick bookings. Two heads may book in the same tick without having heard each other. A
