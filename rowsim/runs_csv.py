@@ -40,7 +40,7 @@ COLUMNS: tuple[tuple[str, type], ...] = (
     ("safety_violations", int),  # every violation the checker found, of any kind
     ("checks_ok", bool),  # wire counts and delays agree with what the agents reported
     ("malformed_messages", int),
-    *((key, int) for key in REGISTRY.counts()),  # each strategy's counted junction-entry notes
+    *((key, int) for key in REGISTRY.counts()),  # each strategy's counted notes (junction-entry or per tick)
     ("v2x_messages", int),
     ("v2x_bytes", int),
     ("v2x_messages_per_vehicle", float),

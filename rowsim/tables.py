@@ -313,7 +313,8 @@ def notes_line(cs: list[CellFigures]) -> str:
         for r in c.runs:
             for column in REGISTRY.counts():
                 what = column.split("_", 1)[1].replace("_", " ")  # rss_lane_order_ties → lane order ties
-                totals[(c.strategy, what)] = totals.get((c.strategy, what), 0) + r[column]
+                # a row of a runs.csv written before a count existed has none (None): nothing counted
+                totals[(c.strategy, what)] = totals.get((c.strategy, what), 0) + (r.get(column) or 0)
     return ", ".join(f"{s} {what}: {n}" for (s, what), n in totals.items() if n)
 
 
