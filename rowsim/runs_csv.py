@@ -102,6 +102,7 @@ ADDED_SINCE: dict[str, object] = {
     "v2x_retransmissions_per_vehicle": 0.0,
     "v2x_load_mean_share": None,
     "v2x_load_peak_share": None,
+    "zsr_off_profile_ticks": 0,  # ZSR came with it: no earlier run has one
 }
 KIND_COLUMNS: tuple[tuple[str, type], ...] = (
     ("messages", int),

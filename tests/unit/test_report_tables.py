@@ -71,6 +71,19 @@ def test_runs_csv_reads_back_every_value_exactly(tmp_path):
     assert back[2]["safe"] is False and back[2]["safety_violations"] == 4
 
 
+def test_a_runs_csv_written_before_a_column_existed_reads_with_its_old_value(tmp_path):
+    rows = rows_of(summary("rwa", 200, 1, msgs={"intent_query": 7}))
+    runs_csv.write(tmp_path / "runs.csv", rows)
+    lines = (tmp_path / "runs.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    gone = [header.index(c) for c in ("zsr_off_profile_ticks", "v2x_retransmissions")]  # newer columns
+    old = [",".join(x for i, x in enumerate(line.split(",")) if i not in gone) for line in lines]
+    (tmp_path / "runs.csv").write_text("\n".join(old) + "\n")
+    back = runs_csv.read(tmp_path / "runs.csv")
+    assert back[0]["zsr_off_profile_ticks"] == 0 and back[0]["v2x_retransmissions"] == 0
+    assert back[0]["v2x.intent_query.messages"] == 7
+
+
 def test_a_runs_csv_of_another_shape_is_refused(tmp_path):
     (tmp_path / "runs.csv").write_text("a,b\n1,2\n")
     with pytest.raises(runs_csv.RunsCsvError, match="unexpected header"):
