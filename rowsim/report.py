@@ -153,8 +153,8 @@ def markdown(sweep_dir: Path, rows: list[dict], figure_files: tuple[str, ...] = 
             "## Delay above the floor",
             "",
             "The overpass floor lets every movement cross the others on a bridge (car following only): no strategy "
-            "can have less delay under the same lanes, kinematics and demand. Each strategy's mean delay minus the "
-            "floor's at the same λ.",
+            "can have less delay under the same lanes, kinematics and demand. Each strategy's delay minus the "
+            "floor's at the same λ and seed (the same demand), averaged over the seeds both were run on.",
             "",
             floor,
         ]

@@ -202,12 +202,21 @@ def floors(cs: list[CellFigures]) -> dict[float, CellFigures]:
     return {c.rate_veh_per_lane_h: c for c in cs if c.reference}
 
 
-def _minus(a: float | None, b: float | None) -> float | None:
-    return None if a is None or b is None else a - b
+def _above(c: CellFigures, floor: CellFigures, column: str) -> float | None:
+    """Mean over the seeds both have of the run's ``column`` less the floor's run of that seed (the
+    same demand), or None: paired by seed, so a strategy swept on fewer seeds than the floor is
+    compared with the floor's runs of its own seeds only."""
+    theirs = {r["seed"]: r[column] for r in floor.averaged_runs}
+    diffs = [
+        r[column] - theirs[r["seed"]]
+        for r in c.averaged_runs
+        if r[column] is not None and theirs.get(r["seed"]) is not None
+    ]
+    return sum(diffs) / len(diffs) if diffs else None
 
 
 def floor_table(cs: list[CellFigures]) -> str | None:
-    """Each strategy's average delays above the floor's at the same λ (s), where the sweep has one."""
+    """Each strategy's delays above the floor's at the same λ and seed, averaged over seeds (s)."""
     ref = floors(cs)
     rows = [c for c in cs if not c.reference and c.rate_veh_per_lane_h in ref]
     if not rows:
@@ -219,8 +228,8 @@ def floor_table(cs: list[CellFigures]) -> str | None:
     for c in rows:
         f = ref[c.rate_veh_per_lane_h]
         lb = " (lower bound)" if c.delay_all_is_lower_bound else ""
-        exited = _minus(c.delay_exited_s.mean, f.delay_exited_s.mean)
-        arrived = _minus(c.delay_all_s.mean, f.delay_all_s.mean)
+        exited = _above(c, f, "avg_delay_exited_s")
+        arrived = _above(c, f, "avg_delay_all_s")
         lines.append(
             f"| {c.strategy} | {c.rate_veh_per_lane_h:g} | {_num(exited, '.2f')} | {_num(arrived, '.2f')}{lb} |"
         )

@@ -170,6 +170,9 @@ def test_delay_above_the_floor_is_each_strategy_less_the_reference_at_the_same_r
     # exited: mean 11 − mean 4 = 7; all arrived (1.5 × delay in these summaries): 16.5 − 6 = 10.5
     assert table.splitlines()[2:] == ["| rwa | 400 | 7.00 | 10.50 |"]
     assert tables.floor_table(tables.cells(rows_of(*rwa))) is None
+    # paired by seed: a third floor seed that rwa was not run on leaves the figures as they are
+    more = [*floor, {**summary("overpass", 400, 3, delay=100.0), "reference": True}]
+    assert tables.floor_table(tables.cells(rows_of(*more, *rwa))).splitlines()[2:] == ["| rwa | 400 | 7.00 | 10.50 |"]
     runs_csv.write(tmp_path / "runs.csv", rows_of(*floor, *rwa))
     assert [r["reference"] for r in runs_csv.read(tmp_path / "runs.csv")] == [True, True, None, None]
 
@@ -190,7 +193,8 @@ def test_a_runs_csv_from_before_the_reference_column_reads_and_reports_with_a_ne
     runs_csv.write(new / "runs.csv", rows_of({**summary("overpass", 400, 1, delay=4.0), "reference": True}))
     written = write_report([old, new], tmp_path / "all")
     report = (tmp_path / "all" / "report.md").read_text()
-    assert "| rwa | 400 | 7.00 | 10.50 |" in report  # exited 11 − 4; all arrived 16.5 − 6
+    # the floor has seed 1 only, so rwa's seed 1 alone is compared: exited 10 − 4; all arrived 15 − 6
+    assert "| rwa | 400 | 6.00 | 9.00 |" in report
     assert written.unsafe == 0
     runs_csv.write(new / "runs.csv", rows_of(summary("rwa", 400, 2)))
     with pytest.raises(Exception, match="in two sweeps"):
