@@ -34,7 +34,7 @@ from typing import NamedTuple, Protocol
 import numpy as np
 
 from shared.model.geometry import INBOUND_LANES, MOVEMENTS, Path, World
-from shared.model.params import ModelParams
+from shared.model.params import ConfigError, ModelParams
 from shared.strategies.trajectory import Profile
 
 _EPS_M = 1e-9  # overlap must exceed this along every axis: touching is not overlapping (m)
@@ -203,3 +203,18 @@ class TileGrid:
         """When the inflated rear has left the last tile, without time buffer (s)."""
         d = max(u.d_out_m for u in self.table[(lane_in, movement)])
         return self.profile(movement, arrival_s, arrival_speed_mps).time_at(d)
+
+
+def check_tiling(prefix: str, tile_m: float, sample_m: float, static_buffer_m: float, model: ModelParams) -> None:
+    """:class:`ConfigError` unless a tiling fits ``model``'s junction: whole tiles of ``tile_m`` (m)
+    across its side, the sweep's ``sample_m`` (m) at most a tenth of a tile and of the body width,
+    the ``static_buffer_m`` (m) at most a lane width. ``prefix`` names the strategy's parameters
+    (``aim_``, ``zsr_``)."""
+    side = 2.0 * model.junction_half_m
+    n = side / tile_m
+    if abs(n - round(n)) > 1e-9 or round(n) < 1:
+        raise ConfigError(f"{prefix}tile_m must divide the junction side {side} m into whole tiles, got {tile_m}")
+    if sample_m > min(tile_m, model.vehicle_width_m) / 10.0:
+        raise ConfigError(f"{prefix}sample_m must be at most a tenth of a tile and of the body width, got {sample_m}")
+    if static_buffer_m > model.lane_width_m:
+        raise ConfigError(f"{prefix}static_buffer_m must not exceed a lane width, got {static_buffer_m}")

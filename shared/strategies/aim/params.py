@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from shared.model.bounds import bounded, check_bounds
 from shared.model.params import ConfigError, ModelParams
 from shared.strategies.base import FollowsChannelDelay
+from shared.strategies.tiles import check_tiling
 
 
 @dataclass(frozen=True)
@@ -49,16 +50,7 @@ class AimParams(FollowsChannelDelay):
     def validate(self, model: ModelParams) -> AimParams:
         """Itself, checked (``model``: the parameters it is used with); :class:`ConfigError` if out of range."""
         check_bounds(self, "aim_")
-        side = 2.0 * model.junction_half_m
-        n = side / self.tile_m
-        if abs(n - round(n)) > 1e-9 or round(n) < 1:
-            raise ConfigError(f"aim_tile_m must divide the junction side {side} m into whole tiles, got {self.tile_m}")
-        if self.sample_m > min(self.tile_m, model.vehicle_width_m) / 10.0:
-            raise ConfigError(
-                f"aim_sample_m must be at most a tenth of a tile and of the body width, got {self.sample_m}"
-            )
-        if self.static_buffer_m > model.lane_width_m:
-            raise ConfigError(f"aim_static_buffer_m must not exceed a lane width, got {self.static_buffer_m}")
+        check_tiling("aim_", self.tile_m, self.sample_m, self.static_buffer_m, model)
         inbound = model.spawn_distance_m - model.junction_half_m
         if self.request_horizon_m > inbound:
             raise ConfigError(f"aim_request_horizon_m must not exceed the inbound lane ({inbound} m)")
