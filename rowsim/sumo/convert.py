@@ -178,23 +178,9 @@ class Converter:
         insertion, junction entry and exit times; delay follows from ``VehicleRow.delay_s``."""
         rows = []
         for vid, a in sorted(self.arrivals.items()):
-            ref = self.reference.path(a.lane_in, a.movement)
-            trip = trips.get(vid)
-            tr = self._tracks.get(vid)
-            rows.append(
-                VehicleRow(
-                    vehicle_id=vid,
-                    lane_in=a.lane_in,
-                    movement=a.movement,
-                    arrival_s=a.arrival_s,
-                    path_length_m=ref.length,
-                    free_flow_s=ref.free_flow_s,
-                    insert_s=trip.depart_s if trip else None,
-                    exit_s=self.exit_time(vid, trip),
-                    enter_junction_s=tr.enter_junction_s if tr else None,
-                    note="sumo",
-                )
-            )
+            trip, tr = trips.get(vid), self._tracks.get(vid)
+            enter_s = tr.enter_junction_s if tr else None
+            rows.append(_row(vid, a, trip, self.reference, self.exit_time(vid, trip), enter_s))
         return rows
 
 
@@ -205,19 +191,26 @@ def trip_rows(arrivals: dict[int, Arrival], trips: dict[int, TripInfo], referenc
     :meth:`Converter.exit_time` places from the trace. No junction entry (it needs the trace)."""
     rows = []
     for vid, a in sorted(arrivals.items()):
-        ref = reference.path(a.lane_in, a.movement)
         trip = trips.get(vid)
-        rows.append(
-            VehicleRow(
-                vehicle_id=vid,
-                lane_in=a.lane_in,
-                movement=a.movement,
-                arrival_s=a.arrival_s,
-                path_length_m=ref.length,
-                free_flow_s=ref.free_flow_s,
-                insert_s=trip.depart_s if trip else None,
-                exit_s=trip.arrival_s if trip else None,
-                note="sumo",
-            )
-        )
+        rows.append(_row(vid, a, trip, reference, trip.arrival_s if trip else None, None))
     return rows
+
+
+def _row(
+    vid: int, a: Arrival, trip: TripInfo | None, reference: World, exit_s: float | None, enter_s: float | None
+) -> VehicleRow:
+    """A SUMO vehicle's row: rowsim's path length and free-flow time, SUMO's insertion, the exit
+    and junction entry (s) as the caller read them."""
+    ref = reference.path(a.lane_in, a.movement)
+    return VehicleRow(
+        vehicle_id=vid,
+        lane_in=a.lane_in,
+        movement=a.movement,
+        arrival_s=a.arrival_s,
+        path_length_m=ref.length,
+        free_flow_s=ref.free_flow_s,
+        insert_s=trip.depart_s if trip else None,
+        exit_s=exit_s,
+        enter_junction_s=enter_s,
+        note="sumo",
+    )
