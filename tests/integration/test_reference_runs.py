@@ -1,12 +1,13 @@
 """Refactoring changes no result: reference runs of every strategy give the outputs that rowsim
-gave before the layering of issue 11 (commit 4df5019).
+gave before the layering of issue 11 (commit 4df5019), or, for an entry with its own
+``made_by``, at the change that was meant to move that strategy's results.
 
 ``tests/golden/reference_runs.json`` holds, per run, the SHA-256 of ``vehicles.csv`` and
 ``trace.csv`` and every figure of ``summary.json`` but the layout's (wall time, process count,
 transport messages, whose sizes carry the configuration) and the configuration itself, as that
 commit wrote them (in-process, one agent process). A change that moves a result at all — even
-the floating-point order of one sum — fails here; if it is meant to, say why in the commit, and
-regenerate the file from a run of the commit before it.
+the floating-point order of one sum — fails here; if it is meant to, say why in the commit and
+rewrite that strategy's entries with ``python tests/golden/regenerate.py STRATEGY "why, commit"``.
 """
 
 import hashlib

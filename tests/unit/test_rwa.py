@@ -4,6 +4,7 @@ on pure functions that need no bus."""
 import numpy as np
 import pytest
 
+from shared.model import kinematics as kin
 from shared.model.conflicts import conflict_table
 from shared.model.geometry import footprint_corners, rectangles_overlap
 from shared.model.perception import Perception
@@ -11,7 +12,7 @@ from shared.model.records import VehicleRecord as R
 from shared.strategies import Ego
 from shared.strategies.base import Message
 from shared.strategies.rwa.areas import Area, classify, f_front, f_front_plus_n, f_rear, f_same_intention
-from shared.strategies.rwa.bodies import RowReply, RowRequest
+from shared.strategies.rwa.bodies import IntentQuery, RowAssign, RowReply, RowRequest
 from shared.strategies.rwa.params import RwaParams
 from shared.strategies.rwa.strategy import NO_CONFLICT, ROW_REPLY, RwaMemory, RwaStrategy
 
@@ -113,6 +114,62 @@ def test_pair_outcomes(rwa, params):
     assert rwa.decide_pair(1, a, 2, late_b) == (2, "committed")
     # no conflict, nothing to decide: a right turn from N and a straight from S
     assert rwa.decide_pair(1, (1, "R", 150.0, 5.0), 2, (5, "S", 150.0, 10.0)) == (NO_CONFLICT, "none")
+
+
+def test_the_other_is_judged_as_it_will_be_when_it_hears(rwa, params):
+    """Rule 1 judges the other vehicle of a pair a tick later at a_max, when the verdict reaches it.
+
+    A (lane 7 straight, higher priority) decides with B (lane 5 left) standing 0.05 m short of
+    the distance it needs to stop before its zone: on the frame B could stop, so by priority B
+    would yield; but B hears a tick later, having driven it at up to a_max (+0.2 m/s, ~0.5 m),
+    and could then stop only inside its zone (the collision of rwa λ = 700 seed 2 with platoons,
+    t = 1181 s). So B goes first, as committed. Decided by B itself (acting in the same tick on its
+    own state), B can still stop and yields by priority."""
+    c = rwa.conflict(7, "S", 5, "L")
+    b_lo = c.b_interval[0]
+    v_b = 4.0
+    s_b = b_lo - v_b * v_b / (2 * params.brake_max_mps2) - 0.05  # can stop, 0.05 m to spare
+    a, b = (7, "S", c.a_interval[0] - 15.0, 10.0), (5, "L", s_b, v_b)  # B in A's forbidden area
+    assert not rwa.committed_to_zone(s_b, v_b, b_lo)
+    assert rwa.committed_when_told(s_b, v_b, "L", b_lo)
+    assert rwa.decide_pair(1, a, 2, b) == (2, "committed")
+    assert rwa.decide_pair(2, b, 1, a) == (1, "forbidden_front")  # B decides: it acts at once
+    # far enough back, the lag changes nothing: A first by priority either way
+    back = (5, "L", s_b - 5.0, v_b)
+    assert rwa.decide_pair(1, a, 2, back) == rwa.decide_pair(2, back, 1, a) == (1, "forbidden_front")
+
+
+def test_an_overdue_assignment_keeps_the_vehicle_able_to_stop_before_its_zone(rwa, world, params):
+    """B (2, lane 5 left) answers A's (1, lane 7 straight) intent query at tick 100, 1 m short of
+    its stop line at 4 m/s: too close to stop at the line, able to stop before its zone with A
+    (at 197.6 m). The assignment is due at tick 102 (A decides at 101, judging B as it will be
+    at 102: :meth:`RwaStrategy.committed_when_told`). Lost, it is overdue from 102 on: B brakes
+    so that it can still stop before the zone, through the retransmission of its reply at 104,
+    until the assignment comes — and then the verdict A drew still holds."""
+    zone = rwa.conflict(5, "L", 7, "S").a_interval[0]
+    s_b, v_b = 196.0, 4.0
+    assert s_b + v_b * v_b / (2 * params.brake_max_mps2) > world.path(5, "L").s_entry  # past stopping at its line
+    view = Perception([R(1, 7, "S", 180.0, 10.0, 0.0, None), R(2, 5, "L", s_b, v_b, 0.0, None)], world)
+
+    def at(tick, inbox, memory):
+        ego = Ego(2, world.path(5, "L"), s_b, v_b, tick * params.dt_s, tick)
+        return rwa.decide(ego, view, inbox, memory, np.random.default_rng(0))
+
+    d = at(100, [Message(1, 0, IntentQuery("S"))], None)
+    assert [(m.kind, m.receivers) for m in d.messages] == [("intent_reply", (1,))]
+    free = d.accel_mps2
+    assert free > 0.0  # nothing binds yet: it drives on
+    d = at(101, [], d.memory)
+    assert d.accel_mps2 == free and not d.memory.overdue  # the assignment is not due yet
+    for tick in (102, 103, 104, 105):
+        d = at(tick, [], d.memory)
+        assert d.memory.overdue == {1}, tick
+        s, v = kin.tick_update(s_b, v_b, d.accel_mps2, 5.0, params)
+        assert d.accel_mps2 < 0.0 and kin.can_stop_before(s, v, zone, params.brake_max_mps2), tick
+        if tick == 104:  # reply_timeout_s (4 ticks) after the first: the reply again
+            assert [(m.body.kind, m.retransmission) for m in d.messages] == [("intent_reply", True)]
+    d = at(106, [Message(1, 0, RowAssign(1, "forbidden_front"))], d.memory)
+    assert not d.memory.overdue and d.memory.relations[1].first == 1  # B yields, as it still can
 
 
 class FixedDraw:

@@ -9,7 +9,9 @@ How a pair is decided. The asker (the *decider*) holds both intentions and sees 
 No conflict in the footprint-derived table → nothing to do. Otherwise:
 
 1. a vehicle already in the junction goes first over one that is not; then a vehicle that can
-   no longer stop before its conflict zone, braking hard, goes first;
+   no longer stop before its conflict zone, braking hard, goes first — the other one judged as
+   it will be when it hears the verdict, a tick plus the channel's delay after the frame, having
+   driven those ticks at up to a_max;
 2. else priority A over B — straight > left > right; closer to the conflict point; lanes 3 and 7
    before 1 and 5 — and B is mapped onto A's path as B' (:mod:`.rwa_areas`): in a forbidden area
    B yields; in A's free area ahead of it B goes first; in A's free area behind it B follows
@@ -52,6 +54,7 @@ from typing import Any
 
 import numpy as np
 
+from shared.model import kinematics as kin
 from shared.model.conflicts import Conflict, conflict_table
 from shared.model.geometry import World
 from shared.model.perception import Perception
@@ -131,11 +134,14 @@ class RwaMemory:
     #: platoon head → its members, as its platoon_query or platoon_reply named them [issue 13]
     platoons: dict[int, tuple[int, ...]] = field(default_factory=dict)
     own: OwnPlatoon | None = None  # this vehicle's own platoon, once it is a lane head [issue 13]
+    #: partners whose assignment is overdue (not in a round trip after this vehicle's intent reply,
+    #: retransmissions or not): it keeps able to stop before their zones until it comes [issue 13]
+    overdue: frozenset[int] = frozenset()
 
 
 # what a checkpoint may carry of this strategy's memory (shared.protocol.statecodec); bump on field changes
 register(Relation, "rwa.relation", version=2)
-register(RwaMemory, "rwa.memory", version=3)
+register(RwaMemory, "rwa.memory", version=4)
 register(Area, "rwa.area", version=1)
 
 
@@ -153,6 +159,9 @@ class RwaStrategy:
         self.release_ticks = round(params.release_timeout_s / dt)
         self.platoons_on = params.platoon_max >= 2
         self.round_trip_ticks = 2 + 2 * max(params.channel_delay_ticks, 0)  # an answer is in after this
+        #: a verdict reaches the other vehicle of a pair this many ticks after the frame it was decided
+        #: on; until it hears, the other drives as it would without it (at up to a_max)
+        self.verdict_lag_ticks = 1 + max(params.channel_delay_ticks, 0)
 
     # --- geometry of a pair ---------------------------------------------------------------
     def conflict(self, lane_a: int, mv_a: str, lane_b: int, mv_b: str) -> Conflict | None:
@@ -161,6 +170,20 @@ class RwaStrategy:
     def committed_to_zone(self, s: float, v: float, zone_lo: float) -> bool:
         """Cannot stop before the conflict zone even braking at b_max."""
         return cannot_stop_before(s, v, zone_lo, self.model)
+
+    def committed_when_told(self, s: float, v: float, movement: str, zone_lo: float) -> bool:
+        """The other vehicle of a pair, at ``s`` (m) and ``v`` (m/s) on the frame, cannot stop before
+        its conflict zone at ``zone_lo`` (m) by the time it hears the verdict: it drives
+        ``verdict_lag_ticks`` ticks (one, plus the channel's delay) at up to a_max first.
+
+        Judged on the frame alone, a vehicle that could just stop there is told to yield a tick
+        later, when it no longer can, and stops inside the zone (seen: rwa λ = 700 seed 2, with
+        platoons, t = 1169 s); this vehicle itself acts on the verdict in the tick it decides."""
+        p = self.model
+        v_lim = p.speed_limit_mps(movement)
+        for _ in range(self.verdict_lag_ticks):
+            s, v = kin.tick_update(s, v, p.accel_max_mps2, v_lim, p)
+        return cannot_stop_before(s, v, zone_lo, p)
 
     def decide_pair(
         self,
@@ -184,7 +207,7 @@ class RwaStrategy:
         if my_in != its_in:
             return (me if my_in else other), "in_junction"
         my_commit = self.committed_to_zone(my[2], my[3], c.a_interval[0])
-        its_commit = self.committed_to_zone(its[2], its[3], c.b_interval[0])
+        its_commit = self.committed_when_told(its[2], its[3], its[1], c.b_interval[0])
         if my_commit != its_commit:
             return (me if my_commit else other), "committed"
         if my_commit and its_commit:  # both past stopping: the one nearer its zone (should not occur)
@@ -267,9 +290,10 @@ class RwaStrategy:
             self._platoon_followers(t)  # 4b. orders with the members of platoons
             self._behind_my_seconds(t)  # 4c. first over members that follow one this vehicle goes first over
         waits = self._time_outs(t, mem.waits)  # 5. answers overdue: ask again; releases overdue: expire
-        accel = self._accel(t, is_head, resolved)  # 6. acceleration
+        overdue = self._overdue(t, waits, mem.overdue)
+        accel = self._accel(t, is_head, resolved, overdue)  # 6. acceleration
         memory_out = RwaMemory(
-            t.intents, frozenset(t.asked), t.relations, waits, t.overrides, t.expected, t.platoons, t.own
+            t.intents, frozenset(t.asked), t.relations, waits, t.overrides, t.expected, t.platoons, t.own, overdue
         )
         return Decision(accel, tuple(t.out), memory_out, note)
 
@@ -652,15 +676,41 @@ class RwaStrategy:
             waits[x] = (what, since)
         return waits
 
+    def _overdue(self, t: _Work, waits: dict[int, tuple[str, int]], before: frozenset[int]) -> frozenset[int]:
+        """The partners whose assignment this vehicle still waits for a round trip or more after
+        it answered their query (``before``: so it was last tick; a retransmission of the reply
+        restarts the wait's clock, not this)."""
+        tick = t.ego.tick
+        return frozenset(
+            x
+            for x, (what, since) in waits.items()
+            if what == ROW_ASSIGN and (x in before or tick - since >= self.round_trip_ticks)
+        )
+
+    def _overdue_accel(self, t: _Work, x: int) -> float:
+        """Largest acceleration keeping this vehicle able to stop before its zone with ``x``,
+        whose assignment is overdue (lost or late: it was due a round trip after this vehicle
+        answered the query). The decider judged this vehicle as it would be when the assignment
+        came (:meth:`committed_when_told`); from then on this keeps it so, however late the
+        assignment or its retransmission comes, so the verdict still holds when it does. Over
+        an ideal channel no assignment is ever overdue. Past its stop line, or once it cannot stop
+        before the zone (then it was judged committed, and goes first), this binds nothing."""
+        ego, r = t.ego, t.view.records.get(x)
+        c = None if r is None else self.conflict(ego.path.lane_in, ego.path.movement, r.lane_in, t.intents[x])
+        if c is None or not before_line(ego) or self.committed_to_zone(ego.s_m, ego.speed_mps, c.a_interval[0]):
+            return self.model.accel_max_mps2
+        return kin.accel_to_stop_comfortably(ego.s_m, ego.speed_mps, c.a_interval[0], 0.0, self.model)
+
     def _left_zone(self, t: _Work, x: int) -> bool:
         """The sensors show ``x``'s front past its conflict zone with this vehicle."""
         r = t.view.records[x]
         c = self.conflict(t.ego.path.lane_in, t.ego.path.movement, r.lane_in, t.intents.get(x, ""))
         return c is None or r.s_m >= c.b_interval[1]
 
-    def _accel(self, t: _Work, is_head: bool, resolved: bool) -> float:
+    def _accel(self, t: _Work, is_head: bool, resolved: bool, overdue: frozenset[int]) -> float:
         """Car following, behind the first of every pair it is second of, and at the stop line
-        while it must still let someone go first or too many streams are in the junction."""
+        while it must still let someone go first or too many streams are in the junction; able
+        to stop before the zone of a pair whose assignment is overdue (:meth:`_overdue_accel`)."""
         ego, view, me = t.ego, t.view, t.ego.vehicle_id
         accel = follow_accel(ego, view, self.model)
         for x, rel in t.relations.items():
@@ -668,6 +718,8 @@ class RwaStrategy:
                 a = self.yield_accel(ego, x, view, t.intents.get(x, ""))
                 if a is not None:
                     accel = min(accel, a)
+        for x in overdue:
+            accel = min(accel, self._overdue_accel(t, x))
         if before_line(ego) and not self.committed_to_zone(ego.s_m, ego.speed_mps, ego.path.s_entry):
             # a vehicle that still has to let someone go first waits at its line — it may follow
             # into the junction only vehicles already in it and moving. Vehicles in the junction
