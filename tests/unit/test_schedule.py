@@ -184,3 +184,40 @@ def test_exact_solver_refuses_rather_than_approximates():
     pr = random_problem(P, 30, np.random.default_rng(1))
     with pytest.raises(RuntimeError, match="labels"):
         exact_order(pr, max_labels=50)
+
+
+def _reference_completion(problem: Problem, state, rng, greedy_prob):
+    """The rollout rule written step by step, as the tree search had it before
+    :meth:`Problem.complete`: greedy_choice and step per vehicle, candidates recomputed."""
+    from shared.strategies.mcts.schedule import greedy_choice
+
+    order = []
+    while cands := problem.candidates(state):
+        if rng is not None and len(cands) > 1 and rng.random() >= greedy_prob:
+            q = cands[int(rng.integers(len(cands)))]
+            _, state = problem.step(state, q)
+        else:
+            q, state = greedy_choice(problem, state, cands)
+        order.append(q)
+    return order, state
+
+
+@pytest.mark.parametrize("greedy_prob", [1.0, 0.8, 0.0])
+def test_complete_is_the_step_by_step_rule_bit_for_bit(greedy_prob):
+    """Same orders, same float summaries (== on every float, not approx), same draws left in the
+    random stream — from the root and from partial states, on congested random snapshots, with
+    vehicles both flying and held (wait tolerance 1 s)."""
+    for n, k in itertools.product((1, 5, 12, 30), range(4)):
+        pr = random_problem(P, n, np.random.default_rng([n, k]))
+        starts = [pr.root]
+        for q in pr.candidates(pr.root)[:2]:
+            starts.append(pr.step(pr.root, q)[1])
+        for i, state in enumerate(starts):
+            fast_rng, ref_rng = np.random.default_rng([k, i]), np.random.default_rng([k, i])
+            got = pr.complete(state, fast_rng, greedy_prob)
+            want = _reference_completion(pr, state, ref_rng, greedy_prob)
+            assert got == want
+            assert fast_rng.random() == ref_rng.random()  # as many draws taken
+    # without a stream it never draws and is the greedy order
+    pr = random_problem(P, 20, np.random.default_rng(7))
+    assert pr.complete(pr.root) == _reference_completion(pr, pr.root, None, 1.0)

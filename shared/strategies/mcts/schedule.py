@@ -28,6 +28,8 @@ import math
 from collections.abc import Sequence
 from typing import NamedTuple
 
+import numpy as np
+
 NEG_INF = -math.inf
 
 
@@ -85,20 +87,9 @@ class Problem:
             state = Placement(state.counts, last, state.delay_s + t - v.release_s)
         self.root = state
 
-    def _earliest(self, last: tuple[float, ...], v: Vehicle) -> tuple[float, Uses]:
+    def _earliest(self, last: Sequence[float], v: Vehicle) -> tuple[float, Uses]:
         """Entry time and crossing profile of ``v`` after the vehicles summarised by ``last``."""
-        t = v.release_s
-        for cell, t_in, _ in v.flying:
-            x = last[cell] - t_in
-            if x > t:
-                t = x
-        if t <= v.release_s + self.wait_tol_s:
-            return t, v.flying
-        for cell, t_in, _ in v.standing:  # held: it will start from its line
-            x = last[cell] - t_in
-            if x > t:
-                t = x
-        return t, v.standing
+        return _earliest_in(last, v, self.wait_tol_s)
 
     def _place(self, last: tuple[float, ...], v: Vehicle) -> tuple[float, tuple[float, ...]]:
         t, uses = self._earliest(last, v)
@@ -122,6 +113,46 @@ class Problem:
         """When the next vehicle of queue ``q`` would reach the last of its cells (s)."""
         t, uses = self._earliest(state.last, self.queues[q][state.counts[q]])
         return t + uses[-1][1]
+
+    def complete(
+        self, state: Placement, rng: np.random.Generator | None = None, greedy_prob: float = 1.0
+    ) -> tuple[list[int], Placement]:
+        """Complete an order from ``state``: each step places the candidate whose next vehicle
+        reaches its last cell earliest (ties: the first queue) — or, with ``rng`` and only when
+        more than one queue is left, a seeded random candidate when a draw is ≥ ``greedy_prob``.
+        Returns the queue indices placed and the final summary.
+
+        Exactly :func:`greedy_choice` and :meth:`step` in a loop, the same float expressions in
+        the same order (tests/unit/test_schedule.py compares them bit for bit), on mutable
+        lists and with the chosen vehicle's entry time kept from the comparison instead of
+        computed again: the tree search's rollouts are most of its time."""
+        queues, sizes, gap, tol = self.queues, self.sizes, self.interval_s, self.wait_tol_s
+        counts = list(state.counts)
+        last = list(state.last)
+        delay = state.delay_s
+        cands = [q for q, n in enumerate(sizes) if counts[q] < n]
+        order: list[int] = []
+        while cands:
+            if rng is not None and len(cands) > 1 and rng.random() >= greedy_prob:
+                q = cands[int(rng.integers(len(cands)))]
+                v = queues[q][counts[q]]
+                t, uses = _earliest_in(last, v, tol)
+            else:
+                q, best_reach, t, uses = -1, math.inf, 0.0, ()
+                for c in cands:
+                    tc, uc = _earliest_in(last, queues[c][counts[c]], tol)
+                    reach = tc + uc[-1][1]
+                    if reach < best_reach:
+                        q, best_reach, t, uses = c, reach, tc, uc
+                v = queues[q][counts[q]]
+            for cell, t_in, t_out in uses:
+                last[cell] = max(t + t_in + gap, t + t_out)
+            delay = delay + t - v.release_s
+            counts[q] += 1
+            if counts[q] == sizes[q]:
+                cands.remove(q)
+            order.append(q)
+        return order, Placement(tuple(counts), tuple(last), delay)
 
     def candidates(self, state: Placement) -> list[int]:
         """Queues that still have a vehicle to place."""
@@ -149,15 +180,28 @@ class Problem:
         return out
 
 
+def _earliest_in(last: Sequence[float], v: Vehicle, wait_tol_s: float) -> tuple[float, Uses]:
+    """Entry time (s) and crossing profile of ``v`` when its cells are free again at ``last``
+    (s): at its free speed if that is within ``wait_tol_s`` of its release, else from its line."""
+    t = v.release_s
+    for cell, t_in, _ in v.flying:
+        x = last[cell] - t_in
+        if x > t:
+            t = x
+    if t <= v.release_s + wait_tol_s:
+        return t, v.flying
+    for cell, t_in, _ in v.standing:  # held: it will start from its line
+        x = last[cell] - t_in
+        if x > t:
+            t = x
+    return t, v.standing
+
+
 def greedy_order(problem: Problem, state: Placement | None = None) -> tuple[list[int], float]:
     """Complete an order by always placing the candidate that reaches its last cell earliest
     (ties: the first queue). Returns the queue indices and the planned vehicles' total delay."""
-    state = problem.root if state is None else state
-    order = []
-    while cands := problem.candidates(state):
-        q, state = greedy_choice(problem, state, cands)
-        order.append(q)
-    return order, state.delay_s - problem.root.delay_s
+    order, final = problem.complete(problem.root if state is None else state)
+    return order, final.delay_s - problem.root.delay_s
 
 
 def follow_order(problem: Problem, vehicle_ids: Sequence[int]) -> tuple[list[int], float]:

@@ -16,7 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from shared.strategies.mcts.schedule import Placement, Problem, greedy_choice, greedy_order
+from shared.strategies.mcts.schedule import Placement, Problem, greedy_order
 
 
 class SearchResult(NamedTuple):
@@ -93,12 +93,5 @@ def search(
 def _rollout(
     problem: Problem, state: Placement, rng: np.random.Generator, greedy_prob: float
 ) -> tuple[list[int], Placement]:
-    order = []
-    while cands := problem.candidates(state):
-        if len(cands) > 1 and rng.random() >= greedy_prob:
-            q = cands[int(rng.integers(len(cands)))]
-            _, state = problem.step(state, q)
-        else:
-            q, state = greedy_choice(problem, state, cands)
-        order.append(q)
-    return order, state
+    """The rollout rule of the module docstring, from ``state`` (:meth:`Problem.complete`)."""
+    return problem.complete(state, rng, greedy_prob)
