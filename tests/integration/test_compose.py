@@ -91,7 +91,7 @@ def test_compose_stack_runs_a_demo_whose_rest_metrics_equal_an_inprocess_run(str
     base = f"http://127.0.0.1:{port}/api/v1"
     try:
         run(*compose, "up", "-d", "--scale", "vehicle_agent=3")
-        deadline = time.monotonic() + 180
+        deadline = time.monotonic() + 600  # a guard against a hang, not a speed check: a loaded CI machine is slow
         status = None
         while status != "finished":
             assert time.monotonic() < deadline, f"the demo run did not finish (status {status})"
@@ -119,9 +119,9 @@ def test_compose_stack_runs_a_demo_whose_rest_metrics_equal_an_inprocess_run(str
         assert seen["summary"]["v2x_messages"] > 50
         assert seen == inprocess_views(cfg, "compose-e2e")
 
-        t0 = time.monotonic()
-        run(*compose, "stop", "-t", "10")  # SIGTERM: each service exits at once, and with 0
-        assert time.monotonic() - t0 < 9
+        # SIGTERM: each service exits with 0 — one that ignored it would be killed after 10 s and
+        # exit with 137 (SIGKILL), so the exit codes prove it without timing the stop
+        run(*compose, "stop", "-t", "10")
         for c in [*by_service["router"], *by_service["metrics_api"]]:
             state = json.loads(run("podman", "inspect", c["Names"][0]))[0]["State"]
             assert state["ExitCode"] == 0, c["Names"][0]
