@@ -49,7 +49,12 @@ from shared.strategies import REGISTRY
 from shared.strategies.base import MANAGER_ID
 
 log = logging.getLogger("rowsim.recorder")
-packb = msgpack.Packer(use_bin_type=True).pack
+
+
+def packb(obj: object) -> bytes:
+    """``obj`` packed as the bus packs it. A fresh packer each call: a shared one is not safe
+    across the metrics service's threads (no module-level mutable state)."""
+    return msgpack.packb(obj, use_bin_type=True)
 
 
 def packed_items_size(items: tuple) -> int:
