@@ -26,9 +26,12 @@ A vehicle goes through four phases (its memory, :class:`AimMemory`):
   (its leader leaves it less than that), it cannot keep the profile: it cancels and holds at the
   line as an idle vehicle. Once committed, and inside the junction, it drives the profile; car
   following (paper eq. 1) is replaced by a collision guard that keeps it able to stop g0 behind
-  wherever its leader could stop braking at b_max (eq. 1 without the reaction-time term): the
-  manager's same-lane and merge rules keep reserved profiles at least g0 apart, so the guard
-  binds only when a vehicle ahead has left its own profile (docs/model.md, "AIM"). When its rear
+  wherever its leader could stop braking at b_max (eq. 1 without the reaction-time term). The
+  manager's same-lane and merge rules check g0 at the hand-over only, not the guard's measure
+  along both profiles, so the rules alone do not keep the guard free (ZSR found this and checks
+  the guard itself, ``zsr/guard.py``); AIM's time buffers hide it in practice (0–1 ticks off
+  profile per 20-minute run at λ = 700–800) and the checker judges every tick (docs/model.md,
+  "AIM"). The guard binds too when a vehicle ahead has left its own profile. When its rear
   has left the junction it sends ``aim_done`` ``exit`` and is *done*.
 * **done** — car following only, to its exit.
 
