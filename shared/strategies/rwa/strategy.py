@@ -102,6 +102,7 @@ ROW_OVERRIDE = RowOverride.kind  # a deadlock break: the sender goes first
 OVERRIDE_REFUSED = RowOverrideRefused.kind  # the receiver had already entered the junction
 PLATOON_CHECK = PlatoonCheck.kind
 PLATOON_AREAS = ("platoon", "platoon_override")  # orders held with a platoon member, not negotiated
+_NONE: frozenset[int] = frozenset()
 
 
 @dataclass(frozen=True)
@@ -277,6 +278,14 @@ class RwaStrategy:
         self, ego: Ego, view: Perception, inbox: Sequence[Message], memory: Any, rng: np.random.Generator
     ) -> Decision:
         mem: RwaMemory = memory or RwaMemory()
+        if not inbox and _holds_nothing(mem):
+            head = view.lane_heads.get(ego.path.lane_in)
+            is_head = head is not None and head.vehicle_id == ego.vehicle_id
+            if not (is_head and head is not None and head.in_control_zone):
+                # nobody to talk to, nothing held or awaited: every step below would leave all
+                # as it is, so only the acceleration is computed (most vehicles, most ticks:
+                # the queues; the result is the same to the bit — reference runs)
+                return Decision(self._accel(_Work(ego, view, {}, {}, set()), is_head, False, _NONE), (), mem, "")
         t = _Work(ego, view, dict(mem.intents), dict(mem.relations), set(mem.asked))
         t.overrides, t.expected = dict(mem.overrides), dict(mem.expected)
         t.platoons, t.own = dict(mem.platoons), mem.own
@@ -680,6 +689,8 @@ class RwaStrategy:
         """The partners whose assignment this vehicle still waits for a round trip or more after
         it answered their query (``before``: so it was last tick; a retransmission of the reply
         restarts the wait's clock, not this)."""
+        if not waits:  # most vehicles, most ticks
+            return _NONE
         tick = t.ego.tick
         return frozenset(
             x
@@ -735,6 +746,21 @@ class RwaStrategy:
             if hold:
                 accel = min(accel, stop_line_accel(ego, self.world))
         return accel
+
+
+def _holds_nothing(mem: RwaMemory) -> bool:
+    """Whether a vehicle's memory is empty: no intention, order, wait, platoon or deadlock held."""
+    return not (
+        mem.intents
+        or mem.asked
+        or mem.relations
+        or mem.waits
+        or mem.overrides
+        or mem.expected
+        or mem.platoons
+        or mem.own is not None
+        or mem.overdue
+    )
 
 
 @dataclass
