@@ -21,6 +21,7 @@ from collections import defaultdict
 from dataclasses import dataclass, field
 
 import numpy as np
+from mypy_extensions import mypyc_attr
 
 from shared.model.geometry import World, footprint_corners, rectangle_pair_overlaps
 from shared.model.records import VehicleRecord
@@ -39,6 +40,7 @@ class Violation:
         return {"t_s": round(self.t_s, 6), "kind": self.kind, "vehicles": list(self.vehicles), "detail": self.detail}
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)  # compiled (setup.py): rowsim.sumo's checker extends it
 @dataclass
 class SafetyChecker:
     world: World

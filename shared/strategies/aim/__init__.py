@@ -13,7 +13,7 @@ from shared.strategies.aim.params import AimParams
 from shared.strategies.aim.strategy import AimStrategy
 from shared.strategies.registry import StrategySpec
 
-SPEC = StrategySpec(
+SPEC: StrategySpec = StrategySpec(
     name="aim",
     build=AimStrategy,
     params=AimParams,

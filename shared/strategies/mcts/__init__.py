@@ -5,7 +5,7 @@ from shared.strategies.mcts.params import MctsParams
 from shared.strategies.mcts.strategy import MctsStrategy
 from shared.strategies.registry import StrategySpec
 
-SPEC = StrategySpec(
+SPEC: StrategySpec = StrategySpec(
     name="mcts",
     build=MctsStrategy,
     params=MctsParams,

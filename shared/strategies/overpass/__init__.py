@@ -3,7 +3,7 @@
 from shared.strategies.overpass.strategy import OverpassStrategy
 from shared.strategies.registry import NoParams, StrategySpec
 
-SPEC = StrategySpec(
+SPEC: StrategySpec = StrategySpec(
     name="overpass",
     build=OverpassStrategy,
     params=NoParams,

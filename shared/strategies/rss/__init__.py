@@ -4,7 +4,7 @@ from shared.strategies.registry import StrategySpec
 from shared.strategies.rss.params import RssParams
 from shared.strategies.rss.strategy import RssStrategy
 
-SPEC = StrategySpec(
+SPEC: StrategySpec = StrategySpec(
     name="rss",
     build=RssStrategy,
     params=RssParams,

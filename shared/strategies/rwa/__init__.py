@@ -5,7 +5,7 @@ from shared.strategies.rwa.bodies import BODIES
 from shared.strategies.rwa.params import RwaParams
 from shared.strategies.rwa.strategy import RwaStrategy
 
-SPEC = StrategySpec(
+SPEC: StrategySpec = StrategySpec(
     name="rwa",
     build=RwaStrategy,
     params=RwaParams,

@@ -53,6 +53,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
+from mypy_extensions import mypyc_attr
 
 from shared.model import kinematics as kin
 from shared.model.conflicts import Conflict, conflict_table
@@ -145,6 +146,8 @@ register(RwaMemory, "rwa.memory", version=4)
 register(Area, "rwa.area", version=1)
 
 
+# compiled (setup.py) as a Python class: its methods stay attributes that tests can wrap
+@mypyc_attr(native_class=False)
 class RwaStrategy:
     name = "rwa"
 

@@ -11,7 +11,7 @@ from shared.strategies.zsr.bodies import BODIES
 from shared.strategies.zsr.params import ZsrParams
 from shared.strategies.zsr.strategy import OFF_PROFILE, ZsrStrategy
 
-SPEC = StrategySpec(
+SPEC: StrategySpec = StrategySpec(
     name="zsr",
     build=ZsrStrategy,
     params=ZsrParams,
