@@ -8,6 +8,8 @@ WORKDIR /app
 COPY pyproject.toml README.md ./
 RUN pip install --quiet . && pip uninstall --quiet -y rowsim
 
+# setup.py is not copied: python:3.11-slim has no C compiler, so the image runs rowsim's modules as
+# Python, none compiled with mypyc (same results, about 1.5x the CPU of a compiled install)
 COPY shared/ shared/
 COPY services/ services/
 COPY rowsim/ rowsim/
