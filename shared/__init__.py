@@ -30,8 +30,8 @@ def check_extensions(package_dir: Path) -> None:
     if stale:
         names = ", ".join(str(p.relative_to(package_dir.parent)) for p in stale)
         raise ImportError(
-            f"compiled modules older than their source: {names}. Rebuild them with `pip install -e .` "
-            "(or `ROWSIM_PURE=1 pip install -e .` and delete the .so files, to run them as Python)"
+            f"compiled modules older than their source: {names}. Rebuild them with `pip install -e .`, "
+            "or run every module as Python: `find shared services -name '*.so' -delete`"
         )
 
 
