@@ -23,7 +23,7 @@ from setuptools import setup
 
 #: the modules compiled, from a profile of an in-process RWA run at λ = 800 (issue 16):
 #: the vehicle agent and its host, the strategies' driving rules and kinematics, perception, the
-#: safety checker, the frame codec, the acceptance rules and the recorder
+#: safety checker, the frame codec, the acceptance rules and the recorder; and MCTS's planners
 COMPILED = [
     "shared/model/kinematics.py",
     "shared/model/geometry.py",
@@ -32,6 +32,9 @@ COMPILED = [
     "shared/strategies/rss/strategy.py",
     "shared/strategies/rwa/areas.py",
     "shared/strategies/rwa/strategy.py",
+    "shared/strategies/mcts/schedule.py",
+    "shared/strategies/mcts/search.py",
+    "shared/strategies/mcts/beam.py",
     "shared/results/safety.py",
     "shared/results/recording.py",
     "shared/protocol/messages.py",
