@@ -188,16 +188,16 @@ def test_exact_solver_refuses_rather_than_approximates():
 
 def _reference_completion(problem: Problem, state, rng, greedy_prob):
     """The rollout rule written step by step, as the tree search had it before
-    :meth:`Problem.complete`: greedy_choice and step per vehicle, candidates recomputed."""
-    from shared.strategies.mcts.schedule import greedy_choice
-
+    :meth:`Problem.complete`: the greedy choice and step per vehicle, candidates recomputed."""
     order = []
     while cands := problem.candidates(state):
         if rng is not None and len(cands) > 1 and rng.random() >= greedy_prob:
             q = cands[int(rng.integers(len(cands)))]
             _, state = problem.step(state, q)
-        else:
-            q, state = greedy_choice(problem, state, cands)
+        else:  # the candidate whose next vehicle reaches its last cell earliest (ties: the first)
+            reach = {c: problem.reach_time(state, c) for c in cands}
+            q = min(cands, key=lambda c: reach[c])
+            _, state = problem.step(state, q)
         order.append(q)
     return order, state
 

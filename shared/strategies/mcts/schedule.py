@@ -122,7 +122,7 @@ class Problem:
         more than one queue is left, a seeded random candidate when a draw is ≥ ``greedy_prob``.
         Returns the queue indices placed and the final summary.
 
-        Exactly :func:`greedy_choice` and :meth:`step` in a loop, the same float expressions in
+        Exactly the greedy rule and :meth:`step` in a loop, the same float expressions in
         the same order (tests/unit/test_schedule.py compares them bit for bit), on mutable
         lists and with the chosen vehicle's entry time kept from the comparison instead of
         computed again: the tree search's rollouts are most of its time."""
@@ -218,17 +218,6 @@ def follow_order(problem: Problem, vehicle_ids: Sequence[int]) -> tuple[list[int
     tail, _ = greedy_order(problem, state)
     order += tail
     return order, problem.times(order)[1]
-
-
-def greedy_choice(problem: Problem, state: Placement, cands: Sequence[int]) -> tuple[int, Placement]:
-    """Among candidate queues, the one whose next vehicle reaches its last cell earliest (ties:
-    the first), and the summary after placing it."""
-    best_q, best_reach = -1, math.inf
-    for q in cands:
-        reach = problem.reach_time(state, q)
-        if reach < best_reach:
-            best_q, best_reach = q, reach
-    return best_q, problem.step(state, best_q)[1]
 
 
 def exact_order(
