@@ -13,13 +13,20 @@ from pathlib import Path
 
 def stale_extensions(package_dir: Path) -> list[Path]:
     """Sources under ``package_dir`` modified after the extension compiled from them (none
-    outside a source tree: an installed package has no ``setup.py`` beside it)."""
-    if not (package_dir.parent / "setup.py").is_file():
+    outside a source tree: an installed package has no ``setup.py`` beside it).
+
+    A module's extension is a small stub that loads mypyc's one shared library (``*__mypyc*.so``
+    at the tree's root); ``setup.py build_ext --inplace`` rewrites only that library when a stub
+    is unchanged, so a module was built when the later of the two was.
+    """
+    root = package_dir.parent
+    if not (root / "setup.py").is_file():
         return []
+    shared_lib = max((lib.stat().st_mtime for lib in root.glob("*__mypyc*.so")), default=0.0)
     stale = []
     for ext in package_dir.rglob("*.so"):
         source = ext.with_name(ext.name.split(".", 1)[0] + ".py")
-        if source.is_file() and source.stat().st_mtime > ext.stat().st_mtime:
+        if source.is_file() and source.stat().st_mtime > max(ext.stat().st_mtime, shared_lib):
             stale.append(source)
     return sorted(stale)
 

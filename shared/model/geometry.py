@@ -196,6 +196,15 @@ def footprint_corners(x, y, heading, length: float, width: float) -> np.ndarray:
     return np.stack([cx, cy], axis=-1)
 
 
+def corners_at(x: float, y: float, heading: float, length: float, width: float) -> list[tuple[float, float]]:
+    """:func:`footprint_corners` of one rectangle, in plain floats (m): the same products and sums
+    in the same order, with ``math.cos``/``math.sin`` for numpy's (the same values where numpy
+    calls the C library, as on these machines; tests/unit/test_geometry.py)."""
+    c, s = math.cos(heading), math.sin(heading)
+    hl, hw = length / 2, width / 2
+    return [(x + ox * c - oy * s, y + ox * s + oy * c) for ox, oy in ((hl, hw), (hl, -hw), (-hl, -hw), (-hl, hw))]
+
+
 def _corner_max(p: np.ndarray) -> np.ndarray:
     """``p.max(1)`` of projections of four corners, shape (n, 4): elementwise maxima (exact, as
     any order of max is) are several times faster than a reduction along an axis of length 4."""
@@ -311,13 +320,37 @@ def overlapping_samples(
     return i[hit], j[hit]
 
 
+#: candidate pairs the divergence search tests at a time, from the far end of the ahead path
+_DIVERGENCE_CHUNK = 4096
+
+
 def _divergence(ahead: Path, behind: Path, step_m: float = 0.05) -> float:
-    """Where ``ahead``'s body stops touching the corridor swept by bodies on ``behind``'s path."""
-    L = ahead.params.vehicle_length_m
+    """Where ``ahead``'s body stops touching the corridor swept by bodies on ``behind``'s path.
+
+    The last sample of ``ahead`` whose body overlaps some body on ``behind``, plus one step: the
+    candidate pairs of :func:`overlapping_samples` (centres closer than two half-diagonals) are
+    tested in chunks from the far end of ``ahead`` back, and the search stops at the first chunk
+    with an overlap — the same test on the same pairs, each pair's answer its own, so the same
+    sample as testing them all (tests/unit/test_geometry.py), at a fraction of the cost.
+    """
+    p = ahead.params
+    L, W = p.vehicle_length_m, p.vehicle_width_m
     sa = np.arange(ahead.s_entry, ahead.s_exit + 2 * L, step_m)
     sb = np.arange(behind.s_entry - L, behind.s_exit + 2 * L, step_m)
-    i, _ = overlapping_samples(ahead, sa, behind, sb)
-    return float(sa[i].max() + step_m) if len(i) else ahead.s_entry
+    xa, ya, ha = ahead.body_pose(sa)
+    xb, yb, hb = behind.body_pose(sb)
+    i, j = np.nonzero((xa[:, None] - xb[None, :]) ** 2 + (ya[:, None] - yb[None, :]) ** 2 < L * L + W * W)
+    if len(i) == 0:
+        return ahead.s_entry
+    corners_a = footprint_corners(xa, ya, ha, L, W)
+    corners_b = footprint_corners(xb, yb, hb, L, W)
+    i, j = i[::-1], j[::-1]  # row-major, reversed: the far end of ``ahead`` first
+    for start in range(0, len(i), _DIVERGENCE_CHUNK):
+        ic, jc = i[start : start + _DIVERGENCE_CHUNK], j[start : start + _DIVERGENCE_CHUNK]
+        hit = rectangles_overlap(corners_a[ic], corners_b[jc])
+        if hit.any():
+            return float(sa[ic[hit]].max() + step_m)
+    return ahead.s_entry
 
 
 def _junction_occupancy(path: Path, step_m: float = 0.01) -> tuple[float, float]:

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from mypy_extensions import mypyc_attr
 
-from shared.model.geometry import World, footprint_corners, rectangle_pair_overlaps
+from shared.model.geometry import World, corners_at, rectangle_pair_overlaps
 from shared.model.records import VehicleRecord
 
 TOL = 1e-6  # numerical slack on bounds (m, m/s, m/s²)
@@ -40,6 +40,34 @@ class Violation:
         return {"t_s": round(self.t_s, 6), "kind": self.kind, "vehicles": list(self.vehicles), "detail": self.detail}
 
 
+def close_pairs(xs: list[float], ys: list[float], reach: float) -> list[tuple[int, int]]:
+    """Index pairs (i, j), i < j, in row-major order, of the points closer than ``reach`` (m):
+    those with ``(x_i - x_j)² + (y_i - y_j)² < reach²``, computed with exactly these operations
+    (the distance matrix's pairs, without the matrix).
+
+    A sweep in the order of x: a point is compared with the points after it whose x is within
+    ``reach`` (farther in x, the squared distance cannot be below ``reach²``, whatever the
+    rounding: squaring and adding are monotonic).
+    """
+    n = len(xs)
+    order = sorted(range(n), key=xs.__getitem__)
+    r2 = reach * reach
+    pairs: list[tuple[int, int]] = []
+    for a in range(n):
+        i = order[a]
+        xi, yi = xs[i], ys[i]
+        for b in range(a + 1, n):
+            j = order[b]
+            dx = xi - xs[j]
+            if -dx >= reach:
+                break
+            dy = yi - ys[j]
+            if dx * dx + dy * dy < r2:
+                pairs.append((i, j) if i < j else (j, i))
+    pairs.sort()
+    return pairs
+
+
 @mypyc_attr(allow_interpreted_subclasses=True)  # compiled (setup.py): rowsim.sumo's checker extends it
 @dataclass
 class SafetyChecker:
@@ -51,6 +79,12 @@ class SafetyChecker:
     counts: dict[str, int] = field(default_factory=lambda: defaultdict(int))
     ticks_checked: int = 0
     _prev: dict[int, tuple[float, float]] = field(default_factory=dict)
+    #: two half-diagonals (m): bodies whose centres are this far apart or more cannot touch
+    _reach: float = field(init=False, default=0.0)
+
+    def __post_init__(self) -> None:
+        p = self.world.params
+        self._reach = float(np.hypot(p.vehicle_length_m, p.vehicle_width_m))
 
     @property
     def safe(self) -> bool:
@@ -96,17 +130,17 @@ class SafetyChecker:
         paths = self.world.paths
         half = p.vehicle_length_m / 2
         poses = [paths[(lane, mv)].pose_at(s - half) for _, lane, mv, s, _, _, _ in records]
-        xs, ys, hs = (np.array(c) for c in zip(*poses))
-        reach = np.hypot(p.vehicle_length_m, p.vehicle_width_m)  # two half-diagonals
-        d2 = (xs[:, None] - xs[None, :]) ** 2 + (ys[:, None] - ys[None, :]) ** 2
-        i, j = np.nonzero(d2 < reach * reach)  # row-major: the order np.triu(..., k=1) keeps
-        upper = i < j
-        if not upper.any():
+        xs = [q[0] for q in poses]
+        ys = [q[1] for q in poses]
+        pairs = close_pairs(xs, ys, self._reach)
+        if not pairs:
             return
-        pairs = list(zip(i[upper].tolist(), j[upper].tolist()))
-        rows = sorted({k for pair in pairs for k in pair})  # only the corners of close vehicles as floats
-        corners = footprint_corners(xs, ys, hs, p.vehicle_length_m, p.vehicle_width_m)
-        corners_of = dict(zip(rows, corners[rows].tolist()))
+        L, W = p.vehicle_length_m, p.vehicle_width_m
+        corners_of: dict[int, list[tuple[float, float]]] = {}  # only the corners of close vehicles
+        for pair in pairs:
+            for k in pair:
+                if k not in corners_of:
+                    corners_of[k] = corners_at(poses[k][0], poses[k][1], poses[k][2], L, W)
         for a, b in [(a, b) for a, b in pairs if rectangle_pair_overlaps(corners_of[a], corners_of[b], margin=TOL)]:
             ra, rb = records[a], records[b]
             self._flag(

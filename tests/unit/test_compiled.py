@@ -41,6 +41,18 @@ def test_a_rebuilt_extension_is_fresh(tmp_path):
     assert stale_extensions(pkg) == []
 
 
+def test_a_rebuilt_shared_library_makes_unchanged_stubs_fresh(tmp_path):
+    """``setup.py build_ext --inplace`` rewrites mypyc's shared library, not an unchanged stub."""
+    pkg = tree(tmp_path)
+    t = (pkg / "model" / "kinematics.py").stat().st_mtime
+    lib = tmp_path / "0123abcd__mypyc.cpython-311-x86_64-linux-gnu.so"
+    lib.write_bytes(b"")
+    os.utime(lib, (t - 5, t - 5))
+    assert stale_extensions(pkg) == [pkg / "model" / "kinematics.py"]  # built before the edit
+    os.utime(lib, (t + 1, t + 1))
+    assert stale_extensions(pkg) == []
+
+
 def test_an_installed_package_is_not_checked(tmp_path):
     """Without setup.py beside it (site-packages), file times say nothing about the build."""
     assert stale_extensions(tree(tmp_path, with_setup=False)) == []

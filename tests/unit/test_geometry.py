@@ -6,11 +6,15 @@ import pytest
 from shared.model.geometry import (
     INBOUND_LANES,
     MOVEMENTS,
+    Path,
+    _divergence,
     footprint_corners,
     outbound_lane,
+    overlapping_samples,
     rectangle_pair_overlaps,
     rectangles_overlap,
 )
+from shared.model.params import ModelParams
 
 
 def test_outbound_lanes_follow_spec_numbering():
@@ -118,3 +122,46 @@ def test_junction_occupancy_straight(world):
     lo, hi = world.junction_occupancy(5, "S")
     assert lo == pytest.approx(197.0)
     assert hi == pytest.approx(197.0 + 6.0 + 3.5, abs=0.02)  # rear leaves the far edge
+
+
+def _divergence_by_every_pair(ahead, behind, step_m=0.05):
+    """The rule ``_divergence`` keeps: every candidate pair tested, the last overlapping sample."""
+    L = ahead.params.vehicle_length_m
+    sa = np.arange(ahead.s_entry, ahead.s_exit + 2 * L, step_m)
+    sb = np.arange(behind.s_entry - L, behind.s_exit + 2 * L, step_m)
+    i, _ = overlapping_samples(ahead, sa, behind, sb)
+    return float(sa[i].max() + step_m) if len(i) else ahead.s_entry
+
+
+@pytest.mark.parametrize(
+    "changes",
+    [
+        {},
+        {"vehicle_length_m": 5.0, "vehicle_width_m": 2.0},
+        {"left_turn_radius_m": 9.0, "right_turn_radius_m": 6.0},
+        {"lane_width_m": 4.0, "junction_half_m": 8.0, "vehicle_length_m": 1.5},
+    ],
+)
+def test_divergence_searched_from_the_far_end_is_every_pair_s(changes):
+    """The chunked search from the far end finds, bit for bit, the sample testing every pair does,
+    for every lane and pair of movements (the chunk size, 4096, cuts through rows here)."""
+    params = ModelParams(**changes)
+    paths = {(lane, mv): Path(lane, mv, params) for lane in INBOUND_LANES for mv in MOVEMENTS}
+    for lane in INBOUND_LANES:
+        for a in MOVEMENTS:
+            for b in MOVEMENTS:
+                if a != b:
+                    ahead, behind = paths[(lane, a)], paths[(lane, b)]
+                    assert _divergence(ahead, behind) == _divergence_by_every_pair(ahead, behind)
+
+
+def test_scalar_corners_are_the_array_corners():
+    """corners_at gives footprint_corners' corners, bit for bit, at the poses along every path."""
+    from shared.model.geometry import World, corners_at
+
+    world = World(ModelParams())
+    for path in world.paths.values():
+        poses = [path.pose_at(s - 1.75) for s in np.linspace(0.0, path.length, 701).tolist()]
+        x, y, h = (np.array(c) for c in zip(*poses))
+        array = footprint_corners(x, y, h, 3.5, 1.8).tolist()
+        assert [[list(c) for c in corners_at(*pose, 3.5, 1.8)] for pose in poses] == array

@@ -1,10 +1,12 @@
 """The safety checker catches what it must, from states alone (SPEC §8)."""
 
+import numpy as np
+
 from rowsim.inprocess import run_inprocess
 from shared import strategies
 from shared.config import RunConfig
 from shared.model.records import VehicleRecord as R
-from shared.results.safety import SafetyChecker
+from shared.results.safety import SafetyChecker, close_pairs
 from shared.strategies import Decision
 from shared.strategies.registry import NoParams, StrategySpec
 
@@ -78,3 +80,30 @@ def test_planted_collision_in_a_full_run_is_caught(monkeypatch):
         RunConfig(strategy="rss", rate_veh_per_lane_h=600, duration_s=120, seed=3, agents=1, max_drain_s=60)
     )
     assert rss.safe
+
+
+def _close_pairs_by_matrix(xs, ys, reach):
+    """The rule close_pairs replaces: the distance matrix's pairs below reach², row-major, i < j."""
+    x, y = np.array(xs), np.array(ys)
+    d2 = (x[:, None] - x[None, :]) ** 2 + (y[:, None] - y[None, :]) ** 2
+    i, j = np.nonzero(d2 < reach * reach)
+    upper = i < j
+    return list(zip(i[upper].tolist(), j[upper].tolist()))
+
+
+def test_close_pairs_are_the_distance_matrix_pairs():
+    """On random scenes — a lane of queued cars at one x, exact duplicates, points exactly the
+    reach apart — the sweep finds the matrix's pairs, in its order."""
+    rng = np.random.default_rng(7)
+    reach = float(np.hypot(3.5, 1.8))
+    for trial in range(300):
+        n = int(rng.integers(0, 60))
+        xs = rng.uniform(-30, 30, n).tolist()
+        ys = rng.uniform(-30, 30, n).tolist()
+        if trial % 3 == 0 and n:  # a lane: one x, a queue of cars a little less to a little more than the reach apart
+            xs = [1.5] * n
+            ys = np.cumsum(rng.uniform(reach - 0.5, reach + 1.0, n)).tolist()
+        if trial % 5 == 0 and n > 2:  # a duplicate, and a point exactly the reach away in x
+            xs[1], ys[1] = xs[0], ys[0]
+            xs[2], ys[2] = xs[0] + reach, ys[0]
+        assert close_pairs(xs, ys, reach) == _close_pairs_by_matrix(xs, ys, reach)
