@@ -321,7 +321,7 @@ def overlapping_samples(
 
 
 #: candidate pairs the divergence search tests at a time, from the far end of the ahead path
-_DIVERGENCE_CHUNK = 4096
+_DIVERGENCE_CHUNK = 512
 
 
 def _divergence(ahead: Path, behind: Path, step_m: float = 0.05) -> float:

@@ -155,7 +155,7 @@ def insertion_speed(gap_m: float, v_leader_next: float, v_lim: float, p: ModelPa
 
 def apply_limits(a: float, v: float, v_lim: float, p: ModelParams) -> float:
     """Clip an acceleration to [-b_max, a_max] and to what the speed limit allows."""
-    a = min(a, p.accel_max_mps2, (v_lim - v) / p.dt_s)
+    a = min(min(a, p.accel_max_mps2), (v_lim - v) / p.dt_s)  # min(x, y, z): compiled, two-argument min is native
     return max(a, -p.brake_max_mps2)
 
 

@@ -19,7 +19,6 @@ from __future__ import annotations
 import bisect
 import math
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass
 from itertools import islice
 from operator import itemgetter
 from typing import NamedTuple
@@ -44,8 +43,7 @@ class Sensed(NamedTuple):
     in_junction: bool  # its body overlaps the junction square
 
 
-@dataclass(frozen=True)
-class LaneHead:
+class LaneHead(NamedTuple):
     """The first vehicle of an inbound lane whose front has not crossed the stop line."""
 
     vehicle_id: int
@@ -91,13 +89,17 @@ class Perception:
                     ahead[lane] = (max(0.0, path.s_entry - s), vid, v, stopped, s)
         for lane, (dist, vid, v, stopped, s) in ahead.items():  # the LaneHeads, built once each
             committed = v**2 / (2 * p.brake_max_mps2) > dist + 1e-9
-            heads[lane] = LaneHead(vid, lane, dist, v, stopped, committed=committed, in_control_zone=s >= cz_start)
+            heads[lane] = _new_tuple(LaneHead, (vid, lane, dist, v, stopped, committed, s >= cz_start))  # LaneHead(...)
         for inbound in by_lane.values():
             inbound.sort()
         for leaving in outbound.values():
             leaving.sort()
         self._by_lane = by_lane
         self._outbound = outbound
+        #: the fronts of each lane's list, in its order: a bisection on floats finds where a front
+        #: at s falls exactly as one on the entries' tuples (s, +inf, ...) does, at a fraction of it
+        self._lane_fronts: dict[int, list[float]] = {lane: [e[0] for e in lst] for lane, lst in by_lane.items()}
+        self._outbound_fronts: dict[int, list[float]] = {lane: [e[0] for e in lst] for lane, lst in outbound.items()}
         self.junction_occupants: tuple[int, ...] = tuple(occupants)
         self.lane_heads: dict[int, LaneHead] = heads
 
@@ -110,7 +112,7 @@ class Perception:
         """The vehicles of inbound lane ``lane_in`` with fronts beyond ``s``, nearest first (an
         iterator over the lane's list: callers stop at the first that answers them)."""
         lst = self._by_lane[lane_in]
-        return islice(lst, bisect.bisect_right(lst, (s, _INF, 1 << 62, "")), None)
+        return islice(lst, bisect.bisect_right(self._lane_fronts[lane_in], s), None)
 
     def blocked(self, lane_in: int, s: float, within_m: float, standing_mps: float) -> bool:
         """Whether a standing vehicle of the same inbound lane is within ``within_m`` ahead of a
@@ -137,7 +139,7 @@ class Perception:
         best = None
         lst = self._by_lane[lane_in]
         divergence = world._divergence  # World.divergence, inline: infinite for the same movement
-        for i in range(bisect.bisect_right(lst, (s, _INF, 1 << 62, "")), len(lst)):  # _ahead, inline
+        for i in range(bisect.bisect_right(self._lane_fronts[lane_in], s), len(lst)):  # _ahead, inline
             s_a, v_a, vid, mv_a = lst[i]
             if s_a < (_INF if mv_a == movement else divergence[(lane_in, mv_a, movement)]):
                 best = (s_a, v_a, vid)  # its body can still touch my path
@@ -146,7 +148,7 @@ class Perception:
         if out:
             jh, s_exit = self.junction_half, path.s_exit
             u = jh + (s - s_exit)  # path.outbound_coordinate(s)
-            j = bisect.bisect_right(out, (u, _INF, 1 << 62))
+            j = bisect.bisect_right(self._outbound_fronts[path.lane_out], u)
             if j < len(out):
                 cand_s = s_exit + (out[j][0] - jh)  # path.s_at_outbound_coordinate
                 if best is None or cand_s < best[0]:

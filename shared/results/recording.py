@@ -57,12 +57,58 @@ def packb(obj: object) -> bytes:
     return msgpack.packb(obj, use_bin_type=True)
 
 
+def _int_size(n: int) -> int:
+    """``len(packb(n))`` of an int (bytes): msgpack's smallest format that holds it."""
+    if n >= 0:
+        return 1 if n < 0x80 else 2 if n <= 0xFF else 3 if n <= 0xFFFF else 5 if n <= 0xFFFFFFFF else 9
+    return 1 if n >= -32 else 2 if n >= -0x80 else 3 if n >= -0x8000 else 5 if n >= -0x80000000 else 9
+
+
+def _str_size(text: str) -> int:
+    """``len(packb(text))`` of a string (bytes): its UTF-8 and a header of 1, 2, 3 or 5 bytes."""
+    b = len(text) if text.isascii() else len(text.encode("utf-8"))
+    return b + (1 if b <= 31 else 2 if b <= 0xFF else 3 if b <= 0xFFFF else 5)
+
+
+def packed_size(x: object) -> int:
+    """``len(packb(x))`` (bytes), counted without packing for what records hold — floats (always
+    float 64), ints, None, bools, strings — and tuples of those; anything else is packed."""
+    if type(x) is float:
+        return 9
+    if x is None or type(x) is bool:
+        return 1
+    if type(x) is int:
+        return _int_size(x)
+    if type(x) is str:
+        return _str_size(x)
+    if isinstance(x, tuple) and len(x) <= 15:  # a fixarray: one byte of header, then the items
+        total = 1
+        for item in x:
+            total += packed_size(item)
+        return total
+    return len(packb(x))
+
+
 def packed_items_size(items: tuple) -> int:
-    """Bytes the items take packed one by one (``sum(len(packb(x)) for x in items)``), from one
-    packing of them as an array: msgpack packs an array as its header and then its items."""
-    n = len(items)
-    header = 1 if n <= 15 else 3 if n <= 0xFFFF else 5  # fixarray, array 16, array 32
-    return len(packb(items)) - header
+    """Bytes the items take packed one by one (``sum(len(packb(x)) for x in items)``); a vehicle
+    record of the types agents send is counted field by field."""
+    total = 0
+    for r in items:
+        if isinstance(r, tuple) and len(r) == 7:
+            vid, lane, mv, s, v, a, stopped = r
+            if (
+                type(vid) is int
+                and type(lane) is int
+                and type(mv) is str
+                and type(s) is float
+                and type(v) is float
+                and type(a) is float
+                and (stopped is None or type(stopped) is float)
+            ):
+                total += 28 + _int_size(vid) + _int_size(lane) + _str_size(mv) + (1 if stopped is None else 9)
+                continue
+        total += packed_size(r)
+    return total
 
 
 #: Ticks the recorder's acceptance rules keep beyond what judging a V2X message needs

@@ -144,7 +144,7 @@ def _divergence_by_every_pair(ahead, behind, step_m=0.05):
 )
 def test_divergence_searched_from_the_far_end_is_every_pair_s(changes):
     """The chunked search from the far end finds, bit for bit, the sample testing every pair does,
-    for every lane and pair of movements (the chunk size, 4096, cuts through rows here)."""
+    for every lane and pair of movements (the chunks of 512 pairs cut through rows)."""
     params = ModelParams(**changes)
     paths = {(lane, mv): Path(lane, mv, params) for lane in INBOUND_LANES for mv in MOVEMENTS}
     for lane in INBOUND_LANES:

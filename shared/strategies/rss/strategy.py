@@ -21,6 +21,8 @@ from shared.strategies.base import Decision, Ego, Message
 from shared.strategies.driving import before_line, follow_accel, stop_line_accel
 from shared.strategies.rss.params import RssParams
 
+_new_tuple = tuple.__new__  # a NamedTuple from its fields' tuple, without its Python-level __new__
+
 
 def at_line(head: LaneHead, window_m: float) -> bool:
     """Standing with its front within ``window_m`` of its stop line."""
@@ -78,4 +80,4 @@ class RssStrategy:
                 accel = min(accel, stop_line_accel(ego, self.world))
             elif tie:
                 note = "lane_order_tie"
-        return Decision(accel, (), None, note)
+        return _new_tuple(Decision, (accel, (), None, note, ""))  # Decision(...), without its Python-level __new__

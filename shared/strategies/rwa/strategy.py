@@ -92,6 +92,8 @@ from shared.strategies.rwa.bodies import (
 from shared.strategies.rwa.params import RwaParams
 from shared.strategies.rwa.platoon import OwnPlatoon, close_followers, members_of, tail_m
 
+_new_tuple = tuple.__new__  # a NamedTuple from its fields' tuple, without its Python-level __new__
+
 # message kinds, as counted (the bodies are in .bodies)
 INTENT_QUERY = IntentQuery.kind
 INTENT_REPLY = IntentReply.kind
@@ -288,7 +290,8 @@ class RwaStrategy:
                 # nobody to talk to, nothing held or awaited: every step below would leave all
                 # as it is, so only the acceleration is computed (most vehicles, most ticks:
                 # the queues; the result is the same to the bit — reference runs)
-                return Decision(self._accel(_Work(ego, view, {}, {}, set()), is_head, False, _NONE), (), mem, "")
+                accel = self._accel(_Work(ego, view, {}, {}, set()), is_head, False, _NONE)
+                return _new_tuple(Decision, (accel, (), mem, "", ""))  # Decision(...), without its Python-level __new__
         t = _Work(ego, view, dict(mem.intents), dict(mem.relations), set(mem.asked))
         t.overrides, t.expected = dict(mem.overrides), dict(mem.expected)
         t.platoons, t.own = dict(mem.platoons), mem.own
@@ -307,7 +310,7 @@ class RwaStrategy:
         memory_out = RwaMemory(
             t.intents, frozenset(t.asked), t.relations, waits, t.overrides, t.expected, t.platoons, t.own, overdue
         )
-        return Decision(accel, tuple(t.out), memory_out, note)
+        return _new_tuple(Decision, (accel, tuple(t.out), memory_out, note, ""))  # Decision(...)
 
     def _hear(self, t: _Work, m: Message, rng: np.random.Generator) -> None:
         """Take one message in; :class:`MessageError` for one that cannot be part of a pair.
