@@ -320,37 +320,71 @@ def overlapping_samples(
     return i[hit], j[hit]
 
 
-#: candidate pairs the divergence search tests at a time, from the far end of the ahead path
-_DIVERGENCE_CHUNK = 512
+#: candidate pairs a search for the first overlap tests at a time
+_SEARCH_CHUNK = 512
+
+
+def _first_hit(
+    order: np.ndarray, i: np.ndarray, j: np.ndarray, corners_a: np.ndarray, corners_b: np.ndarray, margin: float
+) -> np.ndarray:
+    """Positions (into ``i``, ``j``) of the overlapping pairs in the first chunk of ``order`` that
+    has any: the separating-axis test of each pair is its own, whatever else a chunk holds."""
+    for start in range(0, len(order), _SEARCH_CHUNK):
+        k = order[start : start + _SEARCH_CHUNK]
+        hit = rectangles_overlap(corners_a[i[k]], corners_b[j[k]], margin=margin)
+        if hit.any():
+            return k[hit]
+    return order[:0]
+
+
+def _candidates(
+    pa: Path, sa: np.ndarray, pb: Path, sb: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """:func:`overlapping_samples`' candidate pairs (i, j), row-major — centres closer than two
+    half-diagonals — and the corners of every sample's body; None if there are none."""
+    p = pa.params
+    L, W = p.vehicle_length_m, p.vehicle_width_m
+    xa, ya, ha = pa.body_pose(sa)
+    xb, yb, hb = pb.body_pose(sb)
+    i, j = np.nonzero((xa[:, None] - xb[None, :]) ** 2 + (ya[:, None] - yb[None, :]) ** 2 < L * L + W * W)
+    if len(i) == 0:
+        return None
+    return i, j, footprint_corners(xa, ya, ha, L, W), footprint_corners(xb, yb, hb, L, W)
+
+
+def overlap_extremes(
+    pa: Path, sa: np.ndarray, pb: Path, sb: np.ndarray, margin: float = 0.0
+) -> tuple[int, int, int, int] | None:
+    """``(i.min(), i.max(), j.min(), j.max())`` of :func:`overlapping_samples`' pairs, None if
+    there are none — without testing every candidate pair: each extreme is the first hit of a
+    search over the candidates ordered by it, from its end (tests/unit/test_geometry.py)."""
+    found = _candidates(pa, sa, pb, sb)
+    if found is None:
+        return None
+    i, j, corners_a, corners_b = found
+    by_i = np.arange(len(i))  # row-major: i ascending
+    low_i = _first_hit(by_i, i, j, corners_a, corners_b, margin)
+    if len(low_i) == 0:
+        return None
+    high_i = _first_hit(by_i[::-1], i, j, corners_a, corners_b, margin)
+    by_j = np.argsort(j, kind="stable")
+    low_j = _first_hit(by_j, i, j, corners_a, corners_b, margin)
+    high_j = _first_hit(by_j[::-1], i, j, corners_a, corners_b, margin)
+    return int(i[low_i].min()), int(i[high_i].max()), int(j[low_j].min()), int(j[high_j].max())
 
 
 def _divergence(ahead: Path, behind: Path, step_m: float = 0.05) -> float:
-    """Where ``ahead``'s body stops touching the corridor swept by bodies on ``behind``'s path.
-
-    The last sample of ``ahead`` whose body overlaps some body on ``behind``, plus one step: the
-    candidate pairs of :func:`overlapping_samples` (centres closer than two half-diagonals) are
-    tested in chunks from the far end of ``ahead`` back, and the search stops at the first chunk
-    with an overlap — the same test on the same pairs, each pair's answer its own, so the same
-    sample as testing them all (tests/unit/test_geometry.py), at a fraction of the cost.
-    """
-    p = ahead.params
-    L, W = p.vehicle_length_m, p.vehicle_width_m
+    """Where ``ahead``'s body stops touching the corridor swept by bodies on ``behind``'s path:
+    the last sample of ``ahead`` whose body overlaps some body on ``behind``, plus one step."""
+    L = ahead.params.vehicle_length_m
     sa = np.arange(ahead.s_entry, ahead.s_exit + 2 * L, step_m)
     sb = np.arange(behind.s_entry - L, behind.s_exit + 2 * L, step_m)
-    xa, ya, ha = ahead.body_pose(sa)
-    xb, yb, hb = behind.body_pose(sb)
-    i, j = np.nonzero((xa[:, None] - xb[None, :]) ** 2 + (ya[:, None] - yb[None, :]) ** 2 < L * L + W * W)
-    if len(i) == 0:
+    found = _candidates(ahead, sa, behind, sb)
+    if found is None:
         return ahead.s_entry
-    corners_a = footprint_corners(xa, ya, ha, L, W)
-    corners_b = footprint_corners(xb, yb, hb, L, W)
-    i, j = i[::-1], j[::-1]  # row-major, reversed: the far end of ``ahead`` first
-    for start in range(0, len(i), _DIVERGENCE_CHUNK):
-        ic, jc = i[start : start + _DIVERGENCE_CHUNK], j[start : start + _DIVERGENCE_CHUNK]
-        hit = rectangles_overlap(corners_a[ic], corners_b[jc])
-        if hit.any():
-            return float(sa[ic[hit]].max() + step_m)
-    return ahead.s_entry
+    i, j, corners_a, corners_b = found
+    last = _first_hit(np.arange(len(i))[::-1], i, j, corners_a, corners_b, 0.0)  # from the far end
+    return float(sa[i[last]].max() + step_m) if len(last) else ahead.s_entry
 
 
 def _junction_occupancy(path: Path, step_m: float = 0.01) -> tuple[float, float]:
