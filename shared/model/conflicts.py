@@ -15,7 +15,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from shared.model.geometry import INBOUND_LANES, MOVEMENTS, Path, World, overlap_extremes
+from shared.model.geometry import INBOUND_LANES, MOVEMENTS, Path, World, overlapping_samples
 from shared.model.params import ModelParams
 
 SAMPLE_M = 0.1  # sampling step along each path (m); intervals are rounded outward by one step
@@ -52,12 +52,11 @@ def _conflict(pa: Path, pb: Path, world: World) -> Conflict | None:
     # a over a generous stretch around the junction; b only where its body touches the junction
     sa = _samples(pa.s_entry - L, world.junction_occupancy(pa.lane_in, pa.movement)[1] + 2 * L)
     sb = _samples(*world.junction_occupancy(pb.lane_in, pb.movement))
-    extremes = overlap_extremes(pa, sa, pb, sb, margin=1e-9)  # of the pairs overlapping_samples finds
-    if extremes is None:
+    ia, jb = overlapping_samples(pa, sa, pb, sb, margin=1e-9)
+    if len(ia) == 0:
         return None
-    a_lo, a_hi, b_lo, b_hi = extremes
-    a_int = (float(sa[a_lo] - SAMPLE_M), float(sa[a_hi] + SAMPLE_M))
-    b_int = (float(sb[b_lo] - SAMPLE_M), float(sb[b_hi] + SAMPLE_M))
+    a_int = (float(sa[ia].min() - SAMPLE_M), float(sa[ia].max() + SAMPLE_M))
+    b_int = (float(sb[jb].min() - SAMPLE_M), float(sb[jb].max() + SAMPLE_M))
     if pa.lane_out == pb.lane_out:
         kind, a_pt, b_pt = "merge", pa.s_exit, pb.s_exit
         x, y, _ = pa.pose_at(a_pt)

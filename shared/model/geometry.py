@@ -306,17 +306,12 @@ def overlapping_samples(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Index pairs (i, j) where the body with its front at ``sa[i]`` on ``pa`` overlaps the body
     at ``sb[j]`` on ``pb``: centres pruned by distance first, then the separating-axis test."""
-    p = pa.params
-    L, W = p.vehicle_length_m, p.vehicle_width_m
-    xa, ya, ha = pa.body_pose(sa)
-    xb, yb, hb = pb.body_pose(sb)
-    # centres farther apart than two half-diagonals cannot overlap
-    i, j = np.nonzero((xa[:, None] - xb[None, :]) ** 2 + (ya[:, None] - yb[None, :]) ** 2 < L * L + W * W)
-    if len(i) == 0:
-        return i, j
-    hit = rectangles_overlap(
-        footprint_corners(xa, ya, ha, L, W)[i], footprint_corners(xb, yb, hb, L, W)[j], margin=margin
-    )
+    found = _candidates(pa, sa, pb, sb)
+    if found is None:
+        none = np.zeros(0, dtype=np.intp)
+        return none, none
+    i, j, corners_a, corners_b = found
+    hit = rectangles_overlap(corners_a[i], corners_b[j], margin=margin)
     return i[hit], j[hit]
 
 
@@ -350,27 +345,6 @@ def _candidates(
     if len(i) == 0:
         return None
     return i, j, footprint_corners(xa, ya, ha, L, W), footprint_corners(xb, yb, hb, L, W)
-
-
-def overlap_extremes(
-    pa: Path, sa: np.ndarray, pb: Path, sb: np.ndarray, margin: float = 0.0
-) -> tuple[int, int, int, int] | None:
-    """``(i.min(), i.max(), j.min(), j.max())`` of :func:`overlapping_samples`' pairs, None if
-    there are none — without testing every candidate pair: each extreme is the first hit of a
-    search over the candidates ordered by it, from its end (tests/unit/test_geometry.py)."""
-    found = _candidates(pa, sa, pb, sb)
-    if found is None:
-        return None
-    i, j, corners_a, corners_b = found
-    by_i = np.arange(len(i))  # row-major: i ascending
-    low_i = _first_hit(by_i, i, j, corners_a, corners_b, margin)
-    if len(low_i) == 0:
-        return None
-    high_i = _first_hit(by_i[::-1], i, j, corners_a, corners_b, margin)
-    by_j = np.argsort(j, kind="stable")
-    low_j = _first_hit(by_j, i, j, corners_a, corners_b, margin)
-    high_j = _first_hit(by_j[::-1], i, j, corners_a, corners_b, margin)
-    return int(i[low_i].min()), int(i[high_i].max()), int(j[low_j].min()), int(j[high_j].max())
 
 
 def _divergence(ahead: Path, behind: Path, step_m: float = 0.05) -> float:

@@ -165,30 +165,3 @@ def test_scalar_corners_are_the_array_corners():
         x, y, h = (np.array(c) for c in zip(*poses))
         array = footprint_corners(x, y, h, 3.5, 1.8).tolist()
         assert [[list(c) for c in corners_at(*pose, 3.5, 1.8)] for pose in poses] == array
-
-
-@pytest.mark.parametrize(
-    "changes",
-    [{}, {"vehicle_length_m": 5.0, "vehicle_width_m": 2.0}, {"lane_width_m": 4.0, "junction_half_m": 8.0}],
-)
-def test_overlap_extremes_are_every_overlapping_pair_s(changes):
-    """overlap_extremes gives the least and greatest i and j of overlapping_samples' pairs, on the
-    conflict table's samplings of every pair of paths from different lanes (None for none)."""
-    from shared.model.conflicts import _samples
-    from shared.model.geometry import World, overlap_extremes
-
-    params = ModelParams(**changes)
-    world = World(params)
-    L = params.vehicle_length_m
-    found = 0
-    for pa in world.paths.values():
-        for pb in world.paths.values():
-            if pa.lane_in == pb.lane_in:
-                continue
-            sa = _samples(pa.s_entry - L, world.junction_occupancy(pa.lane_in, pa.movement)[1] + 2 * L)
-            sb = _samples(*world.junction_occupancy(pb.lane_in, pb.movement))
-            i, j = overlapping_samples(pa, sa, pb, sb, margin=1e-9)
-            want = (int(i.min()), int(i.max()), int(j.min()), int(j.max())) if len(i) else None
-            assert overlap_extremes(pa, sa, pb, sb, margin=1e-9) == want
-            found += want is not None
-    assert found >= 40  # the extremes compared are of real conflicts: 40 ordered pairs of paths by default

@@ -769,21 +769,27 @@ def _holds_nothing(mem: RwaMemory) -> bool:
     )
 
 
-@dataclass
 class _Work:
-    """One decision's working state: copies of the memory it updates, and what it sends."""
+    """One decision's working state: copies of the memory it updates, and what it sends.
 
-    ego: Ego
-    view: Perception
-    intents: dict[int, str]
-    relations: dict[int, Relation]
-    asked: set[int]
-    out: list[Outgoing] = field(default_factory=list)
-    to_decide: list[int] = field(default_factory=list)  # vehicles whose intention came in reply
-    overrides: dict[int, tuple[int, bool]] = field(default_factory=dict)
-    expected: dict[int, int] = field(default_factory=dict)
-    platoons: dict[int, tuple[int, ...]] = field(default_factory=dict)
-    own: OwnPlatoon | None = None
+    A plain class, not a dataclass: compiled, its ``__init__`` is native (a dataclass's generated
+    one stays interpreted), and every vehicle builds one every tick.
+    """
+
+    def __init__(
+        self, ego: Ego, view: Perception, intents: dict[int, str], relations: dict[int, Relation], asked: set[int]
+    ) -> None:
+        self.ego = ego
+        self.view = view
+        self.intents = intents
+        self.relations = relations
+        self.asked = asked
+        self.out: list[Outgoing] = []
+        self.to_decide: list[int] = []  # vehicles whose intention came in reply
+        self.overrides: dict[int, tuple[int, bool]] = {}
+        self.expected: dict[int, int] = {}
+        self.platoons: dict[int, tuple[int, ...]] = {}
+        self.own: OwnPlatoon | None = None
 
     def send(self, to: int, body: Body, retransmission: bool = False) -> None:
         self.out.append(Outgoing((to,), body, retransmission))
