@@ -13,7 +13,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Mapping, MutableMapping, Sequence
 from types import MappingProxyType
-from typing import Any, NamedTuple
+from typing import Any, Final, NamedTuple
 
 from shared.model import kinematics as kin
 from shared.model.demand import STREAM_VEHICLE, stream
@@ -29,7 +29,7 @@ from shared.strategies.base import Message
 
 log = logging.getLogger("rowsim.vehicle_agent")
 #: a NamedTuple from a tuple of its fields, without the class's generated __new__ (hot paths)
-_new_tuple = tuple.__new__
+_new_tuple: Final = tuple.__new__
 
 #: Layout of :meth:`VehicleAgent.state`; bump when a field is added or changes meaning.
 AGENT_STATE_VERSION = 1

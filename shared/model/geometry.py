@@ -11,6 +11,7 @@ import math
 from collections.abc import Mapping, Sequence
 from functools import lru_cache
 from types import MappingProxyType
+from typing import Final
 
 import numpy as np
 
@@ -21,7 +22,7 @@ INBOUND_LANES = (1, 3, 5, 7)  # from N, E, S, W (SPEC §1)
 OUTBOUND_LANES = (2, 4, 6, 8)  # to N, E, S, W (the SUMO network names its edges by them)
 
 # Branches counter-clockwise from the south: index k is the south branch rotated by k·90°.
-_BRANCH_OF_INBOUND = {5: 0, 3: 1, 1: 2, 7: 3}
+_BRANCH_OF_INBOUND: Final = {5: 0, 3: 1, 1: 2, 7: 3}
 _OUTBOUND_OF_BRANCH = {0: 6, 1: 4, 2: 2, 3: 8}
 _EXIT_BRANCH_OFFSET = {"S": 2, "L": 3, "R": 1}
 
@@ -180,7 +181,7 @@ class Path:
         return self.pose(np.asarray(s, dtype=float) - self.params.vehicle_length_m / 2)
 
 
-_ROT = {k: (round(math.cos(k * 0.5 * math.pi)), round(math.sin(k * 0.5 * math.pi))) for k in range(4)}
+_ROT: Final = {k: (round(math.cos(k * 0.5 * math.pi)), round(math.sin(k * 0.5 * math.pi))) for k in range(4)}
 
 
 def footprint_corners(x, y, heading, length: float, width: float) -> np.ndarray:

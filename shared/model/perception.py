@@ -21,14 +21,14 @@ import math
 from collections.abc import Iterable, Iterator
 from itertools import islice
 from operator import itemgetter
-from typing import NamedTuple
+from typing import Final, NamedTuple
 
 from shared.model.geometry import INBOUND_LANES, Path, World
 from shared.model.records import VehicleRecord
 
-_INF = math.inf
-_vehicle_id = itemgetter(0)  # a VehicleRecord's vehicle_id
-_new_tuple = tuple.__new__  # a NamedTuple from its fields' tuple, without its Python-level __new__
+_INF: Final = math.inf
+_vehicle_id: Final = itemgetter(0)  # a VehicleRecord's vehicle_id
+_new_tuple: Final = tuple.__new__  # a NamedTuple from its fields' tuple, without its Python-level __new__
 
 
 class Sensed(NamedTuple):

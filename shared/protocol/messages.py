@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Final, NamedTuple
 
 import msgpack
 
@@ -140,9 +140,10 @@ PART_CODE = 8
 RELAY_CODE = 9
 #: trailing fields added later, with defaults: a message without them still decodes
 _OPTIONAL: dict[type[Message], int] = {RunInfo: 1}
-_MOVEMENTS = MOVEMENTS
-_LANES = INBOUND_LANES
-_new_tuple = tuple.__new__
+_MOVEMENTS: Final = MOVEMENTS
+_LANES: Final = INBOUND_LANES
+_new_tuple: Final = tuple.__new__
+_INT64_MAX: Final = f.INT64_MAX
 
 
 def encode(msg: Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover) -> bytes:
@@ -160,7 +161,7 @@ def _record(r) -> VehicleRecord:
         vid, lane, mv, s, v, a, st = r
         if (
             type(vid) is int
-            and vid <= f.INT64_MAX
+            and vid <= _INT64_MAX
             and type(lane) is int
             and lane in _LANES
             and mv in _MOVEMENTS

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from collections import defaultdict
 from dataclasses import dataclass, field
+from typing import Final
 
 import numpy as np
 from mypy_extensions import mypyc_attr
@@ -26,7 +27,7 @@ from mypy_extensions import mypyc_attr
 from shared.model.geometry import World, corners_at, rectangle_pair_overlaps
 from shared.model.records import VehicleRecord
 
-TOL = 1e-6  # numerical slack on bounds (m, m/s, m/s²)
+TOL: Final = 1e-6  # numerical slack on bounds (m, m/s, m/s²)
 
 
 @dataclass(frozen=True)

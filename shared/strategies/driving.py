@@ -16,6 +16,8 @@
 
 from __future__ import annotations
 
+from typing import Final
+
 from shared.model import kinematics as kin
 from shared.model.conflicts import Conflict
 from shared.model.geometry import Path, World
@@ -24,7 +26,7 @@ from shared.model.perception import Perception, Sensed
 from shared.strategies.base import Ego
 
 #: a front this close past its stop line (m) still counts as before it
-LINE_TOL_M = 1e-9
+LINE_TOL_M: Final = 1e-9
 
 
 def past_line(path: Path, s_m: float) -> bool:

@@ -13,7 +13,7 @@ where that suffices and harder only when it must.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, Final
 
 from shared.model.geometry import World
 from shared.model.perception import LaneHead, Perception
@@ -21,7 +21,7 @@ from shared.strategies.base import Decision, Ego, Message
 from shared.strategies.driving import before_line, follow_accel, stop_line_accel
 from shared.strategies.rss.params import RssParams
 
-_new_tuple = tuple.__new__  # a NamedTuple from its fields' tuple, without its Python-level __new__
+_new_tuple: Final = tuple.__new__  # a NamedTuple from its fields' tuple, without its Python-level __new__
 
 
 def at_line(head: LaneHead, window_m: float) -> bool:

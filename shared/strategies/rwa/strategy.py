@@ -50,7 +50,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, Final
 
 import numpy as np
 from mypy_extensions import mypyc_attr
@@ -92,7 +92,7 @@ from shared.strategies.rwa.bodies import (
 from shared.strategies.rwa.params import RwaParams
 from shared.strategies.rwa.platoon import OwnPlatoon, close_followers, members_of, tail_m
 
-_new_tuple = tuple.__new__  # a NamedTuple from its fields' tuple, without its Python-level __new__
+_new_tuple: Final = tuple.__new__  # a NamedTuple from its fields' tuple, without its Python-level __new__
 
 # message kinds, as counted (the bodies are in .bodies)
 INTENT_QUERY = IntentQuery.kind
