@@ -120,16 +120,19 @@ class ChannelStats:
         if not start:
             return
         n = len(start)
+        if not (self.config.channel.v2x_range_m > 0 and len(messages)):  # everyone hears everything
+            total = sum(size for _, size in messages)
+            self.load_samples += n
+            self.load_bytes_sum += n * total
+            self.load_bytes_peak = max(self.load_bytes_peak, total)
+            return
         sizes = np.array([size for _, size in messages], dtype=np.int64)
-        if self.config.channel.v2x_range_m > 0 and len(messages):
-            rx = np.array([where[r.vehicle_id] for r in start])
-            tx = np.array([where.get(m.sender, INFRASTRUCTURE_XY) for m, _ in messages])
-            known = np.array([m.sender in where or m.sender < 0 for m, _ in messages])
-            d2 = ((rx[:, None, :] - tx[None, :, :]) ** 2).sum(axis=2)
-            heard = (d2 <= self.config.channel.v2x_range_m**2) & known[None, :]
-            loads = heard.astype(np.int64) @ sizes
-        else:
-            loads = np.full(n, int(sizes.sum()), dtype=np.int64)
+        rx = np.array([where[r.vehicle_id] for r in start])
+        tx = np.array([where.get(m.sender, INFRASTRUCTURE_XY) for m, _ in messages])
+        known = np.array([m.sender in where or m.sender < 0 for m, _ in messages])
+        d2 = ((rx[:, None, :] - tx[None, :, :]) ** 2).sum(axis=2)
+        heard = (d2 <= self.config.channel.v2x_range_m**2) & known[None, :]
+        loads = heard.astype(np.int64) @ sizes
         self.load_samples += n
         self.load_bytes_sum += int(loads.sum())
         self.load_bytes_peak = max(self.load_bytes_peak, int(loads.max()))
