@@ -41,6 +41,7 @@ COMPILED = [
     "shared/protocol/acceptance.py",
     "services/vehicle_agent/agent.py",
     "services/vehicle_agent/host.py",
+    "services/clock/core.py",
 ]
 
 #: no fused multiply-add: every product and sum rounded on its own, as CPython does

@@ -41,6 +41,8 @@ import secrets
 import time
 from collections.abc import Callable
 
+from mypy_extensions import mypyc_attr
+
 from shared.bus import Bus, Delivery, Liveliness
 from shared.config import RunConfig
 from shared.model.demand import Arrival, generate
@@ -78,6 +80,7 @@ def assign_host(vehicle_id: int, hosts: tuple[str, ...]) -> str:
     return hosts[vehicle_id % len(hosts)]
 
 
+@mypyc_attr(native_class=False)  # compiled (setup.py): a native class cannot derive from RuntimeError
 class RunAborted(RuntimeError):
     """No agent process is left to host the vehicles, or the run's intersection manager failed."""
 
