@@ -33,6 +33,7 @@ COMPILED = [
     "shared/strategies/rwa/areas.py",
     "shared/strategies/rwa/strategy.py",
     "shared/strategies/mcts/schedule.py",
+    "shared/strategies/mcts/draws.py",
     "shared/strategies/mcts/search.py",
     "shared/strategies/mcts/beam.py",
     "shared/results/safety.py",

@@ -30,6 +30,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from shared.strategies.mcts.draws import Draws
+
 NEG_INF = -math.inf
 
 
@@ -115,11 +117,12 @@ class Problem:
         return t + uses[-1][1]
 
     def complete(
-        self, state: Placement, rng: np.random.Generator | None = None, greedy_prob: float = 1.0
+        self, state: Placement, rng: np.random.Generator | Draws | None = None, greedy_prob: float = 1.0
     ) -> tuple[list[int], Placement]:
         """Complete an order from ``state``: each step places the candidate whose next vehicle
         reaches its last cell earliest (ties: the first queue) — or, with ``rng`` and only when
-        more than one queue is left, a seeded random candidate when a draw is ≥ ``greedy_prob``.
+        more than one queue is left, a seeded random candidate when a draw is ≥ ``greedy_prob``
+        (``rng``: a Generator, or :class:`shared.strategies.mcts.draws.Draws` over one).
         Returns the queue indices placed and the final summary.
 
         Exactly the greedy rule and :meth:`step` in a loop, the same float expressions in

@@ -16,6 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from shared.strategies.mcts.draws import Draws
 from shared.strategies.mcts.schedule import Placement, Problem, greedy_order
 
 
@@ -61,37 +62,54 @@ def search(
     # rewards near 1 for the greedy order; padding by one second per vehicle keeps them finite
     scale = greedy_delay + problem.n_vehicles
     root = _Node(problem.root, problem.candidates(problem.root))
-    for _ in range(iterations):
-        node, path, actions = root, [root], []
-        while not node.untried and node.children:  # selection
-            log_n = math.log(node.visits)
-            q, node = max(
-                node.children.items(),
-                key=lambda kv: kv[1].reward / kv[1].visits + uct_c * math.sqrt(log_n / kv[1].visits),
-            )
-            path.append(node)
-            actions.append(q)
-        if node.untried:  # expansion
-            q = node.untried.pop(int(rng.integers(len(node.untried))))
-            _, child_state = problem.step(node.state, q)
-            child = _Node(child_state, problem.candidates(child_state))
-            node.children[q] = child
-            node = child
-            path.append(node)
-            actions.append(q)
-        tail, final = _rollout(problem, node.state, rng, greedy_prob)
-        delay = final.delay_s - problem.root.delay_s
-        if delay < best_delay - 1e-9:
-            best_order, best_delay = actions + tail, delay
-        reward = scale / (delay + problem.n_vehicles)
-        for n in path:  # backpropagation
-            n.visits += 1
-            n.reward += reward
+    draws = Draws(rng)  # the same draws as from rng, taken in blocks; rng is where they leave it
+    try:
+        for _ in range(iterations):
+            best_order, best_delay = _iterate(problem, root, draws, uct_c, greedy_prob, scale, best_order, best_delay)
+    finally:
+        draws.close()
     return SearchResult(best_order, best_delay, greedy_delay, iterations)
 
 
-def _rollout(
-    problem: Problem, state: Placement, rng: np.random.Generator, greedy_prob: float
-) -> tuple[list[int], Placement]:
+def _iterate(
+    problem: Problem,
+    root: _Node,
+    draws: Draws,
+    uct_c: float,
+    greedy_prob: float,
+    scale: float,
+    best_order: list[int],
+    best_delay: float,
+) -> tuple[list[int], float]:
+    """One iteration — selection, expansion, rollout, backpropagation — and the best order so far."""
+    node, path, actions = root, [root], []
+    while not node.untried and node.children:  # selection
+        log_n = math.log(node.visits)
+        q, node = max(
+            node.children.items(),
+            key=lambda kv: kv[1].reward / kv[1].visits + uct_c * math.sqrt(log_n / kv[1].visits),
+        )
+        path.append(node)
+        actions.append(q)
+    if node.untried:  # expansion
+        q = node.untried.pop(draws.integers(len(node.untried)))
+        _, child_state = problem.step(node.state, q)
+        child = _Node(child_state, problem.candidates(child_state))
+        node.children[q] = child
+        node = child
+        path.append(node)
+        actions.append(q)
+    tail, final = _rollout(problem, node.state, draws, greedy_prob)
+    delay = final.delay_s - problem.root.delay_s
+    if delay < best_delay - 1e-9:
+        best_order, best_delay = actions + tail, delay
+    reward = scale / (delay + problem.n_vehicles)
+    for n in path:  # backpropagation
+        n.visits += 1
+        n.reward += reward
+    return best_order, best_delay
+
+
+def _rollout(problem: Problem, state: Placement, draws: Draws, greedy_prob: float) -> tuple[list[int], Placement]:
     """The rollout rule of the module docstring, from ``state`` (:meth:`Problem.complete`)."""
-    return problem.complete(state, rng, greedy_prob)
+    return problem.complete(state, draws, greedy_prob)
