@@ -8,14 +8,15 @@ from test_rwa_scene import SCENE  # the RWA golden scene's four vehicles
 from rowsim.inprocess import run_inprocess
 from services.vehicle_agent.agent import VehicleAgent
 from shared.config import RunConfig
-from shared.model.geometry import World
+from shared.model.geometry import INBOUND_LANES, MOVEMENTS, World
 from shared.model.params import ModelParams
 from shared.model.perception import Perception
 from shared.model.records import VehicleRecord
 from shared.protocol.messages import V2X, decode
 from shared.strategies import Ego
 from shared.strategies.mcts import SPEC, MctsParams
-from shared.strategies.mcts.strategy import PLAN, STATE_SHARE, MctsMemory, MctsStrategy, Plan, Slot
+from shared.strategies.mcts.bodies import PlanBody
+from shared.strategies.mcts.strategy import PLAN, STATE_SHARE, MctsMemory, MctsStrategy, MyPart, Plan, Slot
 
 P = ModelParams()
 M = MctsParams()
@@ -112,3 +113,51 @@ def test_a_vehicle_without_a_slot_stops_at_its_line():
     plan = Plan(1, (Slot(2, 5, "S", 0.0),))
     d = strat.decide(ego_at(2, 5, "S", s, v, 3), view, [], MctsMemory(plan=plan), np.random.default_rng(0))
     assert d.accel_mps2 == P.accel_max_mps2  # with a slot and no one before it: no constraint
+
+
+def _my_part_by_the_table(strat, ego, plan):
+    """The rule :meth:`MctsStrategy.my_part` had before its per-lane lookup: the conflict table
+    asked slot by slot."""
+    if plan is None:
+        return None
+    path = ego.path
+    mine = (path.lane_in, path.movement)
+    ahead = []
+    for slot in plan.slots:
+        if slot.vehicle_id == ego.vehicle_id:
+            return MyPart(slot.entry_s, tuple(ahead))
+        if slot.lane_in != path.lane_in and (mine, (slot.lane_in, slot.movement)) in strat.table:
+            ahead.append((slot.vehicle_id, slot.lane_in, slot.movement))
+    return None
+
+
+def test_my_part_is_the_conflict_tables_rule():
+    strat = MctsStrategy(WORLD, M)
+    rng = np.random.default_rng(16)
+    for k in range(400):
+        n = int(rng.integers(0, 30))
+        ids = rng.permutation(40)[:n]
+        slots = tuple(
+            Slot(int(vid), int(rng.choice(INBOUND_LANES)), str(rng.choice(MOVEMENTS)), float(rng.uniform(0, 60)))
+            for vid in ids
+        )
+        plan = Plan(k, slots) if k % 20 else None
+        for lane in INBOUND_LANES:
+            for mv in MOVEMENTS:
+                ego = ego_at(int(rng.integers(0, 40)), lane, mv, 10.0, 5.0, 3)  # in the plan or not
+                assert strat.my_part(ego, plan) == _my_part_by_the_table(strat, ego, plan)
+
+
+def test_a_vehicle_absent_from_its_plan_remembers_it_until_a_new_plan():
+    strat = MctsStrategy(WORLD, M)
+    path = WORLD.path(5, "S")
+    s, v = path.s_entry - 20.0, 10.0
+    view = Perception(
+        [VehicleRecord(2, 5, "S", s, v, 0.0, None), VehicleRecord(9, 1, "L", 50.0, 5.0, 0.0, None)], WORLD
+    )
+    plan = Plan(1, (Slot(9, 1, "L", 3.0),))
+    mem = strat.decide(ego_at(2, 5, "S", s, v, 3), view, [], MctsMemory(plan=plan), np.random.default_rng(0)).memory
+    assert mem.plan is plan and mem.part is None and mem.absent
+    newer = V2X(PLAN, 4, 9, (2,), 0, PlanBody(2, (Slot(9, 1, "L", 3.0), Slot(2, 5, "S", 4.0))))
+    mem = strat.decide(ego_at(2, 5, "S", s, v, 4), view, [newer], mem, np.random.default_rng(0)).memory
+    assert mem.plan.round_tick == 2 and not mem.absent and mem.part == MyPart(4.0, ((9, 1, "L"),))

@@ -91,6 +91,8 @@ class MctsMemory(NamedTuple):
     part: MyPart | None = None  # this vehicle's part of ``plan``, kept up to date
     joined: int = -1  # the first round this vehicle took part in (it takes part in every one until it clears)
     shares: tuple[Share, ...] = ()  # the planner: states of its round come so far (late ones wait)
+    #: ``plan`` has no slot for this vehicle (it was looked for: not again until a new plan)
+    absent: bool = False
 
 
 # what a checkpoint may carry of this strategy's memory (agent takeover, shared.protocol.statecodec)
@@ -98,7 +100,8 @@ register(Slot, "mcts.slot", version=1)
 register(Plan, "mcts.plan", version=1)
 register(Share, "mcts.share", version=1)
 register(MyPart, "mcts.mypart", version=1)
-register(MctsMemory, "mcts.memory", version=3)  # 3: ``joined``, ``shares`` (a lossy, late channel)
+# 3: ``joined``, ``shares`` (a lossy, late channel); 4: ``absent`` (issue 16, speed)
+register(MctsMemory, "mcts.memory", version=4)
 
 
 class MctsStrategy:
@@ -114,6 +117,13 @@ class MctsStrategy:
         delay = max(params.channel_delay_ticks, 0)  # -1 (follow the channel) unresolved: the ideal one
         self.plan_tick = 1 + delay  # a round's planner plans this many ticks after the round
         self.due_ticks = PLAN_LATENCY_TICKS + 2 * delay  # a round's plan is due this many ticks after it
+        # per movement, per other inbound lane: the movements from there whose paths conflict
+        # with it (the conflict table's pairs, vehicles of its own lane left to car following)
+        self.conflicting: dict[tuple[int, str], dict[int, frozenset[str]]] = {}
+        for (a, (lane, mv)), _ in self.table.items():
+            if lane != a[0]:
+                by_lane = self.conflicting.setdefault(a, {})
+                by_lane[lane] = by_lane.get(lane, frozenset()) | {mv}
         # past this front position a movement's body can no longer touch anyone's conflict zone
         self.clear_s = {
             key: max(
@@ -224,13 +234,16 @@ class MctsStrategy:
                 joined = ego.tick
         # 4. drive
         accel = follow_accel(ego, view, self.model)
-        part = mem.part if plan is mem.plan and mem.part is not None else self.my_part(ego, plan)
-        if not self.cleared(path.lane_in, path.movement, ego.s_m):
+        part, absent = (mem.part, mem.absent) if plan is mem.plan else (None, False)
+        if not self.cleared(path.lane_in, path.movement, ego.s_m):  # (once cleared, the plan binds no more)
+            if part is None and not absent:
+                part = self.my_part(ego, plan)
+                absent = part is None
             a, part = self.plan_accel(ego, view, part)
             accel = min(accel, a)
             if self._plan_missing(ego, plan, joined) and before_line(ego):  # no current plan: wait at the line
                 accel = min(accel, stop_line_accel(ego, self.world))
-        memory_out = MctsMemory(plan, (pending, own), part, joined, tuple(collected))
+        memory_out = MctsMemory(plan, (pending, own), part, joined, tuple(collected), absent)
         return Decision(accel_mps2=accel, messages=tuple(out), memory=memory_out)
 
     def _plan_missing(self, ego: Ego, plan: Plan | None, joined: int) -> bool:
@@ -312,14 +325,15 @@ class MctsStrategy:
         conflict with its own (vehicles of its own lane are left to car following)."""
         if plan is None:
             return None
-        path = ego.path
-        mine = (path.lane_in, path.movement)
+        me, path = ego.vehicle_id, ego.path
+        conflicting = self.conflicting.get((path.lane_in, path.movement), {})
+        nothing: frozenset[str] = frozenset()
         ahead: list[tuple[int, int, str]] = []
-        for slot in plan.slots:
-            if slot.vehicle_id == ego.vehicle_id:
-                return MyPart(slot.entry_s, tuple(ahead))
-            if slot.lane_in != path.lane_in and (mine, (slot.lane_in, slot.movement)) in self.table:
-                ahead.append((slot.vehicle_id, slot.lane_in, slot.movement))
+        for vid, lane, mv, entry_s in plan.slots:
+            if vid == me:
+                return MyPart(entry_s, tuple(ahead))
+            if mv in conflicting.get(lane, nothing):
+                ahead.append((vid, lane, mv))
         return None
 
     def plan_accel(self, ego: Ego, view: Perception, part: MyPart | None) -> tuple[float, MyPart | None]:
