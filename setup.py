@@ -36,6 +36,7 @@ COMPILED = [
     "shared/strategies/mcts/draws.py",
     "shared/strategies/mcts/search.py",
     "shared/strategies/mcts/beam.py",
+    "shared/strategies/mcts/strategy.py",
     "shared/results/safety.py",
     "shared/results/recording.py",
     "shared/protocol/messages.py",

@@ -14,6 +14,7 @@ from shared.model.perception import Perception
 from shared.model.records import VehicleRecord
 from shared.protocol.messages import V2X, decode
 from shared.strategies import Ego
+from shared.strategies.base import Message
 from shared.strategies.mcts import SPEC, MctsParams
 from shared.strategies.mcts.bodies import PlanBody
 from shared.strategies.mcts.strategy import PLAN, STATE_SHARE, MctsMemory, MctsStrategy, MyPart, Plan, Slot
@@ -158,6 +159,6 @@ def test_a_vehicle_absent_from_its_plan_remembers_it_until_a_new_plan():
     plan = Plan(1, (Slot(9, 1, "L", 3.0),))
     mem = strat.decide(ego_at(2, 5, "S", s, v, 3), view, [], MctsMemory(plan=plan), np.random.default_rng(0)).memory
     assert mem.plan is plan and mem.part is None and mem.absent
-    newer = V2X(PLAN, 4, 9, (2,), 0, PlanBody(2, (Slot(9, 1, "L", 3.0), Slot(2, 5, "S", 4.0))))
+    newer = Message(9, 0, PlanBody(2, (Slot(9, 1, "L", 3.0), Slot(2, 5, "S", 4.0))), 3)
     mem = strat.decide(ego_at(2, 5, "S", s, v, 4), view, [newer], mem, np.random.default_rng(0)).memory
     assert mem.plan.round_tick == 2 and not mem.absent and mem.part == MyPart(4.0, ((9, 1, "L"),))
