@@ -9,9 +9,10 @@
   :func:`keep_behind`, shared by every strategy that orders conflicting pairs (RWA pair by pair,
   MCTS by a plan). The second vehicle keeps its image of the first's rear, mapped from the first's
   conflict zone onto its own, ahead of it — by eq. 1 car following when both have the same
-  intention, else by eq. 2 (braking comfortably where that suffices) — or waits at the edge of its
-  own zone, whichever allows more; a vehicle not yet in the junction waits at its stop line, never
-  inside.
+  intention, else by eq. 2 (braking comfortably where that suffices; :func:`image_accel`) — or
+  waits at the edge of its own zone (:func:`zone_wait_accel`, the same for every first vehicle
+  through one zone), whichever allows more; a vehicle not yet in the junction waits at its stop
+  line, never inside.
 """
 
 from __future__ import annotations
@@ -64,14 +65,24 @@ def keep_behind(
     ego: Ego, first: Sensed, c: Conflict, same_intention: bool, margin_m: float, p: ModelParams
 ) -> float | None:
     """Largest acceleration (m/s²) keeping ``ego`` behind ``first`` through conflict ``c``
-    (``c.a`` is ego's movement), or None once ``first`` has left its conflict zone."""
+    (``c.a`` is ego's movement), or None once ``first`` has left its conflict zone: the larger of
+    :func:`image_accel` and :func:`zone_wait_accel`."""
+    follow = image_accel(ego, first, c, same_intention, p)
+    if follow is None:
+        return None
+    return max(follow, zone_wait_accel(ego, c.a_interval[0], margin_m, p))
+
+
+def image_accel(ego: Ego, first: Sensed, c: Conflict, same_intention: bool, p: ModelParams) -> float | None:
+    """Largest acceleration (m/s²) keeping ``ego`` behind the image of ``first``'s rear mapped
+    through conflict ``c`` onto its own path, or None once ``first`` has left its conflict zone."""
     my_lo, its_hi = c.a_interval[0], c.b_interval[1]
     if first.s_m >= its_hi:  # it has left the conflict zone
         return None
     s_f, v_f = kin.braking_advance(first.s_m, first.speed_mps, p.brake_max_mps2, p.dt_s)
     rear_in_mine = s_f - its_hi + my_lo  # the first's (zone) rear, mapped onto my path
     if same_intention:  # eq. 1 car following behind the image
-        follow = kin.max_accel_for_bound(
+        return kin.max_accel_for_bound(
             ego.s_m,
             ego.speed_mps,
             rear_in_mine - p.standstill_gap_m,
@@ -81,12 +92,17 @@ def keep_behind(
             p.dt_s,
             p.brake_max_mps2,
         )
-    else:  # eq. 2: keep behind the first's rear by F_rear
-        follow = kin.accel_to_stop_comfortably(
-            ego.s_m, ego.speed_mps, rear_in_mine - p.standstill_gap_m, v_f * v_f / (2 * p.brake_max_mps2), p
-        )
-    wait_at = my_lo - margin_m
+    # eq. 2: keep behind the first's rear by F_rear
+    return kin.accel_to_stop_comfortably(
+        ego.s_m, ego.speed_mps, rear_in_mine - p.standstill_gap_m, v_f * v_f / (2 * p.brake_max_mps2), p
+    )
+
+
+def zone_wait_accel(ego: Ego, zone_start_m: float, margin_m: float, p: ModelParams) -> float:
+    """Largest acceleration (m/s²) keeping ``ego`` able to wait ``margin_m`` short of its conflict
+    zone, which starts at ``zone_start_m`` on its path — at its stop line if it has not crossed it
+    and the zone starts past it: a vehicle not yet in the junction waits at its line."""
+    wait_at = zone_start_m - margin_m
     if before_line(ego):
         wait_at = min(wait_at, ego.path.s_entry)
-    wait_at_zone = kin.accel_to_stop_comfortably(ego.s_m, ego.speed_mps, wait_at, 0.0, p)
-    return max(follow, wait_at_zone)
+    return kin.accel_to_stop_comfortably(ego.s_m, ego.speed_mps, wait_at, 0.0, p)

@@ -43,7 +43,14 @@ from shared.model.geometry import INBOUND_LANES, MOVEMENTS, World
 from shared.model.perception import Perception
 from shared.protocol.statecodec import register
 from shared.strategies.base import Decision, Ego, Message, Outgoing
-from shared.strategies.driving import before_line, cannot_stop_before, follow_accel, keep_behind, stop_line_accel
+from shared.strategies.driving import (
+    before_line,
+    cannot_stop_before,
+    follow_accel,
+    image_accel,
+    stop_line_accel,
+    zone_wait_accel,
+)
 from shared.strategies.mcts.beam import beam_order
 from shared.strategies.mcts.bodies import PlanBody, Slot, StateShare
 from shared.strategies.mcts.params import MctsParams
@@ -348,15 +355,25 @@ class MctsStrategy:
             return (stop_line_accel(ego, self.world) if waiting else math.inf), None
         accel = math.inf
         mine = (path.lane_in, path.movement)
+        margin = self.params.zone_margin_m
         still = []
+        # keep_behind vehicle by vehicle, the wait short of a zone computed once per zone (it
+        # depends on the zone's start only, and earlier vehicles of a lane share their zone)
+        waits: dict[float, float] = {}
         for vid, lane, mv in part.ahead:
             r = view.records.get(vid)
             if r is None:
                 continue  # gone
-            a = keep_behind(ego, r, self.table[(mine, (lane, mv))], mv == path.movement, self.params.zone_margin_m, p)
-            if a is not None:
-                accel = min(accel, a)
-                still.append((vid, lane, mv))
+            c = self.table[(mine, (lane, mv))]
+            follow = image_accel(ego, r, c, mv == path.movement, p)
+            if follow is None:
+                continue  # it has left its zone
+            zone_start = c.a_interval[0]
+            wait = waits.get(zone_start)
+            if wait is None:
+                wait = waits[zone_start] = zone_wait_accel(ego, zone_start, margin, p)
+            accel = min(accel, max(follow, wait))
+            still.append((vid, lane, mv))
         if self.params.track_entry_times and waiting:
             accel = min(
                 accel,
