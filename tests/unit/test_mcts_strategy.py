@@ -17,7 +17,16 @@ from shared.strategies import Ego
 from shared.strategies.base import Message
 from shared.strategies.mcts import SPEC, MctsParams
 from shared.strategies.mcts.bodies import PlanBody
-from shared.strategies.mcts.strategy import PLAN, STATE_SHARE, MctsMemory, MctsStrategy, MyPart, Plan, Slot
+from shared.strategies.mcts.strategy import (
+    PLAN,
+    PLANNER_EXIT_GUARD_M,
+    STATE_SHARE,
+    MctsMemory,
+    MctsStrategy,
+    MyPart,
+    Plan,
+    Slot,
+)
 
 P = ModelParams()
 M = MctsParams()
@@ -162,3 +171,24 @@ def test_a_vehicle_absent_from_its_plan_remembers_it_until_a_new_plan():
     newer = Message(9, 0, PlanBody(2, (Slot(9, 1, "L", 3.0), Slot(2, 5, "S", 4.0))), 3)
     mem = strat.decide(ego_at(2, 5, "S", s, v, 4), view, [newer], mem, np.random.default_rng(0)).memory
     assert mem.plan.round_tick == 2 and not mem.absent and mem.part == MyPart(4.0, ((9, 1, "L"),))
+
+
+def test_planner_is_the_lowest_id_not_leaving_on_random_frames():
+    """The election asks the lowest ids first; the elected one is the old rule's: the least of all
+    those not about to leave."""
+    strat = MctsStrategy(WORLD, M)
+    rng = np.random.default_rng(11)
+    for _ in range(300):
+        records = []
+        for vid in rng.permutation(60)[: int(rng.integers(0, 25))]:
+            lane, mv = int(rng.choice(INBOUND_LANES)), str(rng.choice(MOVEMENTS))
+            length = WORLD.path(lane, mv).length
+            s = (
+                float(length - rng.uniform(0.0, 2 * PLANNER_EXIT_GUARD_M))
+                if rng.random() < 0.5
+                else float(rng.uniform(0, length))
+            )
+            records.append(VehicleRecord(int(vid), lane, mv, s, 5.0, 0.0, None))
+        view = Perception(records, WORLD)
+        ids = [vid for vid in view.records if not view.leaving(vid, PLANNER_EXIT_GUARD_M)]
+        assert strat.planner(view) == (min(ids) if ids else None)

@@ -142,8 +142,10 @@ class MctsStrategy:
     # --- who plans ---------------------------------------------------------------------------
     def planner(self, view: Perception) -> int | None:
         """The elected planner: lowest id among the vehicles not about to leave the model."""
-        ids = [vid for vid in view.records if not view.leaving(vid, PLANNER_EXIT_GUARD_M)]
-        return min(ids) if ids else None
+        for vid in sorted(view.records):  # the lowest first: the others need not be asked
+            if not view.leaving(vid, PLANNER_EXIT_GUARD_M):
+                return vid
+        return None
 
     def cleared(self, lane_in: int, movement: str, s_m: float) -> bool:
         return s_m >= self.clear_s[(lane_in, movement)]
