@@ -19,7 +19,7 @@ def _pair(seed: int, buffered: int) -> tuple[np.random.Generator, np.random.Gene
 def test_draws_are_the_generators_and_leave_its_state(trial):
     meta = np.random.default_rng([7, trial])
     ref, rng = _pair(int(meta.integers(2**62)), int(meta.integers(3)))
-    draws = Draws(rng)
+    draws = Draws(rng, int(meta.integers(1, 3000)))
     # long enough to run through several blocks on some trials
     for _ in range(int(meta.integers(0, 5 * FIRST_BLOCK))):
         if meta.random() < 0.6:
@@ -35,7 +35,7 @@ def test_draws_are_the_generators_and_leave_its_state(trial):
 
 def test_close_twice_and_draw_after_close():
     ref, rng = _pair(3, 1)
-    draws = Draws(rng)
+    draws = Draws(rng, 1)  # a block per draw
     got = [draws.random(), draws.integers(3)]
     draws.close()
     draws.close()

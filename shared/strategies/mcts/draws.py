@@ -30,16 +30,18 @@ import numpy as np
 _MASK32 = 0xFFFFFFFF
 #: 2⁻⁵³: a raw output's top 53 bits as a double in [0, 1)
 _TO_DOUBLE = 1.0 / 9007199254740992.0
-#: raw outputs taken first (the block doubles each time it runs out: at most twice as many
-#: taken as used, plus this; close puts back what was not used)
+#: raw outputs taken first unless told (the block doubles each time it runs out: at most twice
+#: as many taken as used, plus the first block; close puts back what was not used)
 FIRST_BLOCK = 1024
 
 
 class Draws:
     """``random()`` and ``integers(n)`` of ``rng`` (a numpy Generator over PCG64), drawn in
-    blocks; nothing else may draw from ``rng`` until :meth:`close`."""
+    blocks, the first of ``first_block`` raw outputs (each random() takes one, each integers(n)
+    about half of one: a good guess of the draws to come saves converting unused ones); nothing
+    else may draw from ``rng`` until :meth:`close`."""
 
-    def __init__(self, rng: np.random.Generator):
+    def __init__(self, rng: np.random.Generator, first_block: int = FIRST_BLOCK):
         bg = rng.bit_generator
         if not isinstance(bg, np.random.PCG64):
             raise TypeError(f"Draws follows PCG64's rules only, not {type(bg).__name__}")
@@ -52,7 +54,7 @@ class Draws:
         self._hi: list[int] = []
         self._pos = 0  # the next raw output of the block
         self._taken = 0  # raw outputs of the blocks before this one
-        self._block = FIRST_BLOCK
+        self._block = max(first_block, 1)
 
     def _refill(self) -> None:
         self._taken += len(self._dbl)
