@@ -91,12 +91,12 @@ class Problem:
 
     def _earliest(self, last: Sequence[float], v: Vehicle) -> tuple[float, Uses]:
         """Entry time and crossing profile of ``v`` after the vehicles summarised by ``last``."""
-        return _earliest_in(last, v, self.wait_tol_s)
+        return _earliest_in(list(last), v, self.wait_tol_s)
 
     def _place(self, last: tuple[float, ...], v: Vehicle) -> tuple[float, tuple[float, ...]]:
-        t, uses = self._earliest(last, v)
-        gap = self.interval_s
         new = list(last)
+        t, uses = _earliest_in(new, v, self.wait_tol_s)
+        gap = self.interval_s
         for cell, t_in, t_out in uses:
             # the previous exit is no later than this entry (t + t_in >= last[cell]): only this
             # vehicle's entry and exit matter from now on
@@ -183,21 +183,24 @@ class Problem:
         return out
 
 
-def _earliest_in(last: Sequence[float], v: Vehicle, wait_tol_s: float) -> tuple[float, Uses]:
+def _earliest_in(last: list[float], v: Vehicle, wait_tol_s: float) -> tuple[float, Uses]:
     """Entry time (s) and crossing profile of ``v`` when its cells are free again at ``last``
-    (s): at its free speed if that is within ``wait_tol_s`` of its release, else from its line."""
-    t = v.release_s
-    for cell, t_in, _ in v.flying:
+    (s): at its free speed if that is within ``wait_tol_s`` of its release, else from its line.
+    (``last`` a list and the vehicle's fields read once: compiled, the rollouts' inner loop.)"""
+    release, flying = v.release_s, v.flying
+    t = release
+    for cell, t_in, _ in flying:
         x = last[cell] - t_in
         if x > t:
             t = x
-    if t <= v.release_s + wait_tol_s:
-        return t, v.flying
-    for cell, t_in, _ in v.standing:  # held: it will start from its line
+    if t <= release + wait_tol_s:
+        return t, flying
+    standing = v.standing
+    for cell, t_in, _ in standing:  # held: it will start from its line
         x = last[cell] - t_in
         if x > t:
             t = x
-    return t, v.standing
+    return t, standing
 
 
 def greedy_order(problem: Problem, state: Placement | None = None) -> tuple[list[int], float]:
