@@ -38,7 +38,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from shared.model import kinematics as kin
-from shared.model.conflicts import conflict_table
+from shared.model.conflicts import Conflict, conflict_table
 from shared.model.geometry import INBOUND_LANES, MOVEMENTS, World
 from shared.model.perception import Perception
 from shared.protocol.statecodec import register
@@ -124,13 +124,13 @@ class MctsStrategy:
         delay = max(params.channel_delay_ticks, 0)  # -1 (follow the channel) unresolved: the ideal one
         self.plan_tick = 1 + delay  # a round's planner plans this many ticks after the round
         self.due_ticks = PLAN_LATENCY_TICKS + 2 * delay  # a round's plan is due this many ticks after it
-        # per movement, per other inbound lane: the movements from there whose paths conflict
-        # with it (the conflict table's pairs, vehicles of its own lane left to car following)
-        self.conflicting: dict[tuple[int, str], dict[int, frozenset[str]]] = {}
-        for (a, (lane, mv)), _ in self.table.items():
+        # per movement, per other inbound lane, per movement from there whose path conflicts with
+        # it: their conflict (the conflict table's pairs, vehicles of its own lane left to car
+        # following; dictionaries of plain keys, looked up every tick for every vehicle ahead)
+        self.conflicting: dict[tuple[int, str], dict[int, dict[str, Conflict]]] = {}
+        for (a, (lane, mv)), c in self.table.items():
             if lane != a[0]:
-                by_lane = self.conflicting.setdefault(a, {})
-                by_lane[lane] = by_lane.get(lane, frozenset()) | {mv}
+                self.conflicting.setdefault(a, {}).setdefault(lane, {})[mv] = c
         # past this front position a movement's body can no longer touch anyone's conflict zone
         self.clear_s = {
             key: max(
@@ -227,7 +227,7 @@ class MctsStrategy:
         # 1. what arrived: the newest plan, and the states of the round this vehicle plans
         pending, own = mem.pending
         plan, shares = self._hear(ego, inbox, mem.plan, pending)
-        collected = (*mem.shares, *shares)
+        collected = (*mem.shares, *shares) if shares else mem.shares
         # 2. plan the round this vehicle was elected for (once its late states had their time)
         if pending >= 0 and ego.tick >= pending + self.plan_tick:
             everyone = self._carried([*collected, *(() if own is None else (own,))], view, plan)
@@ -252,8 +252,35 @@ class MctsStrategy:
             accel = min(accel, a)
             if self._plan_missing(ego, plan, joined) and before_line(ego):  # no current plan: wait at the line
                 accel = min(accel, stop_line_accel(ego, self.world))
-        memory_out = MctsMemory(plan, (pending, own), part, joined, tuple(collected), absent)
-        return Decision(accel_mps2=accel, messages=tuple(out), memory=memory_out)
+        return Decision(
+            accel_mps2=accel,
+            messages=tuple(out),
+            memory=self._memory(mem, plan, pending, own, part, joined, collected, absent),
+        )
+
+    @staticmethod
+    def _memory(
+        mem: MctsMemory,
+        plan: Plan | None,
+        pending: int,
+        own: Share | None,
+        part: MyPart | None,
+        joined: int,
+        shares: tuple[Share, ...],
+        absent: bool,
+    ) -> MctsMemory:
+        """The memory to keep: ``mem`` itself when every field is the one it holds (most ticks)."""
+        if (
+            plan is mem.plan
+            and pending == mem.pending[0]
+            and own is mem.pending[1]
+            and part is mem.part
+            and joined == mem.joined
+            and shares is mem.shares
+            and absent == mem.absent
+        ):
+            return mem
+        return MctsMemory(plan, (pending, own), part, joined, shares, absent)
 
     def _plan_missing(self, ego: Ego, plan: Plan | None, joined: int) -> bool:
         """The plan of the newest round that is due (this vehicle takes part in every round from
@@ -336,7 +363,7 @@ class MctsStrategy:
             return None
         me, path = ego.vehicle_id, ego.path
         conflicting = self.conflicting.get((path.lane_in, path.movement), {})
-        nothing: frozenset[str] = frozenset()
+        nothing: dict[str, Conflict] = {}
         ahead: list[tuple[int, int, str]] = []
         for vid, lane, mv, entry_s in plan.slots:
             if vid == me:
@@ -356,17 +383,18 @@ class MctsStrategy:
             # no slot yet (or any more): wait at the line; a vehicle in the junction has one
             return (stop_line_accel(ego, self.world) if waiting else math.inf), None
         accel = math.inf
-        mine = (path.lane_in, path.movement)
+        conflicting = self.conflicting.get((path.lane_in, path.movement), {})
         margin = self.params.zone_margin_m
         still = []
         # keep_behind vehicle by vehicle, the wait short of a zone computed once per zone (it
         # depends on the zone's start only, and earlier vehicles of a lane share their zone)
         waits: dict[float, float] = {}
-        for vid, lane, mv in part.ahead:
+        for entry in part.ahead:
+            vid, lane, mv = entry
             r = view.records.get(vid)
             if r is None:
                 continue  # gone
-            c = self.table[(mine, (lane, mv))]
+            c = conflicting[lane][mv]  # self.table[((path.lane_in, path.movement), (lane, mv))]
             follow = image_accel(ego, r, c, mv == path.movement, p)
             if follow is None:
                 continue  # it has left its zone
@@ -375,7 +403,7 @@ class MctsStrategy:
             if wait is None:
                 wait = waits[zone_start] = zone_wait_accel(ego, zone_start, margin, p)
             accel = min(accel, max(follow, wait))
-            still.append((vid, lane, mv))
+            still.append(entry)
         if self.params.track_entry_times and waiting:
             accel = min(
                 accel,
@@ -383,4 +411,6 @@ class MctsStrategy:
                     ego.s_m, ego.speed_mps, path.s_entry, ego.t_s, part.entry_s, path.speed_limit_mps, p
                 ),
             )
+        if len(still) == len(part.ahead):  # none dropped: the part as it was
+            return accel, part
         return accel, MyPart(part.entry_s, tuple(still))
