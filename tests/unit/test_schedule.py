@@ -207,7 +207,7 @@ def test_complete_is_the_step_by_step_rule_bit_for_bit(greedy_prob):
     """Same orders, same float summaries (== on every float, not approx), same draws left in the
     random stream — from the root and from partial states, on congested random snapshots, with
     vehicles both flying and held (wait tolerance 1 s)."""
-    for n, k in itertools.product((1, 5, 12, 30), range(4)):
+    for n, k in itertools.product((1, 5, 12, 30, 45), range(8)):
         pr = random_problem(P, n, np.random.default_rng([n, k]))
         starts = [pr.root]
         for q in pr.candidates(pr.root)[:2]:

@@ -79,6 +79,7 @@ class Problem:
         self.wait_tol_s = wait_tol_s
         self.n_cells = n_cells
         self.sizes = tuple(len(q) for q in self.queues)
+        self._rows = tuple(tuple(_Row(v, wait_tol_s) for v in q) for q in self.queues)  # for complete
         self.n_vehicles = sum(self.sizes)
         state = Placement(tuple(0 for _ in self.queues), tuple(NEG_INF for _ in range(n_cells)), 0.0)
         self.prefix = tuple(prefix)
@@ -127,9 +128,10 @@ class Problem:
 
         Exactly the greedy rule and :meth:`step` in a loop, the same float expressions in
         the same order (tests/unit/test_schedule.py compares them bit for bit), on mutable
-        lists and with the chosen vehicle's entry time kept from the comparison instead of
-        computed again: the tree search's rollouts are most of its time."""
-        queues, sizes, gap, tol = self.queues, self.sizes, self.interval_s, self.wait_tol_s
+        lists, each vehicle's figures as plain lists (:class:`_Row`), and with the chosen
+        vehicle's entry time kept from the comparison instead of computed again: the tree
+        search's rollouts are most of its time."""
+        rows, sizes, gap = self._rows, self.sizes, self.interval_s
         counts = list(state.counts)
         last = list(state.last)
         delay = state.delay_s
@@ -138,19 +140,24 @@ class Problem:
         while cands:
             if rng is not None and len(cands) > 1 and rng.random() >= greedy_prob:
                 q = cands[int(rng.integers(len(cands)))]
-                v = queues[q][counts[q]]
-                t, uses = _earliest_in(last, v, tol)
+                r = rows[q][counts[q]]
+                t, held = _earliest_of(last, r)
             else:
-                q, best_reach, t, uses = -1, math.inf, 0.0, ()
+                q, best_reach, t, held = -1, math.inf, 0.0, False
                 for c in cands:
-                    tc, uc = _earliest_in(last, queues[c][counts[c]], tol)
-                    reach = tc + uc[-1][1]
+                    rc = rows[c][counts[c]]
+                    tc, hc = _earliest_of(last, rc)
+                    reach = tc + (rc.stand_reach if hc else rc.fly_reach)
                     if reach < best_reach:
-                        q, best_reach, t, uses = c, reach, tc, uc
-                v = queues[q][counts[q]]
-            for cell, t_in, t_out in uses:
-                last[cell] = max(t + t_in + gap, t + t_out)
-            delay = delay + t - v.release_s
+                        q, best_reach, t, held = c, reach, tc, hc
+                r = rows[q][counts[q]]
+            if held:
+                cells, t_ins, t_outs = r.stand_cells, r.stand_in, r.stand_out
+            else:
+                cells, t_ins, t_outs = r.fly_cells, r.fly_in, r.fly_out
+            for i in range(len(cells)):
+                last[cells[i]] = max(t + t_ins[i] + gap, t + t_outs[i])
+            delay = delay + t - r.release
             counts[q] += 1
             if counts[q] == sizes[q]:
                 cands.remove(q)
@@ -181,6 +188,46 @@ class Problem:
             out.append(self.queues[q][counts[q]])
             counts[q] += 1
         return out
+
+
+class _Row:
+    """One vehicle as :meth:`Problem.complete` reads it: its release, the latest entry at which
+    it still crosses flying (release + wait tolerance, s), and per profile (flying, standing) its
+    cells, their t_in and t_out as plain lists and the last cell's t_in (s) — the same floats as
+    its :class:`Vehicle`, laid out for the compiled rollouts."""
+
+    def __init__(self, v: Vehicle, wait_tol_s: float) -> None:
+        if not v.flying or not v.standing:
+            raise ValueError(f"vehicle {v.vehicle_id}: a crossing uses at least one cell")
+        self.release: float = v.release_s
+        self.latest_flying: float = v.release_s + wait_tol_s
+        self.fly_cells: list[int] = [u[0] for u in v.flying]
+        self.fly_in: list[float] = [u[1] for u in v.flying]
+        self.fly_out: list[float] = [u[2] for u in v.flying]
+        self.fly_reach: float = v.flying[-1][1]
+        self.stand_cells: list[int] = [u[0] for u in v.standing]
+        self.stand_in: list[float] = [u[1] for u in v.standing]
+        self.stand_out: list[float] = [u[2] for u in v.standing]
+        self.stand_reach: float = v.standing[-1][1]
+
+
+def _earliest_of(last: list[float], r: _Row) -> tuple[float, bool]:
+    """:func:`_earliest_in` on a :class:`_Row`: the entry time (s) and whether the vehicle is
+    held (crosses from its line) — the same comparisons on the same floats."""
+    t = r.release
+    cells, t_ins = r.fly_cells, r.fly_in
+    for i in range(len(cells)):
+        x = last[cells[i]] - t_ins[i]
+        if x > t:
+            t = x
+    if t <= r.latest_flying:
+        return t, False
+    cells, t_ins = r.stand_cells, r.stand_in
+    for i in range(len(cells)):  # held: it will start from its line
+        x = last[cells[i]] - t_ins[i]
+        if x > t:
+            t = x
+    return t, True
 
 
 def _earliest_in(last: list[float], v: Vehicle, wait_tol_s: float) -> tuple[float, Uses]:
