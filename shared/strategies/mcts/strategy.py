@@ -38,12 +38,19 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from shared.model import kinematics as kin
-from shared.model.conflicts import conflict_table
+from shared.model.conflicts import Conflict, conflict_table
 from shared.model.geometry import INBOUND_LANES, MOVEMENTS, World
 from shared.model.perception import Perception
 from shared.protocol.statecodec import register
 from shared.strategies.base import Decision, Ego, Message, Outgoing
-from shared.strategies.driving import before_line, cannot_stop_before, follow_accel, keep_behind, stop_line_accel
+from shared.strategies.driving import (
+    before_line,
+    cannot_stop_before,
+    follow_accel,
+    image_accel,
+    stop_line_accel,
+    zone_wait_accel,
+)
 from shared.strategies.mcts.beam import beam_order
 from shared.strategies.mcts.bodies import PlanBody, Slot, StateShare
 from shared.strategies.mcts.params import MctsParams
@@ -91,6 +98,8 @@ class MctsMemory(NamedTuple):
     part: MyPart | None = None  # this vehicle's part of ``plan``, kept up to date
     joined: int = -1  # the first round this vehicle took part in (it takes part in every one until it clears)
     shares: tuple[Share, ...] = ()  # the planner: states of its round come so far (late ones wait)
+    #: ``plan`` has no slot for this vehicle (it was looked for: not again until a new plan)
+    absent: bool = False
 
 
 # what a checkpoint may carry of this strategy's memory (agent takeover, shared.protocol.statecodec)
@@ -98,7 +107,8 @@ register(Slot, "mcts.slot", version=1)
 register(Plan, "mcts.plan", version=1)
 register(Share, "mcts.share", version=1)
 register(MyPart, "mcts.mypart", version=1)
-register(MctsMemory, "mcts.memory", version=3)  # 3: ``joined``, ``shares`` (a lossy, late channel)
+# 3: ``joined``, ``shares`` (a lossy, late channel); 4: ``absent`` (issue 16, speed)
+register(MctsMemory, "mcts.memory", version=4)
 
 
 class MctsStrategy:
@@ -114,6 +124,13 @@ class MctsStrategy:
         delay = max(params.channel_delay_ticks, 0)  # -1 (follow the channel) unresolved: the ideal one
         self.plan_tick = 1 + delay  # a round's planner plans this many ticks after the round
         self.due_ticks = PLAN_LATENCY_TICKS + 2 * delay  # a round's plan is due this many ticks after it
+        # per movement, per other inbound lane, per movement from there whose path conflicts with
+        # it: their conflict (the conflict table's pairs, vehicles of its own lane left to car
+        # following; dictionaries of plain keys, looked up every tick for every vehicle ahead)
+        self.conflicting: dict[tuple[int, str], dict[int, dict[str, Conflict]]] = {}
+        for (a, (lane, mv)), c in self.table.items():
+            if lane != a[0]:
+                self.conflicting.setdefault(a, {}).setdefault(lane, {})[mv] = c
         # past this front position a movement's body can no longer touch anyone's conflict zone
         self.clear_s = {
             key: max(
@@ -125,8 +142,10 @@ class MctsStrategy:
     # --- who plans ---------------------------------------------------------------------------
     def planner(self, view: Perception) -> int | None:
         """The elected planner: lowest id among the vehicles not about to leave the model."""
-        ids = [vid for vid in view.records if not view.leaving(vid, PLANNER_EXIT_GUARD_M)]
-        return min(ids) if ids else None
+        for vid in sorted(view.records):  # the lowest first: the others need not be asked
+            if not view.leaving(vid, PLANNER_EXIT_GUARD_M):
+                return vid
+        return None
 
     def cleared(self, lane_in: int, movement: str, s_m: float) -> bool:
         return s_m >= self.clear_s[(lane_in, movement)]
@@ -208,7 +227,7 @@ class MctsStrategy:
         # 1. what arrived: the newest plan, and the states of the round this vehicle plans
         pending, own = mem.pending
         plan, shares = self._hear(ego, inbox, mem.plan, pending)
-        collected = (*mem.shares, *shares)
+        collected = (*mem.shares, *shares) if shares else mem.shares
         # 2. plan the round this vehicle was elected for (once its late states had their time)
         if pending >= 0 and ego.tick >= pending + self.plan_tick:
             everyone = self._carried([*collected, *(() if own is None else (own,))], view, plan)
@@ -224,14 +243,44 @@ class MctsStrategy:
                 joined = ego.tick
         # 4. drive
         accel = follow_accel(ego, view, self.model)
-        part = mem.part if plan is mem.plan and mem.part is not None else self.my_part(ego, plan)
-        if not self.cleared(path.lane_in, path.movement, ego.s_m):
+        part, absent = (mem.part, mem.absent) if plan is mem.plan else (None, False)
+        if not self.cleared(path.lane_in, path.movement, ego.s_m):  # (once cleared, the plan binds no more)
+            if part is None and not absent:
+                part = self.my_part(ego, plan)
+                absent = part is None
             a, part = self.plan_accel(ego, view, part)
             accel = min(accel, a)
             if self._plan_missing(ego, plan, joined) and before_line(ego):  # no current plan: wait at the line
                 accel = min(accel, stop_line_accel(ego, self.world))
-        memory_out = MctsMemory(plan, (pending, own), part, joined, tuple(collected))
-        return Decision(accel_mps2=accel, messages=tuple(out), memory=memory_out)
+        return Decision(
+            accel_mps2=accel,
+            messages=tuple(out),
+            memory=self._memory(mem, plan, pending, own, part, joined, collected, absent),
+        )
+
+    @staticmethod
+    def _memory(
+        mem: MctsMemory,
+        plan: Plan | None,
+        pending: int,
+        own: Share | None,
+        part: MyPart | None,
+        joined: int,
+        shares: tuple[Share, ...],
+        absent: bool,
+    ) -> MctsMemory:
+        """The memory to keep: ``mem`` itself when every field is the one it holds (most ticks)."""
+        if (
+            plan is mem.plan
+            and pending == mem.pending[0]
+            and own is mem.pending[1]
+            and part is mem.part
+            and joined == mem.joined
+            and shares is mem.shares
+            and absent == mem.absent
+        ):
+            return mem
+        return MctsMemory(plan, (pending, own), part, joined, shares, absent)
 
     def _plan_missing(self, ego: Ego, plan: Plan | None, joined: int) -> bool:
         """The plan of the newest round that is due (this vehicle takes part in every round from
@@ -312,14 +361,15 @@ class MctsStrategy:
         conflict with its own (vehicles of its own lane are left to car following)."""
         if plan is None:
             return None
-        path = ego.path
-        mine = (path.lane_in, path.movement)
+        me, path = ego.vehicle_id, ego.path
+        conflicting = self.conflicting.get((path.lane_in, path.movement), {})
+        nothing: dict[str, Conflict] = {}
         ahead: list[tuple[int, int, str]] = []
-        for slot in plan.slots:
-            if slot.vehicle_id == ego.vehicle_id:
-                return MyPart(slot.entry_s, tuple(ahead))
-            if slot.lane_in != path.lane_in and (mine, (slot.lane_in, slot.movement)) in self.table:
-                ahead.append((slot.vehicle_id, slot.lane_in, slot.movement))
+        for vid, lane, mv, entry_s in plan.slots:
+            if vid == me:
+                return MyPart(entry_s, tuple(ahead))
+            if mv in conflicting.get(lane, nothing):
+                ahead.append((vid, lane, mv))
         return None
 
     def plan_accel(self, ego: Ego, view: Perception, part: MyPart | None) -> tuple[float, MyPart | None]:
@@ -333,16 +383,27 @@ class MctsStrategy:
             # no slot yet (or any more): wait at the line; a vehicle in the junction has one
             return (stop_line_accel(ego, self.world) if waiting else math.inf), None
         accel = math.inf
-        mine = (path.lane_in, path.movement)
+        conflicting = self.conflicting.get((path.lane_in, path.movement), {})
+        margin = self.params.zone_margin_m
         still = []
-        for vid, lane, mv in part.ahead:
+        # keep_behind vehicle by vehicle, the wait short of a zone computed once per zone (it
+        # depends on the zone's start only, and earlier vehicles of a lane share their zone)
+        waits: dict[float, float] = {}
+        for entry in part.ahead:
+            vid, lane, mv = entry
             r = view.records.get(vid)
             if r is None:
                 continue  # gone
-            a = keep_behind(ego, r, self.table[(mine, (lane, mv))], mv == path.movement, self.params.zone_margin_m, p)
-            if a is not None:
-                accel = min(accel, a)
-                still.append((vid, lane, mv))
+            c = conflicting[lane][mv]  # self.table[((path.lane_in, path.movement), (lane, mv))]
+            follow = image_accel(ego, r, c, mv == path.movement, p)
+            if follow is None:
+                continue  # it has left its zone
+            zone_start = c.a_interval[0]
+            wait = waits.get(zone_start)
+            if wait is None:
+                wait = waits[zone_start] = zone_wait_accel(ego, zone_start, margin, p)
+            accel = min(accel, max(follow, wait))
+            still.append(entry)
         if self.params.track_entry_times and waiting:
             accel = min(
                 accel,
@@ -350,4 +411,6 @@ class MctsStrategy:
                     ego.s_m, ego.speed_mps, path.s_entry, ego.t_s, part.entry_s, path.speed_limit_mps, p
                 ),
             )
+        if len(still) == len(part.ahead):  # none dropped: the part as it was
+            return accel, part
         return accel, MyPart(part.entry_s, tuple(still))
