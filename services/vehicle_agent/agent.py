@@ -23,7 +23,7 @@ from shared.model.records import TICK_NOTE, V2X_DROPPED, VehicleEvent, VehicleRe
 from shared.protocol.bodies import Body, decode_body
 from shared.protocol.fields import MessageError
 from shared.protocol.messages import V2X
-from shared.protocol.statecodec import StateError
+from shared.protocol.statecodec import StateError, to_wire
 from shared.strategies import Decision, Ego, Strategy
 from shared.strategies.base import Message
 
@@ -33,6 +33,10 @@ _new_tuple: Final = tuple.__new__
 
 #: Layout of :meth:`VehicleAgent.state`; bump when a field is added or changes meaning.
 AGENT_STATE_VERSION = 1
+#: msgpack's header of :meth:`VehicleAgent.state`'s list: a fixarray of its 11 items
+_STATE_HEADER: Final = bytes((0x90 | 11,))
+#: what a fresh agent's memory bytes are cached for: no memory is ever this object
+_NOT_PACKED: Final = object()
 NO_BODIES: Mapping[str, type[Body]] = MappingProxyType({})
 
 #: what a host may share between its agents in one tick: each message decoded once, by
@@ -80,6 +84,11 @@ class VehicleAgent:
         self.a = 0.0
         self.stopped_since: float | None = None
         self.memory: Any = None
+        # the bytes of the parts of state() that change seldom, and what they are the bytes of
+        self._memory_of: Any = _NOT_PACKED
+        self._memory_wire = b""
+        self._rng_of: Any = None
+        self._rng_wire = b""
 
     def record(self) -> VehicleRecord:
         path = self.path  # built as VehicleRecord(...) builds it, without its Python-level __new__
@@ -104,6 +113,37 @@ class VehicleAgent:
             self.memory,
             self.rng.bit_generator.state,
         ]
+
+    def packed_state(self) -> bytes:
+        """:meth:`state`'s bytes, exactly as :func:`~shared.protocol.statecodec.to_wire` packs it,
+        from the bytes of its parts: the memory's are packed again only when the strategy handed
+        back another memory object (a strategy never changes one in place: ``Strategy.decide``),
+        the random stream's only when its state changed (most ticks draw nothing). The kinematic
+        fields are packed every time. ``tests/unit/test_packed_state.py`` checks it against
+        ``to_wire(state())`` on every tick of a run of every strategy."""
+        memory = self.memory
+        if memory is not self._memory_of:
+            self._memory_wire = to_wire(memory)
+            self._memory_of = memory
+        rng_state = self.rng.bit_generator.state
+        if rng_state != self._rng_of:
+            self._rng_wire = to_wire(rng_state)
+            self._rng_of = rng_state
+        path = self.path
+        head = to_wire(
+            [
+                AGENT_STATE_VERSION,
+                self.vehicle_id,
+                path.lane_in,
+                path.movement,
+                self.arrival_s,
+                self.s,
+                self.v,
+                self.a,
+                self.stopped_since,
+            ]
+        )
+        return _STATE_HEADER + head[1:] + self._memory_wire + self._rng_wire  # head[0]: a fixarray of 9
 
     @classmethod
     def from_state(

@@ -43,7 +43,7 @@ from shared.protocol.delivery import Deliveries
 from shared.protocol.messages import V2X, Checkpoint, End, Frame, Message, Takeover, Tick, decode_or_log, encode
 from shared.protocol.parts import PartReader, encode_part
 from shared.protocol.sequence import InSequence
-from shared.protocol.statecodec import StateError, pack_states, unpack_states
+from shared.protocol.statecodec import StateError, join_states, unpack_states
 from shared.protocol.topics import FRAME, MANAGER_HOST, Topics
 from shared.protocol.topics import V2X as V2X_CHANNEL
 from shared.strategies import REGISTRY, make_strategy
@@ -258,6 +258,6 @@ class AgentHost:
         part = [(t.v2x_of(me, m.kind, m.sender), encode(m)) for m in outbox]
         part.append((t.frame(me), encode(Frame(k, identity, tuple(records), tuple(events), len(outbox)))))
         if self.checkpoints:
-            blob = pack_states(agents[vid].state() for vid in sorted(agents))
+            blob = join_states([agents[vid].packed_state() for vid in sorted(agents)])  # = pack_states of state()
             part.append((t.checkpoint(me), encode(Checkpoint(k, identity, me, blob))))
         self.bus.publish(t.part(me), encode_part(t, part))  # one sample (shared.protocol.parts)

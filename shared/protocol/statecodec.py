@@ -22,12 +22,13 @@ from __future__ import annotations
 import dataclasses
 import enum
 import operator
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from typing import Any, NamedTuple
 
 import msgpack
 
 CODEC_VERSION = 1
+_CODEC_VERSION_WIRE = msgpack.packb(CODEC_VERSION)
 
 # extension codes
 _TUPLE, _FROZENSET, _SET, _BIGINT, _OBJECT = 1, 2, 3, 4, 5
@@ -179,6 +180,24 @@ def registered() -> dict[str, type]:
 def pack_states(states: Iterable[Any]) -> bytes:
     """Bytes of a sequence of states: ``msgpack([CODEC_VERSION, *states])``."""
     return _pack([CODEC_VERSION, *states])
+
+
+def join_states(packed: Sequence[bytes]) -> bytes:
+    """What :func:`pack_states` gives for the states whose bytes (:func:`to_wire` of each) are
+    ``packed``, byte for byte: msgpack packs an array as its header and then its items one after
+    another, so the bytes of a sequence of states can be assembled from those of each state (a
+    vehicle agent keeps the bytes of the parts of its state that did not change: its checkpoint
+    costs little per tick, see ``VehicleAgent.packed_state``)."""
+    return _array_header(len(packed) + 1) + _CODEC_VERSION_WIRE + b"".join(packed)
+
+
+def _array_header(n: int) -> bytes:
+    """msgpack's header of an array of ``n`` items (fixarray, array 16 or array 32)."""
+    if n < 16:
+        return bytes((0x90 | n,))
+    if n < 0x10000:
+        return b"\xdc" + n.to_bytes(2, "big")
+    return b"\xdd" + n.to_bytes(4, "big")
 
 
 def unpack_states(blob: bytes) -> list[Any]:
