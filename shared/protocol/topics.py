@@ -13,7 +13,7 @@ sees every run; :func:`parse` reads a key back.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Final, NamedTuple
 
 #: The first chunk of every key; a subscription to it covers every run.
 ROOT = "rowsim"
@@ -24,6 +24,10 @@ MANAGER_HOST = "intersection-manager"
 
 INFO, TICK, END, FRAME, V2X, ALIVE, CKPT, TAKEOVER = "info", "tick", "end", "frame", "v2x", "alive", "ckpt", "takeover"
 PART = "part"
+
+#: a NamedTuple from a tuple of its fields, without the class's generated __new__ (every key a
+#: node receives is read back)
+_new_tuple: Final = tuple.__new__
 
 
 class Key(NamedTuple):
@@ -44,7 +48,7 @@ def parse(topic: str) -> Key | None:
     parts = topic.split("/", 3)
     if len(parts) < 3 or parts[0] != ROOT or not parts[1] or not parts[2]:
         return None
-    return Key(parts[1], parts[2], parts[3] if len(parts) > 3 else "")
+    return _new_tuple(Key, (parts[1], parts[2], parts[3] if len(parts) > 3 else ""))  # Key(...), cheaper
 
 
 class Topics:
