@@ -12,11 +12,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
 from shared.model.geometry import INBOUND_LANES, MOVEMENTS, Path, World, overlapping_samples
 from shared.model.params import ModelParams
+from shared.model.table_cache import cached
 
 SAMPLE_M = 0.1  # sampling step along each path (m); intervals are rounded outward by one step
 
@@ -90,12 +92,59 @@ def _conflict(pa: Path, pb: Path, world: World) -> Conflict | None:
     )
 
 
+ConflictTable = dict[tuple[Movement, Movement], Conflict]
+
+#: the modules whose source the table is computed by (the key of its cache file)
+_COMPUTED_BY = ("shared.model.conflicts", "shared.model.geometry", "shared.model.params")
+_KINDS = ("cross", "merge", "near")
+
+
 @lru_cache(maxsize=4)
-def conflict_table(params: ModelParams) -> dict[tuple[Movement, Movement], Conflict]:
-    """Every conflicting ordered pair of movements from different inbound lanes."""
+def conflict_table(params: ModelParams) -> ConflictTable:
+    """Every conflicting ordered pair of movements from different inbound lanes: computed once
+    per parameter set and source (:func:`compute_conflict_table`, about 0.5 s of CPU) and kept on
+    disk (``shared.model.table_cache``), then once per process."""
+    return cached(
+        "conflict_table", params, _COMPUTED_BY, lambda: compute_conflict_table(params), encode_table, decode_table
+    )
+
+
+def encode_table(table: ConflictTable) -> list[list[Any]]:
+    """The table as msgpack-able rows, in its order: a's lane and movement, b's, the kind, a's
+    and b's interval, a's and b's conflict point (m) and the point's x, y (m)."""
+    return [
+        [*c.a, *c.b, c.kind, *c.a_interval, *c.b_interval, c.a_point_s, c.b_point_s, *c.point_xy]
+        for c in table.values()
+    ]
+
+
+def decode_table(rows: Any) -> ConflictTable:
+    """Inverse of :func:`encode_table`; ValueError or TypeError on rows it did not write."""
+    if not isinstance(rows, list):
+        raise TypeError("rows must be a list")
+    table: ConflictTable = {}
+    for row in rows:
+        if not isinstance(row, list) or len(row) != 13:
+            raise ValueError(f"a row of 13 fields expected, got {row!r}")
+        lane_a, mv_a, lane_b, mv_b, kind = row[:5]
+        numbers = row[5:]
+        if not all(type(lane) is int for lane in (lane_a, lane_b)) or not all(type(x) is float for x in numbers):
+            raise TypeError(f"lanes must be ints and the rest floats: {row!r}")
+        if mv_a not in MOVEMENTS or mv_b not in MOVEMENTS or kind not in _KINDS:
+            raise ValueError(f"unknown movement or kind: {row!r}")
+        a_lo, a_hi, b_lo, b_hi, a_pt, b_pt, x, y = numbers
+        c = Conflict((lane_a, mv_a), (lane_b, mv_b), kind, (a_lo, a_hi), (b_lo, b_hi), a_pt, b_pt, (x, y))
+        table[(c.a, c.b)] = c
+    if len(table) != len(rows):
+        raise ValueError("a pair of movements twice")
+    return table
+
+
+def compute_conflict_table(params: ModelParams) -> ConflictTable:
+    """:func:`conflict_table` computed from the paths, without any cache."""
     world = World(params)
     moves = [(lane, mv) for lane in INBOUND_LANES for mv in MOVEMENTS]
-    table: dict[tuple[Movement, Movement], Conflict] = {}
+    table: ConflictTable = {}
     for ia, a in enumerate(moves):
         for b in moves[ia + 1 :]:
             if a[0] == b[0]:

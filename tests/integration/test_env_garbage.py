@@ -38,6 +38,9 @@ GARBAGE = {
 #: compose's router reads every user's password (ROWSIM_BUS_PW_<USER>): one alone is refused,
 #: naming the others (test_the_router_refuses_compose_passwords_half_given)
 ROUTER_PASSWORDS = {"ROWSIM_BUS_PW_CLOCK", "ROWSIM_BUS_PW_INTERSECTION_MANAGER", "ROWSIM_BUS_PW_METRICS"}
+#: variables no value of which is garbage: any path is a cache directory, and one that cannot be
+#: used only means no cache (shared.model.table_cache; tests/unit/test_table_cache.py)
+NO_GARBAGE = {"ROWSIM_CACHE_DIR"}
 RUN = ["ROWSIM_ROUTER", "ROWSIM_RUN_ID", "ROWSIM_LOG_LEVEL", "ROWSIM_STRATEGY", "ROWSIM_RATE", "ROWSIM_DURATION"]
 RUN += ["ROWSIM_SEED", "ROWSIM_AGENTS", "ROWSIM_MAX_DRAIN"]
 #: entry point → the variables it reads (grep ROWSIM_ in rowsim/, shared/, services/)
@@ -80,7 +83,7 @@ def test_every_variable_read_anywhere_is_covered():
         for m in re.findall(r"\bROWSIM_[A-Z_]+\b", p.read_text())
     }
     read = {v for v in read if not v.endswith("_")}  # prefixes (ROWSIM_BUS_PW_ + a user's name)
-    missing = read - set(GARBAGE) - ROUTER_PASSWORDS
+    missing = read - set(GARBAGE) - ROUTER_PASSWORDS - NO_GARBAGE
     assert not missing, f"a variable without a garbage value here: {sorted(missing)}"
 
 

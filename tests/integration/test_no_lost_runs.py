@@ -18,7 +18,7 @@ QUICK = ["--duration", "30", "--transport", "inprocess", "--quiet"]
 
 
 def rowsim(*args: str, env: dict | None = None, timeout: float = 300) -> subprocess.CompletedProcess:
-    base = {k: v for k, v in os.environ.items() if not k.startswith("ROWSIM_")}
+    base = {k: v for k, v in os.environ.items() if not k.startswith("ROWSIM_") or k == "ROWSIM_CACHE_DIR"}
     return subprocess.run(
         [sys.executable, "-m", "rowsim.cli", *args],
         capture_output=True,

@@ -113,7 +113,7 @@ def stop_and_check(
 def start(*args: str, cwd: Path) -> subprocess.Popen:
     """``rowsim ARGS`` in a session of its own, both output streams to ``cwd/output.log`` (a
     file, not a pipe: an orphaned child would hold a pipe open)."""
-    env = {k: v for k, v in os.environ.items() if not k.startswith("ROWSIM_")}
+    env = {k: v for k, v in os.environ.items() if not k.startswith("ROWSIM_") or k == "ROWSIM_CACHE_DIR"}
     with open(cwd / "output.log", "w") as log:
         return subprocess.Popen(
             [sys.executable, "-m", "rowsim.cli", *args],

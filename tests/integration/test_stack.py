@@ -52,7 +52,7 @@ def port_open(port: int) -> bool:
 def test_rowsim_up_serves_its_demo_run_and_stops_cleanly_on_sigint(tmp_path, strategy):
     api_port, router_port = free_port(), free_port()
     cfg = RunConfig(strategy=strategy, rate_veh_per_lane_h=500, duration_s=60, seed=4, agents=3, max_drain_s=60)
-    env = {k: v for k, v in os.environ.items() if not k.startswith("ROWSIM_")}
+    env = {k: v for k, v in os.environ.items() if not k.startswith("ROWSIM_") or k == "ROWSIM_CACHE_DIR"}
     proc = subprocess.Popen(
         [
             sys.executable,
