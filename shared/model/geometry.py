@@ -11,11 +11,12 @@ import math
 from collections.abc import Mapping, Sequence
 from functools import lru_cache
 from types import MappingProxyType
-from typing import Final
+from typing import Any, Final
 
 import numpy as np
 
 from shared.model.params import ModelParams
+from shared.model.table_cache import cached
 
 MOVEMENTS = ("S", "L", "R")  # straight, left, right
 INBOUND_LANES = (1, 3, 5, 7)  # from N, E, S, W (SPEC §1)
@@ -281,15 +282,32 @@ class World:
         return self._occupancy[(lane_in, movement)]
 
 
+Occupancy = dict[tuple[int, str], tuple[float, float]]
+Divergence = dict[tuple[int, str, str], float]
+
+#: the modules whose source the path facts are computed by (the key of their cache file)
+_FACTS_COMPUTED_BY: Final = ("shared.model.geometry", "shared.model.params")
+
+
 @lru_cache(maxsize=4)
 def _path_facts(
     params: ModelParams,
 ) -> tuple[Mapping[tuple[int, str], tuple[float, float]], Mapping[tuple[int, str, str], float]]:
     """Junction occupancy per path and divergence per same-lane pair of paths (m), read-only.
 
-    Sampled once per parameter set and process (about 0.5 s of CPU): every node of an in-process
-    run (clock, recorder, hosts, strategies) builds a :class:`World` of the same parameters.
+    Sampled once per parameter set and source (:func:`compute_path_facts`, about 0.1 s of CPU)
+    and kept on disk (``shared.model.table_cache``), then read once per process: every node of an
+    in-process run (clock, recorder, hosts, strategies) builds a :class:`World` of the same
+    parameters.
     """
+    occupancy, divergence = cached(
+        "path_facts", params, _FACTS_COMPUTED_BY, lambda: compute_path_facts(params), encode_facts, decode_facts
+    )
+    return MappingProxyType(occupancy), MappingProxyType(divergence)
+
+
+def compute_path_facts(params: ModelParams) -> tuple[Occupancy, Divergence]:
+    """:func:`_path_facts` sampled from the paths, without any cache."""
     paths = {(lane, mv): Path(lane, mv, params) for lane in INBOUND_LANES for mv in MOVEMENTS}
     occupancy = {key: _junction_occupancy(path) for key, path in paths.items()}
     divergence = {
@@ -299,7 +317,40 @@ def _path_facts(
         for b in MOVEMENTS
         if a != b
     }
-    return MappingProxyType(occupancy), MappingProxyType(divergence)
+    return occupancy, divergence
+
+
+def encode_facts(facts: tuple[Occupancy, Divergence]) -> list[list[list[Any]]]:
+    """The path facts as msgpack-able rows, in their order: [lane, movement, from, to] per path,
+    [lane, ahead, behind, divergence] per same-lane pair (m)."""
+    occupancy, divergence = facts
+    return [
+        [[lane, mv, lo, hi] for (lane, mv), (lo, hi) in occupancy.items()],
+        [[lane, a, b, d] for (lane, a, b), d in divergence.items()],
+    ]
+
+
+def decode_facts(rows: Any) -> tuple[Occupancy, Divergence]:
+    """Inverse of :func:`encode_facts`; ValueError or TypeError on rows it did not write: every
+    path and every same-lane pair once, lanes as ints and lengths as floats."""
+    occupancy_rows, divergence_rows = rows
+    occupancy: Occupancy = {}
+    for lane, mv, lo, hi in occupancy_rows:
+        if type(lane) is not int or type(mv) is not str or type(lo) is not float or type(hi) is not float:
+            raise TypeError(f"not an occupancy: {[lane, mv, lo, hi]!r}")
+        occupancy[(lane, mv)] = (lo, hi)
+    divergence: Divergence = {}
+    for lane, a, b, d in divergence_rows:
+        if type(lane) is not int or type(a) is not str or type(b) is not str or type(d) is not float:
+            raise TypeError(f"not a divergence: {[lane, a, b, d]!r}")
+        divergence[(lane, a, b)] = d
+    paths = {(lane, mv) for lane in INBOUND_LANES for mv in MOVEMENTS}
+    pairs = {(lane, a, b) for lane in INBOUND_LANES for a in MOVEMENTS for b in MOVEMENTS if a != b}
+    if len(occupancy_rows) != len(paths) or set(occupancy) != paths:
+        raise ValueError("not one occupancy per path")
+    if len(divergence_rows) != len(pairs) or set(divergence) != pairs:
+        raise ValueError("not one divergence per same-lane pair of paths")
+    return occupancy, divergence
 
 
 def overlapping_samples(

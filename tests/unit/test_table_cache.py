@@ -13,7 +13,7 @@ from pathlib import Path
 import msgpack
 import pytest
 
-from shared.model import conflicts
+from shared.model import conflicts, geometry
 from shared.model.params import ModelParams
 from shared.model.table_cache import (
     ENV_VAR,
@@ -207,5 +207,58 @@ def test_without_the_source_there_is_no_key_and_no_file(cache, params):
 
 def test_the_tables_sources_are_found_in_this_tree():
     root = Path(__file__).resolve().parents[2]
-    for module in conflicts._COMPUTED_BY:
+    for module in (*conflicts._COMPUTED_BY, *geometry._FACTS_COMPUTED_BY):
         assert source_path(module) == root / (module.replace(".", "/") + ".py")
+
+
+# --- the paths' sampled facts (shared.model.geometry, which may run compiled: no stand-ins) ---
+
+
+def facts_bits(facts) -> list:
+    occupancy, divergence = facts
+    for x in (*(v for pair in occupancy.values() for v in pair), *divergence.values()):
+        assert type(x) is float
+    return [
+        [(k, lo.hex(), hi.hex()) for k, (lo, hi) in occupancy.items()],
+        [(k, d.hex()) for k, d in divergence.items()],
+    ]
+
+
+def facts_of(params: ModelParams):
+    """geometry._path_facts without its per-process memo: from disk or computed."""
+    return geometry._path_facts.__wrapped__(params)
+
+
+def test_the_path_facts_read_back_bit_for_bit(cache, params):
+    fresh = geometry.compute_path_facts(params)
+    assert facts_bits(facts_of(params)) == facts_bits(fresh)  # computed and stored
+    (path,) = cache.glob(f"path_facts-*{SUFFIX}")
+    assert facts_bits(facts_of(params)) == facts_bits(fresh)  # read back
+    # what is read is the file: a value changed in it comes back (and a World of them is built)
+    occupancy, divergence = geometry.compute_path_facts(params)
+    divergence[(5, "S", "L")] = 123.25
+    key = path.name.removeprefix("path_facts-").removesuffix(SUFFIX)
+    store(cache, "path_facts", key, geometry.encode_facts((occupancy, divergence)))
+    assert facts_of(params)[1][(5, "S", "L")] == 123.25
+
+
+@pytest.mark.parametrize(
+    "payload",
+    [
+        pytest.param(lambda rows: rows[:1], id="one-part"),
+        pytest.param(lambda rows: [rows[0][:-1], rows[1]], id="a-path-missing"),
+        pytest.param(lambda rows: [rows[0], rows[1] + rows[1][:1]], id="a-pair-twice"),
+        pytest.param(lambda rows: [rows[0], [[1, "S", "L", 2]] + rows[1][1:]], id="an-int-length"),
+        pytest.param(lambda rows: [[[1.0, "S", 1.0, 2.0]] + rows[0][1:], rows[1]], id="a-float-lane"),
+        pytest.param(lambda rows: [[r[:3] for r in rows[0]], rows[1]], id="short-rows"),
+        pytest.param(lambda rows: 5, id="a-number"),
+    ],
+)
+def test_path_facts_it_did_not_write_are_recomputed(cache, params, payload):
+    fresh = geometry.compute_path_facts(params)
+    facts_of(params)
+    (path,) = cache.glob(f"path_facts-*{SUFFIX}")
+    key = path.name.removeprefix("path_facts-").removesuffix(SUFFIX)
+    store(cache, "path_facts", key, payload(geometry.encode_facts(fresh)))
+    assert facts_bits(facts_of(params)) == facts_bits(fresh)
+    assert geometry.decode_facts(load(cache, "path_facts", key)) is not None  # repaired
