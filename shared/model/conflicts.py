@@ -141,7 +141,8 @@ def decode_table(rows: Any) -> ConflictTable:
 
 
 def compute_conflict_table(params: ModelParams) -> ConflictTable:
-    """:func:`conflict_table` computed from the paths, without any cache."""
+    """:func:`conflict_table` computed from the paths, without its cache (the paths' facts of
+    :class:`World` may still come from theirs: ``ROWSIM_CACHE_DIR=off`` for none)."""
     world = World(params)
     moves = [(lane, mv) for lane in INBOUND_LANES for mv in MOVEMENTS]
     table: ConflictTable = {}

@@ -8,6 +8,7 @@ import dataclasses
 import importlib.machinery
 import logging
 import math
+from collections.abc import Iterator
 from pathlib import Path
 
 import msgpack
@@ -40,8 +41,12 @@ def bits(table: conflicts.ConflictTable) -> list:
 
 
 @pytest.fixture(scope="module")
-def fresh(params) -> conflicts.ConflictTable:
-    return conflicts.compute_conflict_table(params)
+def fresh(params) -> Iterator[conflicts.ConflictTable]:
+    """The table computed, no cache asked."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv(ENV_VAR, "off")
+        table = conflicts.compute_conflict_table(params)
+    yield table
 
 
 @pytest.fixture
