@@ -63,7 +63,8 @@ class Decision(NamedTuple):
     accel_mps2: float
     messages: tuple[Outgoing, ...] = ()
     #: handed back to the strategy at the next tick; it goes into the agent's checkpoints, so it
-    #: must be built from plain values and types registered with shared.protocol.statecodec.register
+    #: must be built from plain values and types registered with shared.protocol.statecodec.register;
+    #: never changed in place (a changed memory is a new object: the checkpoint re-packs it by identity)
     memory: Any = None
     note: str = ""  # recorded on the vehicle's junction-entry event (e.g. a tie-break)
     tick_note: str = ""  # counted for this tick (a TICK_NOTE event; e.g. ZSR's "off_profile")
