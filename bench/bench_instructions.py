@@ -10,6 +10,8 @@ Each case is two in-process runs under callgrind (about 50 times slower than nat
 ``--duration`` seconds of demand (drained) and one of 1 s, whose count is the start-up (imports,
 the geometry's sampled facts, a strategy's tables). What a tick costs is the difference over the
 ticks between them. Counts are of this interpreter and build: compare trees on one machine.
+The start-up tables (conflict table, path facts) come from the disk cache once it is warm
+(``shared.model.table_cache``); run with ``ROWSIM_CACHE_DIR=off`` to count their computation.
 Needs ``valgrind`` (Debian's package).
 """
 
