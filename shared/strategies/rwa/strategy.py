@@ -307,9 +307,7 @@ class RwaStrategy:
         waits = self._time_outs(t, mem.waits)  # 5. answers overdue: ask again; releases overdue: expire
         overdue = self._overdue(t, waits, mem.overdue)
         accel = self._accel(t, is_head, resolved, overdue)  # 6. acceleration
-        memory_out = RwaMemory(
-            t.intents, frozenset(t.asked), t.relations, waits, t.overrides, t.expected, t.platoons, t.own, overdue
-        )
+        memory_out = _memory_out(mem, t, waits, overdue)
         return _new_tuple(Decision, (accel, tuple(t.out), memory_out, note, ""))  # Decision(...)
 
     def _hear(self, t: _Work, m: Message, rng: np.random.Generator) -> None:
@@ -767,6 +765,34 @@ def _holds_nothing(mem: RwaMemory) -> bool:
         or mem.own is not None
         or mem.overdue
     )
+
+
+def _memory_out(mem: RwaMemory, t: _Work, waits: dict[int, tuple[str, int]], overdue: frozenset[int]) -> RwaMemory:
+    """The memory to keep: ``mem`` itself when every field holds what it held, dictionaries in the
+    same order (most ticks of a vehicle that holds pairs), else a new one. Kept, it is neither built
+    again (a dataclass's generated ``__init__``, interpreted even compiled: ~13 k instructions)
+    nor packed again for the agent's checkpoint (``VehicleAgent.packed_state``)."""
+    if (
+        t.own is mem.own
+        and t.asked == mem.asked
+        and overdue == mem.overdue
+        and _same(t.intents, mem.intents)
+        and _same(t.relations, mem.relations)
+        and _same(waits, mem.waits)
+        and _same(t.overrides, mem.overrides)
+        and _same(t.expected, mem.expected)
+        and _same(t.platoons, mem.platoons)
+    ):
+        return mem
+    return RwaMemory(
+        t.intents, frozenset(t.asked), t.relations, waits, t.overrides, t.expected, t.platoons, t.own, overdue
+    )
+
+
+def _same(new: dict[int, Any], old: dict[int, Any]) -> bool:
+    """Whether two dictionaries hold equal items in the same order (the order is what a later tick
+    iterates in, and what a checkpoint packs)."""
+    return new == old and (len(new) < 2 or list(new) == list(old))
 
 
 class _Work:
