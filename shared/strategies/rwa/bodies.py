@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import ClassVar, Final
 
 from shared.protocol import fields
 from shared.protocol.bodies import Body, checked, kinds
 from shared.protocol.fields import MessageError
 from shared.strategies.rwa.areas import Area
 
-NO_CONFLICT = -1  # the "first" of a pair that does not conflict
+NO_CONFLICT: Final = -1  # the "first" of a pair that does not conflict (Final: compiled code reads it as a constant)
 #: how a pair was decided, as a row_assign says (an Area value or one of the rules before the areas)
 #: ("granted", "refused", "deadlock": an order re-sent after it changed, when the first assignment was lost)
 #: ("platoon": the sender yields to the receiver as a member of a platoon whose vehicle ahead goes

@@ -56,7 +56,7 @@ import numpy as np
 from mypy_extensions import mypyc_attr
 
 from shared.model import kinematics as kin
-from shared.model.conflicts import Conflict, conflict_table
+from shared.model.conflicts import Conflict, ConflictTable, conflict_table
 from shared.model.geometry import World
 from shared.model.perception import Perception
 from shared.protocol.bodies import Body
@@ -95,17 +95,18 @@ from shared.strategies.rwa.platoon import OwnPlatoon, close_followers, members_o
 _new_tuple: Final = tuple.__new__  # a NamedTuple from its fields' tuple, without its Python-level __new__
 
 # message kinds, as counted (the bodies are in .bodies)
-INTENT_QUERY = IntentQuery.kind
-INTENT_REPLY = IntentReply.kind
-ROW_ASSIGN = RowAssign.kind
-ROW_REQUEST = RowRequest.kind
-ROW_REPLY = RowReply.kind
-RELEASE = Release.kind
-ROW_OVERRIDE = RowOverride.kind  # a deadlock break: the sender goes first
-OVERRIDE_REFUSED = RowOverrideRefused.kind  # the receiver had already entered the junction
-PLATOON_CHECK = PlatoonCheck.kind
-PLATOON_AREAS = ("platoon", "platoon_override")  # orders held with a platoon member, not negotiated
-_NONE: frozenset[int] = frozenset()
+# (Final: compiled, each is a C static, not a lookup in the module's globals every time it is read)
+INTENT_QUERY: Final = IntentQuery.kind
+INTENT_REPLY: Final = IntentReply.kind
+ROW_ASSIGN: Final = RowAssign.kind
+ROW_REQUEST: Final = RowRequest.kind
+ROW_REPLY: Final = RowReply.kind
+RELEASE: Final = Release.kind
+ROW_OVERRIDE: Final = RowOverride.kind  # a deadlock break: the sender goes first
+OVERRIDE_REFUSED: Final = RowOverrideRefused.kind  # the receiver had already entered the junction
+PLATOON_CHECK: Final = PlatoonCheck.kind
+PLATOON_AREAS: Final = ("platoon", "platoon_override")  # orders held with a platoon member, not negotiated
+_NONE: Final[frozenset[int]] = frozenset()
 
 
 @dataclass(frozen=True)
@@ -159,19 +160,14 @@ class RwaStrategy:
         self.model = world.params
         self.params = params
         self.table = conflict_table(world.params)
-        dt = world.params.dt_s
-        # the time-outs in ticks; a reply's round trip takes 2 × the channel's delay longer
-        self.reply_ticks = round(params.reply_timeout_s / dt) + 2 * max(params.channel_delay_ticks, 0)
-        self.release_ticks = round(params.release_timeout_s / dt)
-        self.platoons_on = params.platoon_max >= 2
-        self.round_trip_ticks = 2 + 2 * max(params.channel_delay_ticks, 0)  # an answer is in after this
+        self.figures = _Figures(world, params, self.table)
         #: a verdict reaches the other vehicle of a pair this many ticks after the frame it was decided
         #: on; until it hears, the other drives as it would without it (at up to a_max)
         self.verdict_lag_ticks = 1 + max(params.channel_delay_ticks, 0)
 
     # --- geometry of a pair ---------------------------------------------------------------
     def conflict(self, lane_a: int, mv_a: str, lane_b: int, mv_b: str) -> Conflict | None:
-        return self.table.get(((lane_a, mv_a), (lane_b, mv_b)))
+        return _conflict(self.figures, lane_a, mv_a, lane_b, mv_b)
 
     def committed_to_zone(self, s: float, v: float, zone_lo: float) -> bool:
         """Cannot stop before the conflict zone even braking at b_max."""
@@ -231,23 +227,7 @@ class RwaStrategy:
         area, _ = classify(sa, va, za, sb, vb, zb, my[1] == its[1], p)
         return (b if area == Area.FREE_FRONT else a), area.value
 
-    # --- driving ----------------------------------------------------------------------------
-    def yield_accel(self, ego: Ego, first: int, view: Perception, movement: str) -> float | None:
-        """Largest acceleration keeping this vehicle's image behind ``first``'s (zone) rear."""
-        r = view.records.get(first)
-        if r is None:
-            return None
-        c = self.conflict(ego.path.lane_in, ego.path.movement, r.lane_in, movement)
-        if c is None:
-            return None
-        return keep_behind(ego, r, c, movement == ego.path.movement, self.params.zone_margin_m, self.model)
-
-    def _moving_inside(self, view: Perception, vid: int) -> bool:
-        r = view.records.get(vid)
-        if r is None:
-            return True  # gone: nothing to wait for
-        return r.past_line and r.speed_mps > self.model.stopped_speed_mps
-
+    # --- deadlocks ---------------------------------------------------------------------------
     def deadlock_winner(self, view: Perception, t_s: float) -> tuple[int | None, frozenset[int]]:
         """The lane head that has stood longest, and the heads standing for ``rwa_deadlock_wait_s``.
 
@@ -283,6 +263,7 @@ class RwaStrategy:
         self, ego: Ego, view: Perception, inbox: Sequence[Message], memory: Any, rng: np.random.Generator
     ) -> Decision:
         mem: RwaMemory = memory or RwaMemory()
+        k = self.figures
         if not inbox and _holds_nothing(mem):
             head = view.lane_heads.get(ego.path.lane_in)
             is_head = head is not None and head.vehicle_id == ego.vehicle_id
@@ -290,23 +271,25 @@ class RwaStrategy:
                 # nobody to talk to, nothing held or awaited: every step below would leave all
                 # as it is, so only the acceleration is computed (most vehicles, most ticks:
                 # the queues; the result is the same to the bit — reference runs)
-                accel = self._accel(_Work(ego, view, {}, {}, set()), is_head, False, _NONE)
+                accel = _accel(_Work(k, ego, view, {}, {}, set()), is_head, False, _NONE)
                 return _new_tuple(Decision, (accel, (), mem, "", ""))  # Decision(...), without its Python-level __new__
-        t = _Work(ego, view, dict(mem.intents), dict(mem.relations), set(mem.asked))
+        t = _Work(k, ego, view, dict(mem.intents), dict(mem.relations), set(mem.asked))
         t.overrides, t.expected = dict(mem.overrides), dict(mem.expected)
         t.platoons, t.own = dict(mem.platoons), mem.own
         for m in inbox:  # 1. what the others said
             self._hear(t, m, rng)
-        self._missing_deadlock_messages(t, inbox)  # 1b. an override or a refusal that did not come
-        self._decide_pairs(t)  # 2. pairs this vehicle decides
-        self._forget_and_release(t)  # 3. vehicles gone; pairs this one has cleared
+        if t.expected or t.overrides:  # 1b. an override or a refusal that did not come
+            _missing_deadlock_messages(t, inbox)
+        if t.to_decide:  # 2. pairs this vehicle decides
+            self._decide_pairs(t)
+        _forget_and_release(t)  # 3. vehicles gone; pairs this one has cleared
         is_head, resolved, note = self._talk(t)  # 4. a lane head talks to the junction and the heads
-        if self.platoons_on:
+        if k.platoons_on:
             self._platoon_followers(t)  # 4b. orders with the members of platoons
             self._behind_my_seconds(t)  # 4c. first over members that follow one this vehicle goes first over
-        waits = self._time_outs(t, mem.waits)  # 5. answers overdue: ask again; releases overdue: expire
-        overdue = self._overdue(t, waits, mem.overdue)
-        accel = self._accel(t, is_head, resolved, overdue)  # 6. acceleration
+        waits = _time_outs(t, mem.waits)  # 5. answers overdue: ask again; releases overdue: expire
+        overdue = _overdue(t, waits, mem.overdue)
+        accel = _accel(t, is_head, resolved, overdue)  # 6. acceleration
         memory_out = _memory_out(mem, t, waits, overdue)
         return _new_tuple(Decision, (accel, tuple(t.out), memory_out, note, ""))  # Decision(...)
 
@@ -323,7 +306,7 @@ class RwaStrategy:
         platoon = isinstance(
             body, (PlatoonInvite, PlatoonJoin, PlatoonAssign, PlatoonCheck, PlatoonQuery, PlatoonReply)
         )
-        if platoon and not self.platoons_on:
+        if platoon and not self.figures.platoons_on:
             raise MessageError(f"a {m.kind} from vehicle {x}, but platoons are off (rwa_platoon_max = 1)")
         if isinstance(body, (PlatoonInvite, PlatoonJoin, PlatoonAssign, PlatoonCheck)):
             self._hear_platoon(t, x, body)
@@ -364,21 +347,12 @@ class RwaStrategy:
         elif isinstance(body, RowOverride):
             t.expected.pop(x, None)
             if rel is None or (rel.first, rel.area) != (x, "deadlock"):
-                self._overridden(t, x)
+                _overridden(t, x)
         elif isinstance(body, RowOverrideRefused):
             t.overrides.pop(x, None)
             t.set(x, Relation(x, "in_junction"))
 
     # --- platoons [issue 13] ----------------------------------------------------------------
-    def _intent_query(self, t: _Work) -> IntentQuery:
-        """This vehicle's intent query: naming its platoon's members if it heads one."""
-        own, mv = t.own, t.ego.path.movement
-        return PlatoonQuery(mv, own.members) if own is not None and own.members else IntentQuery(mv)
-
-    def _intent_reply(self, t: _Work) -> IntentReply:
-        """This vehicle's intent reply: naming its platoon's members if it heads one."""
-        own, mv = t.own, t.ego.path.movement
-        return PlatoonReply(mv, own.members) if own is not None and own.members else IntentReply(mv)
 
     def _answer_query(self, t: _Work, x: int, rel: Relation | None) -> None:
         """Answer ``x``'s intent query: once this vehicle's platoon is formed (if one is forming);
@@ -391,7 +365,7 @@ class RwaStrategy:
         elif rel is not None and rel.area in PLATOON_AREAS:
             t.send(x, PlatoonAssign(t.ego.path.movement, rel.first, rel.area))
         else:
-            t.send(x, self._intent_reply(t))
+            t.send(x, _intent_reply(t))
 
     def _checked_members(self, t: _Work, x: int, members: tuple[int, ...]) -> tuple[int, ...]:
         """The members ``x`` names that are still seen (in order); :class:`MessageError` if one is
@@ -444,7 +418,7 @@ class RwaStrategy:
             own = OwnPlatoon(cands, ego.tick, formed=not cands)
             for c in cands:
                 t.send(c, PlatoonInvite(ego.path.movement))
-        if not own.formed and ego.tick >= own.since + self.round_trip_ticks:  # the joins are in
+        if not own.formed and ego.tick >= own.since + self.figures.round_trip_ticks:  # the joins are in
             own = replace(own, formed=True, members=members_of(ego.path.movement, own.candidates, own.joined))
         t.own = own
         if own.formed and own.deferred:
@@ -506,23 +480,6 @@ class RwaStrategy:
             elif flipped and not ahead:
                 t.set(f, Relation(f, "platoon"))
 
-    def _unheard(self, t: _Work) -> list[int]:
-        """Partners a lane head in the control zone waits to be asked by (a lane head of a lower
-        id whose intention it does not know): if one holds an order with it as a platoon member
-        and its ``platoon_assign`` was lost, a ``platoon_check`` gets it again. Over an ideal
-        channel the lower id asks within a tick or two, so the check never goes out."""
-        if not self.platoons_on:
-            return []
-        me, view = t.ego.vehicle_id, t.view
-        head = view.lane_heads.get(t.ego.path.lane_in)
-        if head is None or head.vehicle_id != me or not head.in_control_zone:
-            return []
-        return [
-            h.vehicle_id
-            for h in view.lane_heads.values()
-            if h.in_control_zone and h.vehicle_id < me and h.vehicle_id not in t.intents and h.vehicle_id not in t.asked
-        ]
-
     def _answer_request(self, t: _Work, x: int, rel: Relation | None, rng: np.random.Generator) -> None:
         """A's answer to B's request: drawn once (a retransmitted request gets the same answer
         again); refused, whatever the draw, once A can no longer stop before its conflict zone."""
@@ -537,37 +494,6 @@ class RwaStrategy:
             granted = c is not None and not self.committed_to_zone(t.ego.s_m, t.ego.speed_mps, c.a_interval[0])
         t.set(x, Relation(x if granted else me, "granted" if granted else "refused"))
         t.send(x, RowReply(granted))
-
-    def _overridden(self, t: _Work, x: int) -> None:
-        """``x`` broke a deadlock over this vehicle: it yields, or refuses if already inside."""
-        if not before_line(t.ego):  # too late: already inside, it goes first
-            t.set(x, Relation(t.ego.vehicle_id, "in_junction"))
-            t.send(x, RowOverrideRefused())
-        else:
-            t.set(x, Relation(x, "deadlock"))
-
-    def _missing_deadlock_messages(self, t: _Work, inbox: Sequence[Message]) -> None:
-        """Every vehicle sees the same frame, so a deadlock break is known at both ends without
-        its messages: an override that was due in this inbox and did not come is applied as if it
-        had; a refusal due in this inbox (the overridden vehicle was past its line the tick after
-        the override, where it decided) and not come is taken as given. Over an ideal channel
-        both always come, so neither stands in for anything there."""
-        tick, came = t.ego.tick, {(m.sender, m.kind) for m in inbox}
-        for w, seen in list(t.expected.items()):
-            if seen < tick - 1:
-                del t.expected[w]
-            elif seen == tick - 1:
-                del t.expected[w]
-                if (w, ROW_OVERRIDE) not in came and w in t.intents:
-                    self._overridden(t, w)
-        for x, (sent, past) in list(t.overrides.items()):
-            if tick == sent + 1:
-                r = t.view.records.get(x)
-                t.overrides[x] = (sent, r is not None and r.past_line)
-            elif tick >= sent + 2:
-                del t.overrides[x]
-                if past and (x, OVERRIDE_REFUSED) not in came:
-                    t.set(x, Relation(x, "in_junction"))
 
     def _decide_pairs(self, t: _Work) -> None:
         """Decide the pairs whose intentions came in answer to this vehicle's queries."""
@@ -588,30 +514,6 @@ class RwaStrategy:
             if negotiate and first == x:  # the decider itself is B: ask at once
                 t.send(x, RowRequest())
 
-    def _forget_and_release(self, t: _Work) -> None:
-        """Forget vehicles that are gone; tell the second of a pair when this one has cleared it."""
-        me, path, view = t.ego.vehicle_id, t.ego.path, t.view
-        relations = t.relations
-        for x in list(relations):
-            rel = relations[x]
-            if x not in view.records:
-                del relations[x]
-            elif rel.first == me and not rel.cleared:
-                c = self.conflict(path.lane_in, path.movement, view.records[x].lane_in, t.intents[x])
-                assert c is not None  # decide_pair names a first vehicle only for a conflicting pair
-                if t.ego.s_m >= c.a_interval[1]:
-                    if rel.area not in PLATOON_AREAS:  # the other one sees a member leave its zone
-                        t.send(x, Release())
-                    relations[x] = replace(rel, cleared=True)
-            elif rel.area == "platoon" and rel.binds and self._left_zone(t, x):  # a member has crossed
-                relations[x] = replace(rel, cleared=True)
-        for x in [x for x in t.intents if x not in view.records]:
-            del t.intents[x]
-        if t.asked:  # = asked & records, without a set of every record
-            t.asked = {x for x in t.asked if x in view.records}
-        if t.platoons:
-            t.platoons = {x: m for x, m in t.platoons.items() if x in view.records}
-
     def _talk(self, t: _Work) -> tuple[bool, bool, str]:
         """A lane head in the control zone asks the intentions of the vehicles in the junction and
         of the other lane heads, and breaks a deadlock if it is the winner. Returns whether this
@@ -621,7 +523,7 @@ class RwaStrategy:
         is_head = head is not None and head.vehicle_id == me
         if head is None or not is_head or not head.in_control_zone:
             return is_head, False, ""
-        if self.platoons_on and not self._formed(t):  # a platoon forming: talk once it is formed
+        if self.figures.platoons_on and not self._formed(t):  # a platoon forming: talk once it is formed
             return is_head, False, ""
         partners = [v for v in view.junction_occupants if view.records[v].lane_in != path.lane_in]
         partners += [h.vehicle_id for h in view.lane_heads.values() if h.in_control_zone and h.lane_in != path.lane_in]
@@ -629,7 +531,7 @@ class RwaStrategy:
             if x in t.intents or x in t.asked:
                 continue
             if x in view.junction_occupants or me < x:
-                t.send(x, self._intent_query(t))
+                t.send(x, _intent_query(t))
                 t.asked.add(x)
         winner, standing = self.deadlock_winner(view, t.ego.t_s)
         note = ""
@@ -648,108 +550,229 @@ class RwaStrategy:
         resolved = all(x in t.relations and not t.relations[x].pending for x in partners)
         return is_head, resolved, note
 
-    def _time_outs(self, t: _Work, before: dict[int, tuple[str, int]]) -> dict[int, tuple[str, int]]:
-        """What this vehicle waits for from each partner, since when; what is overdue is asked for
-        again (a retransmission) — an intention (``intent_query``), an assignment (this vehicle's
-        ``intent_reply`` again: the decider answers it with the pair's order), an answer to a
-        request (``row_request``) — and a release overdue, once the sensors show the first past
-        its conflict zone, is taken as given. Returns the waits to remember."""
-        tick, view = t.ego.tick, t.view
-        waits: dict[int, tuple[str, int]] = {}
-        for x in sorted(t.asked.union(t.intents, t.relations, self._unheard(t))):
-            rel, r = t.relations.get(x), view.records.get(x)
-            if r is None:
+
+# --- the steps every vehicle holding pairs takes every tick, and what they call: functions, which
+# compiled code calls natively (a method of RwaStrategy, a Python class, is looked up by name and
+# called through Python); what they read of the strategy is in the native _Figures of t.k
+
+
+def _intent_query(t: _Work) -> IntentQuery:
+    """This vehicle's intent query: naming its platoon's members if it heads one."""
+    own, mv = t.own, t.ego.path.movement
+    return PlatoonQuery(mv, own.members) if own is not None and own.members else IntentQuery(mv)
+
+
+def _intent_reply(t: _Work) -> IntentReply:
+    """This vehicle's intent reply: naming its platoon's members if it heads one."""
+    own, mv = t.own, t.ego.path.movement
+    return PlatoonReply(mv, own.members) if own is not None and own.members else IntentReply(mv)
+
+
+def _unheard(t: _Work) -> list[int]:
+    """Partners a lane head in the control zone waits to be asked by (a lane head of a lower
+    id whose intention it does not know): if one holds an order with it as a platoon member
+    and its ``platoon_assign`` was lost, a ``platoon_check`` gets it again. Over an ideal
+    channel the lower id asks within a tick or two, so the check never goes out."""
+    if not t.k.platoons_on:
+        return []
+    me, view = t.ego.vehicle_id, t.view
+    head = view.lane_heads.get(t.ego.path.lane_in)
+    if head is None or head.vehicle_id != me or not head.in_control_zone:
+        return []
+    return [
+        h.vehicle_id
+        for h in view.lane_heads.values()
+        if h.in_control_zone and h.vehicle_id < me and h.vehicle_id not in t.intents and h.vehicle_id not in t.asked
+    ]
+
+
+def _overridden(t: _Work, x: int) -> None:
+    """``x`` broke a deadlock over this vehicle: it yields, or refuses if already inside."""
+    if not before_line(t.ego):  # too late: already inside, it goes first
+        t.set(x, Relation(t.ego.vehicle_id, "in_junction"))
+        t.send(x, RowOverrideRefused())
+    else:
+        t.set(x, Relation(x, "deadlock"))
+
+
+def _missing_deadlock_messages(t: _Work, inbox: Sequence[Message]) -> None:
+    """Every vehicle sees the same frame, so a deadlock break is known at both ends without
+    its messages: an override that was due in this inbox and did not come is applied as if it
+    had; a refusal due in this inbox (the overridden vehicle was past its line the tick after
+    the override, where it decided) and not come is taken as given. Over an ideal channel
+    both always come, so neither stands in for anything there."""
+    tick, came = t.ego.tick, {(m.sender, m.kind) for m in inbox}
+    for w, seen in list(t.expected.items()):
+        if seen < tick - 1:
+            del t.expected[w]
+        elif seen == tick - 1:
+            del t.expected[w]
+            if (w, ROW_OVERRIDE) not in came and w in t.intents:
+                _overridden(t, w)
+    for x, (sent, past) in list(t.overrides.items()):
+        if tick == sent + 1:
+            r = t.view.records.get(x)
+            t.overrides[x] = (sent, r is not None and r.past_line)
+        elif tick >= sent + 2:
+            del t.overrides[x]
+            if past and (x, OVERRIDE_REFUSED) not in came:
+                t.set(x, Relation(x, "in_junction"))
+
+
+def _forget_and_release(t: _Work) -> None:
+    """Forget vehicles that are gone; tell the second of a pair when this one has cleared it."""
+    me, path, view = t.ego.vehicle_id, t.ego.path, t.view
+    relations = t.relations
+    for x in list(relations):
+        rel = relations[x]
+        if x not in view.records:
+            del relations[x]
+        elif rel.first == me and not rel.cleared:
+            c = _conflict(t.k, path.lane_in, path.movement, view.records[x].lane_in, t.intents[x])
+            assert c is not None  # decide_pair names a first vehicle only for a conflicting pair
+            if t.ego.s_m >= c.a_interval[1]:
+                if rel.area not in PLATOON_AREAS:  # the other one sees a member leave its zone
+                    t.send(x, Release())
+                relations[x] = replace(rel, cleared=True)
+        elif rel.area == "platoon" and rel.binds and _left_zone(t, x):  # a member has crossed
+            relations[x] = replace(rel, cleared=True)
+    for x in [x for x in t.intents if x not in view.records]:
+        del t.intents[x]
+    if t.asked:  # = asked & records, without a set of every record
+        t.asked = {x for x in t.asked if x in view.records}
+    if t.platoons:
+        t.platoons = {x: m for x, m in t.platoons.items() if x in view.records}
+
+
+def _time_outs(t: _Work, before: dict[int, tuple[str, int]]) -> dict[int, tuple[str, int]]:
+    """What this vehicle waits for from each partner, since when; what is overdue is asked for
+    again (a retransmission) — an intention (``intent_query``), an assignment (this vehicle's
+    ``intent_reply`` again: the decider answers it with the pair's order), an answer to a
+    request (``row_request``) — and a release overdue, once the sensors show the first past
+    its conflict zone, is taken as given. Returns the waits to remember."""
+    tick, view = t.ego.tick, t.view
+    waits: dict[int, tuple[str, int]] = {}
+    for x in sorted(t.asked.union(t.intents, t.relations, _unheard(t))):
+        rel, r = t.relations.get(x), view.records.get(x)
+        if r is None:
+            continue
+        if x in t.asked and x not in t.intents:
+            what: str = INTENT_REPLY
+        elif rel is None and x in t.intents and x not in t.asked:
+            what = ROW_ASSIGN
+        elif rel is not None and rel.pending:
+            what = ROW_REPLY
+        elif rel is not None and rel.binds and rel.first == x and _left_zone(t, x):
+            what = RELEASE
+        elif rel is None and x not in t.intents and x not in t.asked:
+            what = PLATOON_CHECK  # a partner of a lowerid that has not asked (below)
+        else:
+            continue
+        was = before.get(x)
+        since = was[1] if was is not None and was[0] == what else tick
+        if tick - since >= (t.k.release_ticks if what == RELEASE else t.k.reply_ticks):
+            since = tick
+            if rel is not None and what == RELEASE:
+                t.relations[x] = replace(rel, cleared=True)
                 continue
-            if x in t.asked and x not in t.intents:
-                what: str = INTENT_REPLY
-            elif rel is None and x in t.intents and x not in t.asked:
-                what = ROW_ASSIGN
-            elif rel is not None and rel.pending:
-                what = ROW_REPLY
-            elif rel is not None and rel.binds and rel.first == x and self._left_zone(t, x):
-                what = RELEASE
-            elif rel is None and x not in t.intents and x not in t.asked:
-                what = PLATOON_CHECK  # a partner of a lowerid that has not asked (below)
-            else:
-                continue
-            was = before.get(x)
-            since = was[1] if was is not None and was[0] == what else tick
-            if tick - since >= (self.release_ticks if what == RELEASE else self.reply_ticks):
-                since = tick
-                if rel is not None and what == RELEASE:
-                    t.relations[x] = replace(rel, cleared=True)
-                    continue
-                body: Body = {
-                    INTENT_REPLY: self._intent_query(t),
-                    ROW_ASSIGN: self._intent_reply(t),
-                    ROW_REPLY: RowRequest(),
-                    PLATOON_CHECK: PlatoonCheck(),
-                }[what]
-                t.send(x, body, retransmission=True)
-            waits[x] = (what, since)
-        return waits
+            body: Body = {
+                INTENT_REPLY: _intent_query(t),
+                ROW_ASSIGN: _intent_reply(t),
+                ROW_REPLY: RowRequest(),
+                PLATOON_CHECK: PlatoonCheck(),
+            }[what]
+            t.send(x, body, retransmission=True)
+        waits[x] = (what, since)
+    return waits
 
-    def _overdue(self, t: _Work, waits: dict[int, tuple[str, int]], before: frozenset[int]) -> frozenset[int]:
-        """The partners whose assignment this vehicle still waits for a round trip or more after
-        it answered their query (``before``: so it was last tick; a retransmission of the reply
-        restarts the wait's clock, not this)."""
-        if not waits:  # most vehicles, most ticks
-            return _NONE
-        tick = t.ego.tick
-        return frozenset(
-            x
-            for x, (what, since) in waits.items()
-            if what == ROW_ASSIGN and (x in before or tick - since >= self.round_trip_ticks)
-        )
 
-    def _overdue_accel(self, t: _Work, x: int) -> float:
-        """Largest acceleration keeping this vehicle able to stop before its zone with ``x``,
-        whose assignment is overdue (lost or late: it was due a round trip after this vehicle
-        answered the query). The decider judged this vehicle as it would be when the assignment
-        came (:meth:`committed_when_told`); from then on this keeps it so, however late the
-        assignment or its retransmission comes, so the verdict still holds when it does. Over
-        an ideal channel no assignment is ever overdue. Past its stop line, or once it cannot stop
-        before the zone (then it was judged committed, and goes first), this binds nothing."""
-        ego, r = t.ego, t.view.records.get(x)
-        c = None if r is None else self.conflict(ego.path.lane_in, ego.path.movement, r.lane_in, t.intents[x])
-        if c is None or not before_line(ego) or self.committed_to_zone(ego.s_m, ego.speed_mps, c.a_interval[0]):
-            return self.model.accel_max_mps2
-        return kin.accel_to_stop_comfortably(ego.s_m, ego.speed_mps, c.a_interval[0], 0.0, self.model)
+def _overdue(t: _Work, waits: dict[int, tuple[str, int]], before: frozenset[int]) -> frozenset[int]:
+    """The partners whose assignment this vehicle still waits for a round trip or more after
+    it answered their query (``before``: so it was last tick; a retransmission of the reply
+    restarts the wait's clock, not this)."""
+    if not waits:  # most vehicles, most ticks
+        return _NONE
+    tick = t.ego.tick
+    return frozenset(
+        x
+        for x, (what, since) in waits.items()
+        if what == ROW_ASSIGN and (x in before or tick - since >= t.k.round_trip_ticks)
+    )
 
-    def _left_zone(self, t: _Work, x: int) -> bool:
-        """The sensors show ``x``'s front past its conflict zone with this vehicle."""
-        r = t.view.records[x]
-        c = self.conflict(t.ego.path.lane_in, t.ego.path.movement, r.lane_in, t.intents.get(x, ""))
-        return c is None or r.s_m >= c.b_interval[1]
 
-    def _accel(self, t: _Work, is_head: bool, resolved: bool, overdue: frozenset[int]) -> float:
-        """Car following, behind the first of every pair it is second of, and at the stop line
-        while it must still let someone go first or too many streams are in the junction; able
-        to stop before the zone of a pair whose assignment is overdue (:meth:`_overdue_accel`)."""
-        ego, view, me = t.ego, t.view, t.ego.vehicle_id
-        accel = follow_accel(ego, view, self.model)
-        for x, rel in t.relations.items():
-            if rel.binds and rel.first != me:
-                a = self.yield_accel(ego, x, view, t.intents.get(x, ""))
-                if a is not None:
-                    accel = min(accel, a)
+def _overdue_accel(t: _Work, x: int) -> float:
+    """Largest acceleration keeping this vehicle able to stop before its zone with ``x``,
+    whose assignment is overdue (lost or late: it was due a round trip after this vehicle
+    answered the query). The decider judged this vehicle as it would be when the assignment
+    came (:meth:`committed_when_told`); from then on this keeps it so, however late the
+    assignment or its retransmission comes, so the verdict still holds when it does. Over
+    an ideal channel no assignment is ever overdue. Past its stop line, or once it cannot stop
+    before the zone (then it was judged committed, and goes first), this binds nothing."""
+    k, ego, r = t.k, t.ego, t.view.records.get(x)
+    c = None if r is None else _conflict(k, ego.path.lane_in, ego.path.movement, r.lane_in, t.intents[x])
+    if c is None or not before_line(ego) or cannot_stop_before(ego.s_m, ego.speed_mps, c.a_interval[0], k.model):
+        return k.accel_max
+    return kin.accel_to_stop_comfortably(ego.s_m, ego.speed_mps, c.a_interval[0], 0.0, k.model)
+
+
+def _left_zone(t: _Work, x: int) -> bool:
+    """The sensors show ``x``'s front past its conflict zone with this vehicle."""
+    r = t.view.records[x]
+    c = _conflict(t.k, t.ego.path.lane_in, t.ego.path.movement, r.lane_in, t.intents.get(x, ""))
+    return c is None or r.s_m >= c.b_interval[1]
+
+
+def _accel(t: _Work, is_head: bool, resolved: bool, overdue: frozenset[int]) -> float:
+    """Car following, behind the first of every pair it is second of, and at the stop line
+    while it must still let someone go first or too many streams are in the junction; able
+    to stop before the zone of a pair whose assignment is overdue (:func:`_overdue_accel`)."""
+    k, ego, view, me = t.k, t.ego, t.view, t.ego.vehicle_id
+    accel = follow_accel(ego, view, k.model)
+    for x, rel in t.relations.items():
+        if rel.binds and rel.first != me:
+            a = _yield_accel(t, x, t.intents.get(x, ""))
+            if a is not None:
+                accel = min(accel, a)
+    if overdue:  # (iterating a frozenset builds an iterator: most vehicles have nothing overdue)
         for x in overdue:
-            accel = min(accel, self._overdue_accel(t, x))
-        if before_line(ego) and not self.committed_to_zone(ego.s_m, ego.speed_mps, ego.path.s_entry):
-            # a vehicle that still has to let someone go first waits at its line — it may follow
-            # into the junction only vehicles already in it and moving. Vehicles in the junction
-            # then only wait for ones that entered before them: no cycle can form inside it.
-            yields = bool(t.relations) and any(
-                rel.binds and rel.first != me and not self._moving_inside(view, rel.first)
-                for rel in t.relations.values()
-            )
-            hold = not (is_head and resolved) or yields
-            if not hold:  # at most rwa_max_streams streams in the junction
-                streams = {view.records[v].lane_in for v in view.junction_occupants} - {ego.path.lane_in}
-                hold = len(streams) >= self.params.max_streams
-            if hold:
-                accel = min(accel, stop_line_accel(ego, self.world))
-        return accel
+            accel = min(accel, _overdue_accel(t, x))
+    if before_line(ego) and not cannot_stop_before(ego.s_m, ego.speed_mps, ego.path.s_entry, k.model):
+        # a vehicle that still has to let someone go first waits at its line — it may follow
+        # into the junction only vehicles already in it and moving. Vehicles in the junction
+        # then only wait for ones that entered before them: no cycle can form inside it.
+        yields = bool(t.relations) and any(
+            rel.binds and rel.first != me and not _moving_inside(t, rel.first) for rel in t.relations.values()
+        )
+        hold = not (is_head and resolved) or yields
+        if not hold:  # at most rwa_max_streams streams in the junction
+            streams = {view.records[v].lane_in for v in view.junction_occupants} - {ego.path.lane_in}
+            hold = len(streams) >= k.max_streams
+        if hold:
+            accel = min(accel, stop_line_accel(ego, k.world))
+    return accel
+
+
+def _yield_accel(t: _Work, first: int, movement: str) -> float | None:
+    """Largest acceleration keeping this vehicle's image behind ``first``'s (zone) rear."""
+    ego, r = t.ego, t.view.records.get(first)
+    if r is None:
+        return None
+    c = _conflict(t.k, ego.path.lane_in, ego.path.movement, r.lane_in, movement)
+    if c is None:
+        return None
+    return keep_behind(ego, r, c, movement == ego.path.movement, t.k.zone_margin_m, t.k.model)
+
+
+def _moving_inside(t: _Work, vid: int) -> bool:
+    r = t.view.records.get(vid)
+    if r is None:
+        return True  # gone: nothing to wait for
+    return r.past_line and r.speed_mps > t.k.stopped_speed_mps
+
+
+def _conflict(k: _Figures, lane_a: int, mv_a: str, lane_b: int, mv_b: str) -> Conflict | None:
+    """The conflict of path (``lane_a``, ``mv_a``) with (``lane_b``, ``mv_b``), None if they do not."""
+    return k.conflicts.get((lane_a, mv_a, lane_b, mv_b))
 
 
 def _holds_nothing(mem: RwaMemory) -> bool:
@@ -795,6 +818,32 @@ def _same(new: dict[int, Any], old: dict[int, Any]) -> bool:
     return new == old and (len(new) < 2 or list(new) == list(old))
 
 
+class _Figures:
+    """What RWA's rules read for every vehicle every tick, set once per strategy: the fields of a
+    native object (compiled, a read costs a few instructions, where one of a Python object's
+    attribute — RwaStrategy stays one — or of a ModelParams or RwaParams field is a lookup by name).
+    """
+
+    def __init__(self, world: World, params: RwaParams, table: ConflictTable) -> None:
+        p = world.params
+        self.world = world
+        self.model = p
+        #: the conflict table by flat keys (lane_a, movement_a, lane_b, movement_b): one small tuple
+        #: to build and hash per lookup, not three
+        self.conflicts: dict[tuple[int, str, int, str], Conflict] = {
+            (a[0], a[1], b[0], b[1]): c for (a, b), c in table.items()
+        }
+        self.accel_max = p.accel_max_mps2
+        self.stopped_speed_mps = p.stopped_speed_mps
+        self.zone_margin_m = params.zone_margin_m
+        self.max_streams = params.max_streams
+        self.platoons_on = params.platoon_max >= 2
+        # the time-outs in ticks; a reply's round trip takes 2 × the channel's delay longer
+        self.reply_ticks = round(params.reply_timeout_s / p.dt_s) + 2 * max(params.channel_delay_ticks, 0)
+        self.release_ticks = round(params.release_timeout_s / p.dt_s)
+        self.round_trip_ticks = 2 + 2 * max(params.channel_delay_ticks, 0)  # an answer is in after this
+
+
 class _Work:
     """One decision's working state: copies of the memory it updates, and what it sends.
 
@@ -803,8 +852,15 @@ class _Work:
     """
 
     def __init__(
-        self, ego: Ego, view: Perception, intents: dict[int, str], relations: dict[int, Relation], asked: set[int]
+        self,
+        k: _Figures,
+        ego: Ego,
+        view: Perception,
+        intents: dict[int, str],
+        relations: dict[int, Relation],
+        asked: set[int],
     ) -> None:
+        self.k = k
         self.ego = ego
         self.view = view
         self.intents = intents
@@ -818,7 +874,7 @@ class _Work:
         self.own: OwnPlatoon | None = None
 
     def send(self, to: int, body: Body, retransmission: bool = False) -> None:
-        self.out.append(Outgoing((to,), body, retransmission))
+        self.out.append(_new_tuple(Outgoing, ((to,), body, retransmission)))  # Outgoing(...), cheaper
 
     def set(self, x: int, rel: Relation) -> None:
         """This vehicle's order with ``x`` is now ``rel``, as of this tick."""
