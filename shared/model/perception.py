@@ -27,6 +27,7 @@ from shared.model.geometry import INBOUND_LANES, Path, World
 from shared.model.records import VehicleRecord
 
 _INF: Final = math.inf
+_bisect_right: Final = bisect.bisect_right  # compiled: a C static, not the module's attribute read by name each call
 _vehicle_id: Final = itemgetter(0)  # a VehicleRecord's vehicle_id
 _new_tuple: Final = tuple.__new__  # a NamedTuple from its fields' tuple, without its Python-level __new__
 
@@ -112,7 +113,7 @@ class Perception:
         """The vehicles of inbound lane ``lane_in`` with fronts beyond ``s``, nearest first (an
         iterator over the lane's list: callers stop at the first that answers them)."""
         lst = self._by_lane[lane_in]
-        return islice(lst, bisect.bisect_right(self._lane_fronts[lane_in], s), None)
+        return islice(lst, _bisect_right(self._lane_fronts[lane_in], s), None)
 
     def blocked(self, lane_in: int, s: float, within_m: float, standing_mps: float) -> bool:
         """Whether a standing vehicle of the same inbound lane is within ``within_m`` ahead of a
@@ -139,7 +140,7 @@ class Perception:
         best = None
         lst = self._by_lane[lane_in]
         divergence = world._divergence  # World.divergence, inline: infinite for the same movement
-        for i in range(bisect.bisect_right(self._lane_fronts[lane_in], s), len(lst)):  # _ahead, inline
+        for i in range(_bisect_right(self._lane_fronts[lane_in], s), len(lst)):  # _ahead, inline
             s_a, v_a, vid, mv_a = lst[i]
             if s_a < (_INF if mv_a == movement else divergence[(lane_in, mv_a, movement)]):
                 best = (s_a, v_a, vid)  # its body can still touch my path
@@ -148,7 +149,7 @@ class Perception:
         if out:
             jh, s_exit = self.junction_half, path.s_exit
             u = jh + (s - s_exit)  # path.outbound_coordinate(s)
-            j = bisect.bisect_right(self._outbound_fronts[path.lane_out], u)
+            j = _bisect_right(self._outbound_fronts[path.lane_out], u)
             if j < len(out):
                 cand_s = s_exit + (out[j][0] - jh)  # path.s_at_outbound_coordinate
                 if best is None or cand_s < best[0]:

@@ -276,8 +276,9 @@ class RwaStrategy:
         t = _Work(k, ego, view, dict(mem.intents), dict(mem.relations), set(mem.asked))
         t.overrides, t.expected = dict(mem.overrides), dict(mem.expected)
         t.platoons, t.own = dict(mem.platoons), mem.own
-        for m in inbox:  # 1. what the others said
-            self._hear(t, m, rng)
+        if inbox:  # (an empty Sequence is not iterated: that builds an iterator)
+            for m in inbox:  # 1. what the others said
+                self._hear(t, m, rng)
         if t.expected or t.overrides:  # 1b. an override or a refusal that did not come
             _missing_deadlock_messages(t, inbox)
         if t.to_decide:  # 2. pairs this vehicle decides
@@ -623,10 +624,10 @@ def _forget_and_release(t: _Work) -> None:
     """Forget vehicles that are gone; tell the second of a pair when this one has cleared it."""
     me, path, view = t.ego.vehicle_id, t.ego.path, t.view
     relations = t.relations
-    for x in list(relations):
-        rel = relations[x]
+    gone: list[int] = []
+    for x, rel in relations.items():  # (a value replaced below keeps the dictionary's keys and order)
         if x not in view.records:
-            del relations[x]
+            gone.append(x)
         elif rel.first == me and not rel.cleared:
             c = _conflict(t.k, path.lane_in, path.movement, view.records[x].lane_in, t.intents[x])
             assert c is not None  # decide_pair names a first vehicle only for a conflicting pair
@@ -636,6 +637,8 @@ def _forget_and_release(t: _Work) -> None:
                 relations[x] = replace(rel, cleared=True)
         elif rel.area == "platoon" and rel.binds and _left_zone(t, x):  # a member has crossed
             relations[x] = replace(rel, cleared=True)
+    for x in gone:
+        del relations[x]
     for x in [x for x in t.intents if x not in view.records]:
         del t.intents[x]
     if t.asked:  # = asked & records, without a set of every record
@@ -652,7 +655,11 @@ def _time_outs(t: _Work, before: dict[int, tuple[str, int]]) -> dict[int, tuple[
     its conflict zone, is taken as given. Returns the waits to remember."""
     tick, view = t.ego.tick, t.view
     waits: dict[int, tuple[str, int]] = {}
-    for x in sorted(t.asked.union(t.intents, t.relations, _unheard(t))):
+    partners = set(t.intents)  # | relations | asked | unheard, by compiled set operations
+    partners.update(t.relations)
+    partners.update(t.asked)
+    partners.update(_unheard(t))
+    for x in sorted(partners):
         rel, r = t.relations.get(x), view.records.get(x)
         if r is None:
             continue
@@ -798,7 +805,7 @@ def _memory_out(mem: RwaMemory, t: _Work, waits: dict[int, tuple[str, int]], ove
     if (
         t.own is mem.own
         and t.asked == mem.asked
-        and overdue == mem.overdue
+        and (overdue is mem.overdue or overdue == mem.overdue)
         and _same(t.intents, mem.intents)
         and _same(t.relations, mem.relations)
         and _same(waits, mem.waits)
@@ -815,7 +822,16 @@ def _memory_out(mem: RwaMemory, t: _Work, waits: dict[int, tuple[str, int]], ove
 def _same(new: dict[int, Any], old: dict[int, Any]) -> bool:
     """Whether two dictionaries hold equal items in the same order (the order is what a later tick
     iterates in, and what a checkpoint packs)."""
-    return new == old and (len(new) < 2 or list(new) == list(old))
+    if len(new) != len(old):
+        return False
+    if not new:  # both empty (most, most ticks): nothing to compare
+        return True
+    if new != old:
+        return False
+    for a, b in zip(new, old):  # (compiled, a loop over both: no lists built)
+        if a != b:
+            return False
+    return True
 
 
 class _Figures:
