@@ -33,8 +33,6 @@ _new_tuple: Final = tuple.__new__
 
 #: Layout of :meth:`VehicleAgent.state`; bump when a field is added or changes meaning.
 AGENT_STATE_VERSION = 1
-#: msgpack's header of :meth:`VehicleAgent.state`'s list: a fixarray of its 11 items
-_STATE_HEADER: Final = bytes((0x90 | 11,))
 #: what a fresh agent's memory bytes are cached for: no memory is ever this object
 _NOT_PACKED: Final = object()
 NO_BODIES: Mapping[str, type[Body]] = MappingProxyType({})
@@ -100,18 +98,21 @@ class VehicleAgent:
         """Everything this agent needs to go on elsewhere, in values :mod:`shared.protocol.statecodec`
         encodes: its kinematic state, its strategy's memory and its random stream's state (a
         list, which msgpack packs natively: a checkpoint costs little per vehicle)."""
+        return [*self._state_head(), self.memory, self.rng.bit_generator.state]
+
+    def _state_head(self) -> list:
+        """:meth:`state` but its last two fields (the memory and the random stream's state)."""
+        path = self.path
         return [
             AGENT_STATE_VERSION,
             self.vehicle_id,
-            self.path.lane_in,
-            self.path.movement,
+            path.lane_in,
+            path.movement,
             self.arrival_s,
             self.s,
             self.v,
             self.a,
             self.stopped_since,
-            self.memory,
-            self.rng.bit_generator.state,
         ]
 
     def packed_state(self) -> bytes:
@@ -129,21 +130,9 @@ class VehicleAgent:
         if rng_state != self._rng_of:
             self._rng_wire = to_wire(rng_state)
             self._rng_of = rng_state
-        path = self.path
-        head = to_wire(
-            [
-                AGENT_STATE_VERSION,
-                self.vehicle_id,
-                path.lane_in,
-                path.movement,
-                self.arrival_s,
-                self.s,
-                self.v,
-                self.a,
-                self.stopped_since,
-            ]
-        )
-        return _STATE_HEADER + head[1:] + self._memory_wire + self._rng_wire  # head[0]: a fixarray of 9
+        head = to_wire(self._state_head())
+        # head[0] is the head's fixarray header (fewer than 14 items): the whole state's has two more
+        return bytes((head[0] + 2,)) + head[1:] + self._memory_wire + self._rng_wire
 
     @classmethod
     def from_state(
