@@ -20,14 +20,31 @@ def _matches(prefix: str, topic: str) -> bool:
 class MemoryNetwork:
     """The shared medium of a set of :class:`MemoryBus` endpoints."""
 
+    #: topics whose receivers are kept (a run publishes on a handful of keys, again every tick)
+    ROUTES_KEPT = 1024
+
     def __init__(self) -> None:
         self.endpoints: list[MemoryBus] = []
         self.tokens: dict[str, MemoryBus] = {}
+        #: topic -> the endpoints subscribed to it, in attachment order; forgotten whenever a
+        #: subscription or an endpoint changes
+        self._routes: dict[str, list[MemoryBus]] = {}
 
     def bus(self) -> MemoryBus:
         b = MemoryBus(self)
         self.endpoints.append(b)
+        self._routes.clear()
         return b
+
+    def receivers(self, topic: str) -> list[MemoryBus]:
+        """The open endpoints subscribed to ``topic``, in the order they were attached."""
+        route = self._routes.get(topic)
+        if route is None:
+            route = [ep for ep in self.endpoints if not ep.closed and any(_matches(p, topic) for p in ep.prefixes)]
+            if len(self._routes) >= self.ROUTES_KEPT:
+                self._routes.clear()
+            self._routes[topic] = route
+        return route
 
     def _broadcast_alive(self, topic: str, alive: bool) -> None:
         for ep in self.endpoints:
@@ -56,6 +73,7 @@ class MemoryBus:
 
     def subscribe(self, prefix: str) -> None:
         self.prefixes.append(prefix)
+        self.network._routes.clear()
 
     def watch_alive(self, prefix: str) -> None:
         self.alive_prefixes.append(prefix)
@@ -69,9 +87,8 @@ class MemoryBus:
 
     def publish(self, topic: str, payload: bytes) -> None:
         d = Sample(topic, bytes(payload))
-        for ep in self.network.endpoints:
-            if not ep.closed and any(_matches(p, topic) for p in ep.prefixes):
-                ep.inbox.append(d)
+        for ep in self.network.receivers(topic):
+            ep.inbox.append(d)
 
     def receive(self, timeout_s: float | None = None) -> Delivery | None:
         """The next delivery, or None at once when the inbox is empty, whatever ``timeout_s``.
@@ -86,6 +103,7 @@ class MemoryBus:
         if self.closed:
             return
         self.closed = True
+        self.network._routes.clear()
         for topic in [t for t, b in self.network.tokens.items() if b is self]:
             del self.network.tokens[topic]
             self.network._broadcast_alive(topic, False)

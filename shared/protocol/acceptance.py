@@ -35,9 +35,10 @@ from __future__ import annotations
 
 import logging
 from collections import Counter, defaultdict
+from typing import Any
 
 from shared.protocol.messages import V2X, Checkpoint, End, Frame, Message, RunInfo, Takeover, Tick
-from shared.protocol.topics import CKPT, END, FRAME, INFO, MANAGER_HOST, TAKEOVER, TICK, Topics, parse
+from shared.protocol.topics import CKPT, END, FRAME, INFO, MANAGER_HOST, TAKEOVER, TICK, Key, Topics, parse
 from shared.protocol.topics import V2X as V2X_CHANNEL
 
 #: The name the control channels' publisher goes by (its Zenoh user, see docs/architecture.md).
@@ -76,6 +77,10 @@ _CHANNEL_TYPES: dict[str, type] = {
 #: those that arrive before the Tick, frame or Takeover that decides them); beyond, a violation.
 MAX_HELD = 100_000
 _LOGGED_PER_KIND = 10  # violations logged in full per kind; then one in every 1000
+#: Keys a node keeps read back (:func:`~shared.protocol.topics.parse`): a run's keys recur every
+#: tick (``frame/<P>``, ``tick``, a vehicle's ``v2x/<P>/<kind>/<id>``); past this many distinct
+#: ones (vehicles come and go; or a flood of forged keys) the memo starts again, never larger.
+KEY_MEMO = 4096
 
 
 class Violations:
@@ -146,6 +151,7 @@ class Acceptance:
         self._held: dict[int, _Held] = defaultdict(_Held)
         self._closed: set[int] = set()
         self._n_held = 0
+        self._keys: dict[str, Key] = {}  # topic -> parse(topic), for the keys that parse (KEY_MEMO)
 
     # --- what arrives -------------------------------------------------------------------------
     def admit(self, topic: str, msg: Message, payload: bytes) -> list[tuple[Message, bytes]]:
@@ -166,7 +172,13 @@ class Acceptance:
 
     def publisher(self, topic: str, msg: Message) -> str | None:
         """The process the key names, if the key and the payload agree; else None (a violation)."""
-        key = parse(topic)
+        key = self._keys.get(topic)
+        if key is None:
+            key = parse(topic)
+            if key is not None:
+                if len(self._keys) >= KEY_MEMO:
+                    self._keys.clear()
+                self._keys[topic] = key
         expected = _CHANNEL_TYPES.get(key.channel) if key is not None else None
         why = None
         if key is None or key.run_id != self.topics.run_id or expected is None:
@@ -362,18 +374,21 @@ class Acceptance:
         accepted (a violation each); later copies are ignored."""
         if t <= self.floor:
             return
-        for k in sorted(k for k in self._held if k < t):
+        for k in sorted([k for k in self._held if k < t]):  # a list, not a generator: compiled, cheaper
             held = self._held.pop(k)
             self._n_held -= len(held.frames) + len(held.v2x)
             for publisher, f, _ in held.frames:
                 self._final(publisher, f)
             for publisher, m, _ in held.v2x:
                 self._final(publisher, m)
-        for table in (self._ticks, self._adopters, self._frames, self._v2x):
-            for k in [k for k in table if k < t]:
-                del table[k]
-        self._senders = {key: ids for key, ids in self._senders.items() if key[0] >= t}
-        self._closed = {k for k in self._closed if k >= t}
+        _forget(self._ticks, t)
+        _forget(self._adopters, t)
+        _forget(self._frames, t)
+        _forget(self._v2x, t)
+        if any(key[0] < t for key in self._senders):
+            self._senders = {key: ids for key, ids in self._senders.items() if key[0] >= t}
+        if any(k < t for k in self._closed):
+            self._closed = {k for k in self._closed if k >= t}
         self.floor = t
 
     def held_reasons(self) -> Counter[str]:
@@ -383,3 +398,10 @@ class Acceptance:
             out.update(self._reason(publisher, f) for publisher, f, _ in held.frames)
             out.update(self._reason(publisher, m) for publisher, m, _ in held.v2x)
         return out
+
+
+def _forget(table: dict[int, Any], t: int) -> None:
+    """Drop the entries of ticks before ``t`` from ``table`` (keyed by tick)."""
+    old = [k for k in table if k < t]
+    for k in old:
+        del table[k]

@@ -142,6 +142,9 @@ RELAY_CODE = 9
 _OPTIONAL: dict[type[Message], int] = {RunInfo: 1}
 _MOVEMENTS: Final = MOVEMENTS
 _LANES: Final = INBOUND_LANES
+#: the same as sets: a record's lane and movement are looked up by hash, not compared one by one
+_MOVEMENT_SET: Final = frozenset(MOVEMENTS)
+_LANE_SET: Final = frozenset(INBOUND_LANES)
 _new_tuple: Final = tuple.__new__
 _INT64_MAX: Final = f.INT64_MAX
 
@@ -163,8 +166,9 @@ def _record(r) -> VehicleRecord:
             type(vid) is int
             and vid <= _INT64_MAX
             and type(lane) is int
-            and lane in _LANES
-            and mv in _MOVEMENTS
+            and lane in _LANE_SET
+            and type(mv) is str
+            and mv in _MOVEMENT_SET
             and type(s) is float
             and type(v) is float
             and type(a) is float

@@ -193,3 +193,20 @@ def test_a_flood_of_messages_waiting_to_be_judged_is_capped(monkeypatch):
     assert dict(a.violations.by_kind) == {"held_overflow": 2}
     a.forget_before(3)
     assert dict(a.violations.by_kind) == {"held_overflow": 2, "unhosted_sender": 3}
+
+
+def test_keys_are_judged_the_same_past_the_key_memo(monkeypatch):
+    """Each node keeps the keys it read back; with more distinct keys than it keeps (vehicles come
+    and go; a flood of forged keys) every message is still judged by its own key."""
+    monkeypatch.setattr("shared.protocol.acceptance.KEY_MEMO", 4)
+    a = fresh()
+    vids = list(range(10, 20))
+    feed(a, tick(1), frame(1, "agent-0", vids), frame(1, "agent-1", [8]), tick(2))
+    honest = [v2x(2, v, "agent-0") for v in vids]
+    forged = [(T.v2x_of("agent-0", "release", v + 100), V2X("release", 2, v, (1,), 1, ())) for v in vids]
+    for _ in range(2):  # the second time round, some keys are memoised and some were forgotten
+        a._v2x.clear()
+        assert feed(a, *honest) == [m for _, m in honest]
+        assert feed(a, *forged) == []
+    assert dict(a.violations.by_kind) == {"key_mismatch": 2 * len(vids)}
+    assert len(a._keys) <= 4
