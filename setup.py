@@ -40,6 +40,7 @@ COMPILED = [
     "shared/results/safety.py",
     "shared/results/recording.py",
     "shared/protocol/messages.py",
+    "shared/protocol/fields.py",
     "shared/protocol/acceptance.py",
     "shared/protocol/parts.py",
     "shared/protocol/topics.py",

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from operator import attrgetter
 from typing import Final, NamedTuple
 
 import msgpack
@@ -149,13 +150,18 @@ _new_tuple: Final = tuple.__new__
 _INT64_MAX: Final = f.INT64_MAX
 
 
+#: each message type's fields in order, read in one call (the type's dataclass fields)
+_FIELDS: dict[type[Message], Callable[[Message], tuple]] = {
+    cls: attrgetter(*cls.__dataclass_fields__) for cls in _CODES
+}
+
+
 def encode(msg: Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover) -> bytes:
     """Bytes of a message, as sent on the bus."""
     code = _CODES.get(type(msg))
     if code is None:
         raise MessageError(f"not a message type: {type(msg).__name__}")
-    fields = [getattr(msg, name) for name in msg.__dataclass_fields__]
-    return msgpack.packb([SCHEMA_VERSION, code, *fields], use_bin_type=True)
+    return msgpack.packb([SCHEMA_VERSION, code, *_FIELDS[type(msg)](msg)], use_bin_type=True)
 
 
 def _record(r) -> VehicleRecord:
@@ -256,9 +262,9 @@ def _tick(tick, t, hosts, arrivals, spawns, ef, ev) -> Tick:
     return Tick(
         f.integer(tick, "tick"),
         f.number(t, "t_s"),
-        tuple(f.string(h, "host") for h in f.array(hosts, "hosts")),
-        tuple(_arrival(a) for a in f.array(arrivals, "arrivals")),
-        tuple(_spawn(s) for s in f.array(spawns, "spawns")),
+        tuple([f.string(h, "host") for h in f.array(hosts, "hosts")]),
+        tuple([_arrival(a) for a in f.array(arrivals, "arrivals")]),
+        tuple([_spawn(s) for s in f.array(spawns, "spawns")]),
         f.integer(ef, "expect_frames"),
         f.integer(ev, "expect_v2x"),
     )
@@ -269,7 +275,7 @@ def _frame(tick, host, records, events, sent) -> Frame:
         f.integer(tick, "tick"),
         f.string(host, "host"),
         tuple([_record(r) for r in f.array(records, "records")]),
-        tuple(_event(e) for e in f.array(events, "events")),
+        tuple([_event(e) for e in f.array(events, "events")]),
         f.integer(sent, "v2x_sent"),
     )
 
@@ -279,7 +285,7 @@ def _v2x(kind, tick, sender, receivers, seq, body) -> V2X:
         f.string(kind, "kind"),
         f.integer(tick, "tick"),
         f.integer(sender, "sender"),
-        tuple(f.integer(r, "receiver") for r in f.array(receivers, "receivers")),
+        tuple([f.integer(r, "receiver") for r in f.array(receivers, "receivers")]),
         f.integer(seq, "seq"),
         f.array(body, "body"),
     )
@@ -297,7 +303,7 @@ def _takeover(tick, host, failed, adopter, agents) -> Takeover:
         f.string(host, "host"),
         f.string(failed, "failed"),
         f.string(adopter, "adopter"),
-        tuple(f.binary(a, "agents") for a in f.array(agents, "agents")),
+        tuple([f.binary(a, "agents") for a in f.array(agents, "agents")]),
     )
 
 
@@ -309,7 +315,9 @@ def _end(last, drained, queued) -> End:
     if not isinstance(drained, bool):
         raise MessageError(f"drained must be a boolean, got {drained!r}")
     return End(
-        f.integer(last, "last_tick"), drained, tuple(f.integer(q, "queued vehicle") for q in f.array(queued, "queued"))
+        f.integer(last, "last_tick"),
+        drained,
+        tuple([f.integer(q, "queued vehicle") for q in f.array(queued, "queued")]),
     )
 
 
