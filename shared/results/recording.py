@@ -28,6 +28,8 @@ from __future__ import annotations
 import dataclasses
 import logging
 from collections import defaultdict
+from operator import itemgetter
+from typing import Final
 
 import msgpack
 
@@ -49,6 +51,7 @@ from shared.strategies import REGISTRY
 from shared.strategies.base import MANAGER_ID
 
 log = logging.getLogger("rowsim.recorder")
+_vehicle_id: Final = itemgetter(0)  # a VehicleRecord's vehicle_id, read by index (a C call)
 
 
 def packb(obj: object) -> bytes:
@@ -372,7 +375,7 @@ class Recorder:
                     row.note = ev.detail
                     if ev.detail:
                         self.notes[ev.detail] += 1
-        records.sort(key=lambda r: r.vehicle_id)
+        records.sort(key=_vehicle_id)
         self._channel_start[tick.tick] = records
         self._close_v2x(tick.tick)
         self.safety.check(tick.t_s, records)
