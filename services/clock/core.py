@@ -40,6 +40,7 @@ import logging
 import secrets
 import time
 from collections.abc import Callable
+from typing import Final
 
 from mypy_extensions import mypyc_attr
 
@@ -68,6 +69,7 @@ from shared.strategies import REGISTRY
 from shared.strategies.base import MANAGER_ID
 
 log = logging.getLogger("rowsim.clock")
+_new_tuple: Final = tuple.__new__  # a NamedTuple from its fields' tuple, without its Python-level __new__
 
 #: Wall time (s) an agent process may take over its part of a tick before it is declared failed
 #: (``python -m services.clock --host-timeout-s``). As long as Zenoh's session lease (10 s), after
@@ -319,18 +321,13 @@ class ClockCore:
         hosts = agents + ((self.manager,) if self.manager is not None else ())  # the manager last, no vehicles
         arrivals = self.queues.arrive_until(t_end)
         spawns = tuple(
-            Spawn(a.vehicle_id, assign_host(a.vehicle_id, agents), a.lane_in, a.movement, a.arrival_s, v)
-            for a, v in self.queues.admit(records)
+            [
+                Spawn(a.vehicle_id, assign_host(a.vehicle_id, agents), a.lane_in, a.movement, a.arrival_s, v)
+                for a, v in self.queues.admit(records)
+            ]
         )
-        self.tick = Tick(
-            k,
-            t_end,
-            hosts,
-            tuple(ArrivalInfo(a.vehicle_id, a.lane_in, a.movement, a.arrival_s) for a in arrivals),
-            spawns,
-            expect_frames,
-            v2x_sent,
-        )
+        infos = tuple([ArrivalInfo(a.vehicle_id, a.lane_in, a.movement, a.arrival_s) for a in arrivals])
+        self.tick = _new_tuple(Tick, (k, t_end, hosts, infos, spawns, expect_frames, v2x_sent))  # Tick(...), cheaper
         self.holder = {h: h for h in hosts}
         self.frames, self.ckpts, self.deadline = {}, {}, {}
         for h in hosts:

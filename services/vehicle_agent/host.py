@@ -32,6 +32,7 @@ from __future__ import annotations
 import logging
 from collections import defaultdict
 from operator import itemgetter
+from typing import Final
 
 from shared.bus import Bus, Delivery
 from shared.config import RunConfig
@@ -52,6 +53,7 @@ from shared.strategies.base import MANAGER_ID
 from .agent import DecodeCache, VehicleAgent
 
 log = logging.getLogger("rowsim.vehicle_agent")
+_new_tuple: Final = tuple.__new__  # a NamedTuple from its fields' tuple, without its Python-level __new__
 
 
 class AgentHost:
@@ -256,7 +258,8 @@ class AgentHost:
         records.sort(key=itemgetter(0))  # by vehicle id
         t, me = self.topics, self.host_id
         part = [(t.v2x_of(me, m.kind, m.sender), encode(m)) for m in outbox]
-        part.append((t.frame(me), encode(Frame(k, identity, tuple(records), tuple(events), len(outbox)))))
+        frame = _new_tuple(Frame, (k, identity, tuple(records), tuple(events), len(outbox)))  # Frame(...), cheaper
+        part.append((t.frame(me), encode(frame)))
         if self.checkpoints:
             blob = join_states([agents[vid].packed_state() for vid in sorted(agents)])  # = pack_states of state()
             part.append((t.checkpoint(me), encode(Checkpoint(k, identity, me, blob))))

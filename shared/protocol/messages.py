@@ -1,4 +1,4 @@
-"""Messages of the run protocol, as frozen dataclasses with a pure msgpack codec.
+"""Messages of the run protocol, as immutable NamedTuples with a pure msgpack codec.
 
 Every payload on the bus is ``msgpack([SCHEMA_VERSION, type_code, *fields])``. Decoding checks
 the version, the type code and the shape of every field, and raises :class:`MessageError` with
@@ -20,8 +20,6 @@ Channels (see ``topics``):
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
-from operator import attrgetter
 from typing import Final, NamedTuple
 
 import msgpack
@@ -52,8 +50,7 @@ class Spawn(NamedTuple):
     speed_mps: float
 
 
-@dataclass(frozen=True)
-class Tick:
+class Tick(NamedTuple):
     """Start of tick ``tick``: the interval (t_s - dt, t_s]."""
 
     tick: int
@@ -65,8 +62,7 @@ class Tick:
     expect_v2x: int  # V2X messages sent during tick-1
 
 
-@dataclass(frozen=True)
-class Frame:
+class Frame(NamedTuple):
     """One agent process's report of tick ``tick``: states after it, events in it."""
 
     tick: int
@@ -76,8 +72,7 @@ class Frame:
     v2x_sent: int  # V2X messages this process published during the tick
 
 
-@dataclass(frozen=True)
-class V2X:
+class V2X(NamedTuple):
     """A vehicle-to-vehicle transmission (one-to-one when ``receivers`` has one entry)."""
 
     kind: str
@@ -88,8 +83,7 @@ class V2X:
     body: tuple
 
 
-@dataclass(frozen=True)
-class RunInfo:
+class RunInfo(NamedTuple):
     """Published by the clock before tick 1: what the run is, so that a watcher can follow it."""
 
     config_json: str  # RunConfig.to_dict() as JSON
@@ -100,8 +94,7 @@ class RunInfo:
     origin: str = ""
 
 
-@dataclass(frozen=True)
-class End:
+class End(NamedTuple):
     """The run is over after tick ``last_tick``."""
 
     last_tick: int
@@ -109,8 +102,7 @@ class End:
     queued: tuple[int, ...]  # vehicles still in a point queue
 
 
-@dataclass(frozen=True)
-class Checkpoint:
+class Checkpoint(NamedTuple):
     """The full state of the agents behind ``host``'s frame of ``tick``, after it (see
     :mod:`shared.protocol.statecodec`); published by ``sender``, which holds them from then on."""
 
@@ -120,8 +112,7 @@ class Checkpoint:
     agents: bytes  # shared.protocol.statecodec.pack_states of the agents' states, opaque to the clock
 
 
-@dataclass(frozen=True)
-class Takeover:
+class Takeover(NamedTuple):
     """``failed`` has stopped taking part: ``adopter`` redoes ``host``'s part of ``tick`` from the
     agents' states after tick-1 — publishing the V2X messages, frame and checkpoint ``host`` would
     have published — and hosts those vehicles from then on."""
@@ -150,18 +141,12 @@ _new_tuple: Final = tuple.__new__
 _INT64_MAX: Final = f.INT64_MAX
 
 
-#: each message type's fields in order, read in one call (the type's dataclass fields)
-_FIELDS: dict[type[Message], Callable[[Message], tuple]] = {
-    cls: attrgetter(*cls.__dataclass_fields__) for cls in _CODES
-}
-
-
 def encode(msg: Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover) -> bytes:
-    """Bytes of a message, as sent on the bus."""
+    """Bytes of a message, as sent on the bus: its fields in order after the version and type code."""
     code = _CODES.get(type(msg))
     if code is None:
         raise MessageError(f"not a message type: {type(msg).__name__}")
-    return msgpack.packb([SCHEMA_VERSION, code, *_FIELDS[type(msg)](msg)], use_bin_type=True)
+    return msgpack.packb([SCHEMA_VERSION, code, *msg], use_bin_type=True)
 
 
 def _record(r) -> VehicleRecord:
@@ -252,14 +237,14 @@ def _envelope(payload: bytes) -> tuple[type[Message], list]:
     cls = _TYPES.get(code) if isinstance(code, int) else None
     if cls is None:
         raise MessageError(f"unknown message type code {code!r}")
-    n = len(cls.__dataclass_fields__)
+    n = len(cls._fields)
     if not n - _OPTIONAL.get(cls, 0) <= len(fields) <= n:
         raise MessageError(f"{cls.__name__} needs {n} fields, got {len(fields)}")
     return cls, fields
 
 
 def _tick(tick, t, hosts, arrivals, spawns, ef, ev) -> Tick:
-    return Tick(
+    fields = (
         f.integer(tick, "tick"),
         f.number(t, "t_s"),
         tuple([f.string(h, "host") for h in f.array(hosts, "hosts")]),
@@ -268,20 +253,22 @@ def _tick(tick, t, hosts, arrivals, spawns, ef, ev) -> Tick:
         f.integer(ef, "expect_frames"),
         f.integer(ev, "expect_v2x"),
     )
+    return _new_tuple(Tick, fields)  # Tick(*fields), without its Python-level __new__
 
 
 def _frame(tick, host, records, events, sent) -> Frame:
-    return Frame(
+    fields = (
         f.integer(tick, "tick"),
         f.string(host, "host"),
         tuple([_record(r) for r in f.array(records, "records")]),
         tuple([_event(e) for e in f.array(events, "events")]),
         f.integer(sent, "v2x_sent"),
     )
+    return _new_tuple(Frame, fields)  # Frame(*fields), cheaper
 
 
 def _v2x(kind, tick, sender, receivers, seq, body) -> V2X:
-    return V2X(
+    fields = (
         f.string(kind, "kind"),
         f.integer(tick, "tick"),
         f.integer(sender, "sender"),
@@ -289,12 +276,12 @@ def _v2x(kind, tick, sender, receivers, seq, body) -> V2X:
         f.integer(seq, "seq"),
         f.array(body, "body"),
     )
+    return _new_tuple(V2X, fields)  # V2X(*fields), cheaper
 
 
 def _checkpoint(tick, host, sender, agents) -> Checkpoint:
-    return Checkpoint(
-        f.integer(tick, "tick"), f.string(host, "host"), f.string(sender, "sender"), f.binary(agents, "agents")
-    )
+    fields = (f.integer(tick, "tick"), f.string(host, "host"), f.string(sender, "sender"), f.binary(agents, "agents"))
+    return _new_tuple(Checkpoint, fields)  # Checkpoint(*fields), cheaper
 
 
 def _takeover(tick, host, failed, adopter, agents) -> Takeover:
