@@ -49,10 +49,10 @@ class Drop(NamedTuple):
     reason: str
 
 
-class StepResult(NamedTuple):
-    record: VehicleRecord | None  # None once the vehicle has left the model
-    events: tuple[VehicleEvent, ...]
-    outbox: tuple[V2X, ...]
+#: What :meth:`VehicleAgent.step` returns: ``(record, events, outbox)`` — the vehicle's record after
+#: the tick (None once it has left the model), its events in the tick, the V2X messages it sent. A
+#: plain tuple: a NamedTuple's construction would cost about 1 k instructions per vehicle-tick.
+StepResult = tuple[VehicleRecord | None, tuple[VehicleEvent, ...], tuple[V2X, ...]]
 
 
 class VehicleAgent:
@@ -267,14 +267,14 @@ class VehicleAgent:
             t_exit = _crossing(t_start, dt, s0, s1, path.length)
             delay = (t_exit - self.arrival_s) - path.free_flow_s  # the agent's own figure, cross-checked
             events.append(VehicleEvent(self.vehicle_id, "exit", t_exit, "", delay))
-            return StepResult(None, tuple(events), outbox)
+            return None, tuple(events), outbox
         if v1 <= p.stopped_speed_mps:
             if self.stopped_since is None:
                 self.stopped_since = t_start + dt
         else:
             self.stopped_since = None
         record = (self.vehicle_id, path.lane_in, path.movement, s1, v1, self.a, self.stopped_since)
-        return _new_tuple(StepResult, (_new_tuple(VehicleRecord, record), tuple(events), outbox))  # self.record()
+        return _new_tuple(VehicleRecord, record), tuple(events), outbox  # the record as self.record() builds it
 
 
 def _crossing(t_start: float, dt: float, s0: float, s1: float, mark: float) -> float:

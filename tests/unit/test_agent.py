@@ -21,8 +21,8 @@ def test_settling_to_a_stop_never_exceeds_hard_braking(world, v0):
     agent = VehicleAgent(1, 5, "S", 0.0, v0, world, Brake(), seed=1)
     agent.s = 100.0
     res = agent.step(10, 1.0, Perception([], world), ())
-    assert res.record.accel_mps2 >= -6.0 - 1e-12
-    assert res.record.speed_mps >= 0.0
+    assert res[0].accel_mps2 >= -6.0 - 1e-12
+    assert res[0].speed_mps >= 0.0
 
 
 def test_exit_is_interpolated_inside_the_tick(world):
@@ -34,8 +34,8 @@ def test_exit_is_interpolated_inside_the_tick(world):
     agent = VehicleAgent(1, 5, "S", 0.0, 10.0, world, Cruise(), seed=1)
     agent.s = path.length - 0.25  # 0.25 m short of the exit at 10 m/s: exits 0.025 s into the tick
     res = agent.step(10, 1.0, Perception([], world), ())
-    assert res.record is None
-    (ev,) = [e for e in res.events if e.kind == "exit"]
+    assert res[0] is None
+    (ev,) = [e for e in res[1] if e.kind == "exit"]
     assert ev.t_s == pytest.approx(1.025)
 
 
@@ -71,8 +71,8 @@ def test_a_message_that_makes_decide_raise_is_dropped_and_the_rest_decided_on(wo
     ref = clean.step(10, 1.0, Perception([], world), good)
     assert a.memory == clean.memory == (2, 7)
     assert a.rng.bit_generator.state == clean.rng.bit_generator.state  # as if the bad ones never came
-    assert res.record == ref.record
-    dropped = sorted(e.detail for e in res.events if e.kind == "v2x_dropped")
+    assert res[0] == ref[0]
+    dropped = sorted(e.detail for e in res[1] if e.kind == "v2x_dropped")
     assert dropped == ["intent_query", "intent_query", "plan"]
 
 

@@ -107,10 +107,10 @@ def test_malformed_plans_and_shares_are_dropped_by_the_agent():
         V2X(STATE_SHARE, 7, 4, (1,), 0, (7, 3, "L", float("nan"), 3.0)),  # a position that is not one
         V2X(STATE_SHARE, 7, 5, (1,), 0, (7, 3, "L", 20.0, -4.0)),  # nor a speed
     ]
-    res = agent.step(8, 0.7, view, inbox)
-    assert [(e.kind, e.detail) for e in res.events] == [("v2x_dropped", PLAN)] * 3 + [("v2x_dropped", STATE_SHARE)] * 3
+    record, events, _ = agent.step(8, 0.7, view, inbox)
+    assert [(e.kind, e.detail) for e in events] == [("v2x_dropped", PLAN)] * 3 + [("v2x_dropped", STATE_SHARE)] * 3
     assert agent.memory.plan == good
-    assert np.isfinite(res.record.accel_mps2)
+    assert record is not None and np.isfinite(record.accel_mps2)
 
 
 def test_a_vehicle_without_a_slot_stops_at_its_line():
