@@ -49,10 +49,14 @@ class Drop(NamedTuple):
     reason: str
 
 
+#: A :class:`~shared.model.records.VehicleRecord`'s fields as a plain tuple, in its order: what a
+#: frame carries (msgpack packs a plain tuple faster than a NamedTuple, and building the NamedTuple
+#: would cost about 1 k instructions more per vehicle-tick); ``VehicleRecord(*fields)`` reads it.
+RecordFields = tuple[int, int, str, float, float, float, float | None]
 #: What :meth:`VehicleAgent.step` returns: ``(record, events, outbox)`` — the vehicle's record after
-#: the tick (None once it has left the model), its events in the tick, the V2X messages it sent. A
-#: plain tuple: a NamedTuple's construction would cost about 1 k instructions per vehicle-tick.
-StepResult = tuple[VehicleRecord | None, tuple[VehicleEvent, ...], tuple[V2X, ...]]
+#: the tick as :data:`RecordFields` (None once it has left the model), its events in the tick, the
+#: V2X messages it sent; a plain tuple too.
+StepResult = tuple[RecordFields | None, tuple[VehicleEvent, ...], tuple[V2X, ...]]
 
 
 class VehicleAgent:
@@ -89,10 +93,12 @@ class VehicleAgent:
         self._rng_wire = b""
 
     def record(self) -> VehicleRecord:
-        path = self.path  # built as VehicleRecord(...) builds it, without its Python-level __new__
-        return _new_tuple(
-            VehicleRecord, (self.vehicle_id, path.lane_in, path.movement, self.s, self.v, self.a, self.stopped_since)
-        )
+        return _new_tuple(VehicleRecord, self.record_fields())  # VehicleRecord(...), without its Python-level __new__
+
+    def record_fields(self) -> RecordFields:
+        """:meth:`record`'s fields, as a plain tuple (what a frame carries)."""
+        path = self.path
+        return (self.vehicle_id, path.lane_in, path.movement, self.s, self.v, self.a, self.stopped_since)
 
     def state(self) -> list:
         """Everything this agent needs to go on elsewhere, in values :mod:`shared.protocol.statecodec`
@@ -273,8 +279,7 @@ class VehicleAgent:
                 self.stopped_since = t_start + dt
         else:
             self.stopped_since = None
-        record = (self.vehicle_id, path.lane_in, path.movement, s1, v1, self.a, self.stopped_since)
-        return _new_tuple(VehicleRecord, record), tuple(events), outbox  # the record as self.record() builds it
+        return (self.vehicle_id, path.lane_in, path.movement, s1, v1, self.a, self.stopped_since), tuple(events), outbox
 
 
 def _crossing(t_start: float, dt: float, s0: float, s1: float, mark: float) -> float:

@@ -4,6 +4,7 @@ import pytest
 
 from services.vehicle_agent.agent import VehicleAgent
 from shared.model.perception import Perception
+from shared.model.records import VehicleRecord
 from shared.protocol.messages import V2X
 from shared.strategies import Decision
 from shared.strategies.rwa.bodies import BODIES
@@ -21,8 +22,8 @@ def test_settling_to_a_stop_never_exceeds_hard_braking(world, v0):
     agent = VehicleAgent(1, 5, "S", 0.0, v0, world, Brake(), seed=1)
     agent.s = 100.0
     res = agent.step(10, 1.0, Perception([], world), ())
-    assert res[0].accel_mps2 >= -6.0 - 1e-12
-    assert res[0].speed_mps >= 0.0
+    assert VehicleRecord(*res[0]).accel_mps2 >= -6.0 - 1e-12
+    assert VehicleRecord(*res[0]).speed_mps >= 0.0
 
 
 def test_exit_is_interpolated_inside_the_tick(world):

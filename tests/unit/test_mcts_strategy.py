@@ -110,7 +110,7 @@ def test_malformed_plans_and_shares_are_dropped_by_the_agent():
     record, events, _ = agent.step(8, 0.7, view, inbox)
     assert [(e.kind, e.detail) for e in events] == [("v2x_dropped", PLAN)] * 3 + [("v2x_dropped", STATE_SHARE)] * 3
     assert agent.memory.plan == good
-    assert record is not None and np.isfinite(record.accel_mps2)
+    assert record is not None and np.isfinite(VehicleRecord(*record).accel_mps2)
 
 
 def test_a_vehicle_without_a_slot_stops_at_its_line():
