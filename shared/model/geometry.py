@@ -62,6 +62,12 @@ class Path:
         "speed_limit_mps",
         "free_flow_s",
         "_radius",
+        "_half_lane",
+        "_junction_half",
+        "_spawn",
+        "_cos",
+        "_sin",
+        "_turn",
     )
 
     def __init__(self, lane_in: int, movement: str, params: ModelParams):
@@ -81,6 +87,14 @@ class Path:
         self.length = self.s_exit + p.exit_distance_m - p.junction_half_m
         self.speed_limit_mps = p.speed_limit_mps(movement)
         self.free_flow_s = self.length / self.speed_limit_mps
+        # the parameters pose_at reads, as native fields (ModelParams' are looked up by name)
+        self._half_lane = p.lane_width_m / 2  # m
+        self._junction_half = p.junction_half_m  # m
+        self._spawn = p.spawn_distance_m  # m
+        k = _BRANCH_OF_INBOUND[lane_in]
+        c, sn = _ROT[k]
+        self._cos, self._sin = float(c), float(sn)  # the branch's quarter turns: exactly 0, 1 or -1
+        self._turn = k * 0.5 * math.pi  # rad
 
     def __repr__(self) -> str:
         return f"Path({self.lane_in}, {self.movement!r})"
@@ -90,11 +104,11 @@ class Path:
 
         Valid where ``s >= s_exit``; it is what a sensor sees of a vehicle on the outbound lane.
         """
-        return self.params.junction_half_m + (s - self.s_exit)
+        return self._junction_half + (s - self.s_exit)
 
     def s_at_outbound_coordinate(self, u: float) -> float:
         """Inverse of :meth:`outbound_coordinate`."""
-        return self.s_exit + (u - self.params.junction_half_m)
+        return self.s_exit + (u - self._junction_half)
 
     def _canonical(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Pose in the south-branch frame for arc lengths ``s`` (vectorised)."""
@@ -148,12 +162,13 @@ class Path:
         return c * x - sn * y, sn * x + c * y, np.mod(h + k * 0.5 * math.pi + math.pi, 2 * math.pi) - math.pi
 
     def pose_at(self, s: float) -> tuple[float, float, float]:
-        """Scalar :meth:`pose`: (x, y, heading) at one arc length, without numpy overhead."""
-        p = self.params
-        half_lane = p.lane_width_m / 2
-        jh = p.junction_half_m
+        """Scalar :meth:`pose`: (x, y, heading) at one arc length (m, m, rad), without numpy
+        overhead: the same operations in the same order as the vectorised one's (the parameters
+        read once, in ``__init__``)."""
+        half_lane = self._half_lane
+        jh = self._junction_half
         if s <= self.s_entry:
-            x, y, h = half_lane, -p.spawn_distance_m + s, 0.5 * math.pi
+            x, y, h = half_lane, -self._spawn + s, 0.5 * math.pi
         elif s >= self.s_exit:
             w = s - self.s_exit
             if self.movement == "S":
@@ -173,9 +188,8 @@ class Path:
                     x, y, h = half_lane - r + r * math.cos(th), -jh + r * math.sin(th), 0.5 * math.pi + th
                 else:
                     x, y, h = half_lane + r - r * math.cos(th), -jh + r * math.sin(th), 0.5 * math.pi - th
-        k = _BRANCH_OF_INBOUND[self.lane_in]
-        c, sn = _ROT[k]
-        return c * x - sn * y, sn * x + c * y, (h + k * 0.5 * math.pi + math.pi) % (2 * math.pi) - math.pi
+        c, sn = self._cos, self._sin
+        return c * x - sn * y, sn * x + c * y, (h + self._turn + math.pi) % (2 * math.pi) - math.pi
 
     def body_pose(self, s) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Footprint centre and heading of a vehicle whose front bumper is at ``s`` (SPEC §1)."""
@@ -198,13 +212,34 @@ def footprint_corners(x, y, heading, length: float, width: float) -> np.ndarray:
     return np.stack([cx, cy], axis=-1)
 
 
-def corners_at(x: float, y: float, heading: float, length: float, width: float) -> list[tuple[float, float]]:
+#: a rectangle's four corners (x, y) (m), in :func:`footprint_corners`' order: a fixed tuple, which
+#: compiled code holds as a C struct (no allocation)
+Corners = tuple[tuple[float, float], tuple[float, float], tuple[float, float], tuple[float, float]]
+
+
+def _corner(x: float, y: float, c: float, s: float, ox: float, oy: float) -> tuple[float, float]:
+    """The corner at offset (ox, oy) (m, in the body's frame) of a body centred at (x, y) (m)
+    whose heading has cosine ``c`` and sine ``s``."""
+    return (x + ox * c - oy * s, y + ox * s + oy * c)
+
+
+def body_corners(x: float, y: float, heading: float, length: float, width: float) -> Corners:
     """:func:`footprint_corners` of one rectangle, in plain floats (m): the same products and sums
     in the same order, with ``math.cos``/``math.sin`` for numpy's (the same values where numpy
     calls the C library, as on these machines; tests/unit/test_geometry.py)."""
     c, s = math.cos(heading), math.sin(heading)
     hl, hw = length / 2, width / 2
-    return [(x + ox * c - oy * s, y + ox * s + oy * c) for ox, oy in ((hl, hw), (hl, -hw), (-hl, -hw), (-hl, hw))]
+    return (
+        _corner(x, y, c, s, hl, hw),
+        _corner(x, y, c, s, hl, -hw),
+        _corner(x, y, c, s, -hl, -hw),
+        _corner(x, y, c, s, -hl, hw),
+    )
+
+
+def corners_at(x: float, y: float, heading: float, length: float, width: float) -> list[tuple[float, float]]:
+    """:func:`body_corners` as a list."""
+    return list(body_corners(x, y, heading, length, width))
 
 
 def _corner_max(p: np.ndarray) -> np.ndarray:
@@ -241,19 +276,59 @@ def rectangles_overlap(a: np.ndarray, b: np.ndarray, margin: float = 0.0) -> np.
 
 def rectangle_pair_overlaps(a: Sequence[Sequence[float]], b: Sequence[Sequence[float]], margin: float = 0.0) -> bool:
     """:func:`rectangles_overlap` of one pair of rectangles given as four (x, y) corners each (m),
-    in plain floats: the same operations in the same order, so the same answer bit for bit, without
-    numpy's per-call cost (the safety checker tests a few pairs per tick)."""
-    for rect in (a, b):
-        for i in (0, 1):
-            ex = rect[i + 1][0] - rect[i][0]
-            ey = rect[i + 1][1] - rect[i][1]
-            norm = math.sqrt(ey * ey + ex * ex)  # np.linalg.norm: sqrt of the sum of squares
-            ux, uy = -ey / norm, ex / norm
-            pa = [c[0] * ux + c[1] * uy for c in a]  # einsum's sum of the two products
-            pb = [c[0] * ux + c[1] * uy for c in b]
-            if not min(max(pa), max(pb)) - max(min(pa), min(pb)) > margin:
-                return False
-    return True
+    in plain floats (:func:`corners_overlap`)."""
+    return corners_overlap(_as_corners(a), _as_corners(b), margin)
+
+
+def _as_corners(r: Sequence[Sequence[float]]) -> Corners:
+    return ((r[0][0], r[0][1]), (r[1][0], r[1][1]), (r[2][0], r[2][1]), (r[3][0], r[3][1]))
+
+
+def corners_overlap(a: Corners, b: Corners, margin: float = 0.0) -> bool:
+    """:func:`rectangles_overlap` of one pair of rectangles (m), in plain floats: the same
+    operations in the same order, so the same answer bit for bit, without numpy's per-call cost
+    (the safety checker tests a few pairs per tick). The axes are the normals of the first two
+    edges of ``a``, then of ``b``."""
+    return (
+        _overlap_along_normal(a[0], a[1], a, b, margin)
+        and _overlap_along_normal(a[1], a[2], a, b, margin)
+        and _overlap_along_normal(b[0], b[1], a, b, margin)
+        and _overlap_along_normal(b[1], b[2], a, b, margin)
+    )
+
+
+def _overlap_along_normal(
+    p: tuple[float, float], q: tuple[float, float], a: Corners, b: Corners, margin: float
+) -> bool:
+    """Whether the projections of ``a`` and ``b`` on the unit normal of the edge p → q overlap by
+    more than ``margin`` (m)."""
+    ex = q[0] - p[0]
+    ey = q[1] - p[1]
+    norm = math.sqrt(ey * ey + ex * ex)  # np.linalg.norm: sqrt of the sum of squares
+    ux, uy = -ey / norm, ex / norm
+    a_lo, a_hi = _extent(a, ux, uy)
+    b_lo, b_hi = _extent(b, ux, uy)
+    return _min(a_hi, b_hi) - _max(a_lo, b_lo) > margin
+
+
+def _extent(r: Corners, ux: float, uy: float) -> tuple[float, float]:
+    """(min, max) of the projections of four corners on (ux, uy) (m): einsum's sum of the two
+    products, reduced in the corners' order as ``min``/``max`` of a list do."""
+    p0 = r[0][0] * ux + r[0][1] * uy
+    p1 = r[1][0] * ux + r[1][1] * uy
+    p2 = r[2][0] * ux + r[2][1] * uy
+    p3 = r[3][0] * ux + r[3][1] * uy
+    return _min(_min(_min(p0, p1), p2), p3), _max(_max(_max(p0, p1), p2), p3)
+
+
+def _min(a: float, b: float) -> float:
+    """``min(a, b)``: ``a`` unless ``b`` is smaller."""
+    return b if b < a else a
+
+
+def _max(a: float, b: float) -> float:
+    """``max(a, b)``: ``a`` unless ``b`` is greater."""
+    return b if b > a else a
 
 
 class World:
@@ -265,6 +340,21 @@ class World:
             (lane, mv): Path(lane, mv, params) for lane in INBOUND_LANES for mv in MOVEMENTS
         }
         self._occupancy, self._divergence = _path_facts(params)
+        #: ``paths`` by inbound lane, then movement (the same objects): found in the per-vehicle
+        #: loops of the checker and of perception without building and hashing a tuple key
+        self.lane_paths: dict[int, dict[str, Path]] = {
+            lane: {mv: self.paths[(lane, mv)] for mv in MOVEMENTS} for lane in INBOUND_LANES
+        }
+        #: :meth:`junction_occupancy` by inbound lane, then movement (m)
+        self.lane_occupancy: dict[int, dict[str, tuple[float, float]]] = {
+            lane: {mv: self._occupancy[(lane, mv)] for mv in MOVEMENTS} for lane in INBOUND_LANES
+        }
+        #: :meth:`divergence` by inbound lane, then the movement behind, then the one ahead (m;
+        #: infinite for the same movement)
+        self.lane_divergence: dict[int, dict[str, dict[str, float]]] = {
+            lane: {behind: {ahead: self.divergence(lane, ahead, behind) for ahead in MOVEMENTS} for behind in MOVEMENTS}
+            for lane in INBOUND_LANES
+        }
 
     def path(self, lane_in: int, movement: str) -> Path:
         return self.paths[(lane_in, movement)]
