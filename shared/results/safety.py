@@ -24,7 +24,7 @@ from typing import Final
 import numpy as np
 from mypy_extensions import mypyc_attr
 
-from shared.model.geometry import World, corners_at, rectangle_pair_overlaps
+from shared.model.geometry import Corners, World, body_corners, corners_overlap
 from shared.model.records import VehicleRecord
 
 TOL: Final = 1e-6  # numerical slack on bounds (m, m/s, m/s²)
@@ -39,6 +39,15 @@ class Violation:
 
     def to_dict(self) -> dict:
         return {"t_s": round(self.t_s, 6), "kind": self.kind, "vehicles": list(self.vehicles), "detail": self.detail}
+
+
+def _join(on_lane: dict[int, list[tuple[float, int, int]]], lane: int, entry: tuple[float, int, int]) -> None:
+    """Add ``entry`` to ``on_lane[lane]``, the lane's list made on its first entry."""
+    lst = on_lane.get(lane)
+    if lst is None:
+        on_lane[lane] = [entry]
+    else:
+        lst.append(entry)
 
 
 def close_pairs(xs: list[float], ys: list[float], reach: float) -> list[tuple[int, int]]:
@@ -80,12 +89,23 @@ class SafetyChecker:
     counts: dict[str, int] = field(default_factory=lambda: defaultdict(int))
     ticks_checked: int = 0
     _prev: dict[int, tuple[float, float]] = field(default_factory=dict)
+    # the parameters every tick reads, as native fields (ModelParams' are looked up by name)
     #: two half-diagonals (m): bodies whose centres are this far apart or more cannot touch
     _reach: float = field(init=False, default=0.0)
+    _dt: float = field(init=False, default=0.0)  # tick (s)
+    _accel_lo: float = field(init=False, default=0.0)  # -b_max, less the slack (m/s²)
+    _accel_hi: float = field(init=False, default=0.0)  # a_max, plus the slack (m/s²)
+    _length: float = field(init=False, default=0.0)  # vehicle length (m)
+    _width: float = field(init=False, default=0.0)  # vehicle width (m)
+    _min_gap: float = field(init=False, default=0.0)  # g0, less the slack (m)
 
     def __post_init__(self) -> None:
         p = self.world.params
         self._reach = float(np.hypot(p.vehicle_length_m, p.vehicle_width_m))
+        self._dt = p.dt_s
+        self._accel_lo, self._accel_hi = -p.brake_max_mps2 - TOL, p.accel_max_mps2 + TOL
+        self._length, self._width = p.vehicle_length_m, p.vehicle_width_m
+        self._min_gap = p.standstill_gap_m - TOL
 
     @property
     def safe(self) -> bool:
@@ -100,15 +120,28 @@ class SafetyChecker:
             self.violations.append(Violation(t, kind, vehicles, detail))
 
     def check(self, t_s: float, records: list[VehicleRecord]) -> None:
-        """Check the states of every vehicle on the road at the end of the tick ending at ``t_s``."""
-        p = self.world.params
+        """Check the states of every vehicle on the road at the end of the tick ending at ``t_s``.
+
+        One pass over the records checks each vehicle's own bounds and gathers what the checks
+        between vehicles need (the body centres, and who is wholly on which lane), so that each
+        record's path is found once; the violations are flagged in the same order as checking
+        the bounds of every vehicle, then the overlaps, then the gaps, one after the other."""
         self.ticks_checked += 1
         prev = self._prev
         now: dict[int, tuple[float, float]] = {}
-        paths, dt = self.world.paths, p.dt_s
-        acc_lo, acc_hi = -p.brake_max_mps2 - TOL, p.accel_max_mps2 + TOL
+        lane_paths, dt = self.world.lane_paths, self._dt
+        acc_lo, acc_hi = self._accel_lo, self._accel_hi
+        many = len(records) > 1
+        half, length = self._length / 2, self._length
+        xs: list[float] = []  # body centres (m), in the records' order
+        ys: list[float] = []
+        headings: list[float] = []  # rad
+        #: per lane (inbound and outbound lanes have distinct numbers), in the order first met:
+        #: (front along the lane (m), id, inbound lane) of the vehicles wholly on it
+        on_lane: dict[int, list[tuple[float, int, int]]] = {}
         for vid, lane, mv, s, v, _, _ in records:  # a VehicleRecord's fields, unpacked once
-            v_lim = paths[(lane, mv)].speed_limit_mps
+            path = lane_paths[lane][mv]
+            v_lim = path.speed_limit_mps
             if not (-TOL <= v <= v_lim + TOL):
                 self._flag(t_s, "speed", (vid,), f"speed {v:.4f} m/s outside [0, {v_lim}]")
             before = prev.get(vid)
@@ -121,28 +154,34 @@ class SafetyChecker:
                 if ds < -TOL or ds > (v0 + v) / 2 * dt + TOL:
                     self._flag(t_s, "motion", (vid,), f"moved {ds:.4f} m at speeds {v0:.4f} → {v:.4f}")
             now[vid] = (s, v)
+            if many:
+                x, y, h = path.pose_at(s - half)  # the body's centre, from the geometry alone
+                xs.append(x)
+                ys.append(y)
+                headings.append(h)
+                if s <= path.s_entry:  # whole body on the inbound lane
+                    _join(on_lane, lane, (s, vid, lane))
+                elif s - length >= path.s_exit:  # whole body on the outbound lane
+                    _join(on_lane, path.lane_out, (path.outbound_coordinate(s), vid, lane))
         self._prev = now
-        if len(records) > 1:
-            self._check_overlaps(t_s, records)
-            self._check_gaps(t_s, records)
+        if many:
+            self._check_overlaps(t_s, records, xs, ys, headings)
+            self._check_gaps(t_s, on_lane)
 
-    def _check_overlaps(self, t_s: float, records: list[VehicleRecord]) -> None:
-        p = self.world.params
-        paths = self.world.paths
-        half = p.vehicle_length_m / 2
-        poses = [paths[(lane, mv)].pose_at(s - half) for _, lane, mv, s, _, _, _ in records]
-        xs = [q[0] for q in poses]
-        ys = [q[1] for q in poses]
+    def _check_overlaps(
+        self, t_s: float, records: list[VehicleRecord], xs: list[float], ys: list[float], headings: list[float]
+    ) -> None:
+        """Footprints that overlap, from the body centres (m) and headings (rad) of ``records``."""
         pairs = close_pairs(xs, ys, self._reach)
         if not pairs:
             return
-        L, W = p.vehicle_length_m, p.vehicle_width_m
-        corners_of: dict[int, list[tuple[float, float]]] = {}  # only the corners of close vehicles
+        L, W = self._length, self._width
+        corners_of: dict[int, Corners] = {}  # only the corners of close vehicles
         for pair in pairs:
             for k in pair:
                 if k not in corners_of:
-                    corners_of[k] = corners_at(poses[k][0], poses[k][1], poses[k][2], L, W)
-        for a, b in [(a, b) for a, b in pairs if rectangle_pair_overlaps(corners_of[a], corners_of[b], margin=TOL)]:
+                    corners_of[k] = body_corners(xs[k], ys[k], headings[k], L, W)
+        for a, b in [(a, b) for a, b in pairs if corners_overlap(corners_of[a], corners_of[b], margin=TOL)]:
             ra, rb = records[a], records[b]
             self._flag(
                 t_s,
@@ -153,23 +192,17 @@ class SafetyChecker:
                 (ra.lane_in, rb.lane_in),
             )
 
-    def _check_gaps(self, t_s: float, records: list[VehicleRecord]) -> None:
-        """Gaps between consecutive vehicles wholly on one lane, inbound or outbound."""
-        p = self.world.params
-        L = p.vehicle_length_m
-        lanes: dict[tuple[str, int], list[tuple[float, int, int]]] = defaultdict(list)
-        paths = self.world.paths
-        for vid, lane_in, mv, s, _, _, _ in records:
-            path = paths[(lane_in, mv)]
-            if s <= path.s_entry:  # whole body on the inbound lane
-                lanes[("in", lane_in)].append((s, vid, lane_in))
-            elif s - L >= path.s_exit:  # whole body on the outbound lane
-                lanes[("out", path.lane_out)].append((path.outbound_coordinate(s), vid, lane_in))
-        for (_, lane), lst in lanes.items():
+    def _check_gaps(self, t_s: float, on_lane: dict[int, list[tuple[float, int, int]]]) -> None:
+        """Gaps between consecutive vehicles wholly on one lane, inbound or outbound: ``on_lane``
+        holds (front along the lane (m), id, inbound lane) of each lane's vehicles."""
+        L, min_gap = self._length, self._min_gap
+        for lane, lst in on_lane.items():
+            if len(lst) < 2:
+                continue
             lst.sort()
             for (u_f, vf, lf), (u_l, vl, ll) in zip(lst, lst[1:]):
                 gap = u_l - L - u_f
-                if gap < p.standstill_gap_m - TOL:
+                if gap < min_gap:
                     self._flag(t_s, "gap", (vf, vl), f"gap {gap:.4f} m < g0 on lane {lane}", (lf, ll))
 
     def verdict(self) -> dict:
