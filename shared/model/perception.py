@@ -16,8 +16,6 @@ since all of them see the same world.
 
 from __future__ import annotations
 
-import bisect
-import math
 from collections.abc import Iterable, Iterator
 from itertools import islice
 from operator import itemgetter
@@ -26,10 +24,22 @@ from typing import Final, NamedTuple
 from shared.model.geometry import INBOUND_LANES, Path, World
 from shared.model.records import VehicleRecord
 
-_INF: Final = math.inf
-_bisect_right: Final = bisect.bisect_right  # compiled: a C static, not the module's attribute read by name each call
 _vehicle_id: Final = itemgetter(0)  # a VehicleRecord's vehicle_id
 _new_tuple: Final = tuple.__new__  # a NamedTuple from its fields' tuple, without its Python-level __new__
+
+
+def _first_beyond(fronts: list[float], s: float) -> int:
+    """``bisect.bisect_right(fronts, s)``: the index of the first of the sorted ``fronts`` (m)
+    beyond ``s`` (m), by the same bisection, compiled (no call into the interpreter for the few
+    fronts of a lane)."""
+    lo, hi = 0, len(fronts)
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if s < fronts[mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    return lo
 
 
 class Sensed(NamedTuple):
@@ -70,16 +80,16 @@ class Perception:
         heads: dict[int, LaneHead] = {}
         ahead: dict[int, tuple[float, int, float, float | None, float]] = {}
         cz_start = p.spawn_distance_m - p.control_zone_radius_m
-        paths, occupancy, length = world.paths, world.junction_occupancy, self.length
+        lane_paths, lane_occupancy, length = world.lane_paths, world.lane_occupancy, self.length
         for r in sorted(records, key=_vehicle_id):
             vid, lane, mv, s, v, _, stopped = r
-            path = paths[(lane, mv)]
+            path = lane_paths[lane][mv]
             self._paths[vid] = path
             if s < path.s_exit + length:  # not yet wholly on its outbound lane
                 by_lane[lane].append((s, v, vid, mv))
             if s >= path.s_exit:  # front on the outbound lane
                 outbound.setdefault(path.lane_out, []).append((path.outbound_coordinate(s), v, vid))
-            lo, hi = occupancy(lane, mv)
+            lo, hi = lane_occupancy[lane][mv]  # world.junction_occupancy(lane, mv)
             inside = lo + 1e-9 < s < hi
             if inside:
                 occupants.append(vid)
@@ -113,7 +123,7 @@ class Perception:
         """The vehicles of inbound lane ``lane_in`` with fronts beyond ``s``, nearest first (an
         iterator over the lane's list: callers stop at the first that answers them)."""
         lst = self._by_lane[lane_in]
-        return islice(lst, _bisect_right(self._lane_fronts[lane_in], s), None)
+        return islice(lst, _first_beyond(self._lane_fronts[lane_in], s), None)
 
     def blocked(self, lane_in: int, s: float, within_m: float, standing_mps: float) -> bool:
         """Whether a standing vehicle of the same inbound lane is within ``within_m`` ahead of a
@@ -136,20 +146,20 @@ class Perception:
         positions and headings alone.
         """
         world = self.world
-        path = world.paths[(lane_in, movement)]
+        path = world.lane_paths[lane_in][movement]
         best = None
         lst = self._by_lane[lane_in]
-        divergence = world._divergence  # World.divergence, inline: infinite for the same movement
-        for i in range(_bisect_right(self._lane_fronts[lane_in], s), len(lst)):  # _ahead, inline
+        divergence = world.lane_divergence[lane_in][movement]  # World.divergence(lane_in, ahead, movement)
+        for i in range(_first_beyond(self._lane_fronts[lane_in], s), len(lst)):  # _ahead, inline
             s_a, v_a, vid, mv_a = lst[i]
-            if s_a < (_INF if mv_a == movement else divergence[(lane_in, mv_a, movement)]):
+            if s_a < divergence[mv_a]:
                 best = (s_a, v_a, vid)  # its body can still touch my path
                 break
         out = self._outbound.get(path.lane_out)
         if out:
             jh, s_exit = self.junction_half, path.s_exit
             u = jh + (s - s_exit)  # path.outbound_coordinate(s)
-            j = _bisect_right(self._outbound_fronts[path.lane_out], u)
+            j = _first_beyond(self._outbound_fronts[path.lane_out], u)
             if j < len(out):
                 cand_s = s_exit + (out[j][0] - jh)  # path.s_at_outbound_coordinate
                 if best is None or cand_s < best[0]:
