@@ -98,13 +98,16 @@ class Perception:
                 head = ahead.get(lane)  # (distance, id, speed, stopped, s) of the lane's head so far
                 if head is None or s > path.s_entry - head[0]:
                     ahead[lane] = (max(0.0, path.s_entry - s), vid, v, stopped, s)
+        two_b = 2 * p.brake_max_mps2  # m/s²
         for lane, (dist, vid, v, stopped, s) in ahead.items():  # the LaneHeads, built once each
-            committed = v**2 / (2 * p.brake_max_mps2) > dist + 1e-9
+            committed = v**2 / two_b > dist + 1e-9
             heads[lane] = _new_tuple(LaneHead, (vid, lane, dist, v, stopped, committed, s >= cz_start))  # LaneHead(...)
         for inbound in by_lane.values():
-            inbound.sort()
+            if len(inbound) > 1:
+                inbound.sort()
         for leaving in outbound.values():
-            leaving.sort()
+            if len(leaving) > 1:
+                leaving.sort()
         self._by_lane = by_lane
         self._outbound = outbound
         #: the fronts of each lane's list, in its order: a bisection on floats finds where a front

@@ -50,19 +50,36 @@ def _join(on_lane: dict[int, list[tuple[float, int, int]]], lane: int, entry: tu
         lst.append(entry)
 
 
+#: fewer points than this are tested pair by pair: cheaper than sorting them for the sweep
+ALL_PAIRS_BELOW: Final = 24
+
+
 def close_pairs(xs: list[float], ys: list[float], reach: float) -> list[tuple[int, int]]:
     """Index pairs (i, j), i < j, in row-major order, of the points closer than ``reach`` (m):
     those with ``(x_i - x_j)² + (y_i - y_j)² < reach²``, computed with exactly these operations
-    (the distance matrix's pairs, without the matrix).
+    (the distance matrix's pairs, without the matrix; a difference's square is the same float
+    whichever way it is taken, since ``a - b`` is exactly ``-(b - a)``).
 
-    A sweep in the order of x: a point is compared with the points after it whose x is within
-    ``reach`` (farther in x, the squared distance cannot be below ``reach²``, whatever the
-    rounding: squaring and adding are monotonic).
+    Farther than ``reach`` in x, the squared distance cannot be below ``reach²``, whatever the
+    rounding (squaring and adding are monotonic): such pairs are passed over. Below
+    :data:`ALL_PAIRS_BELOW` points, every other pair is tested, in row-major order. Otherwise a
+    sweep in the order of x: a point is compared with the points after it whose x is within
+    ``reach``.
     """
     n = len(xs)
-    order = sorted(range(n), key=xs.__getitem__)
     r2 = reach * reach
     pairs: list[tuple[int, int]] = []
+    if n < ALL_PAIRS_BELOW:
+        for i in range(n - 1):
+            xi, yi = xs[i], ys[i]
+            for j in range(i + 1, n):
+                dx = xi - xs[j]
+                if -reach < dx < reach:  # farther in x, as in the sweep: not closer
+                    dy = yi - ys[j]
+                    if dx * dx + dy * dy < r2:
+                        pairs.append((i, j))
+        return pairs
+    order = sorted(range(n), key=xs.__getitem__)
     for a in range(n):
         i = order[a]
         xi, yi = xs[i], ys[i]

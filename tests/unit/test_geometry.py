@@ -165,3 +165,69 @@ def test_scalar_corners_are_the_array_corners():
         x, y, h = (np.array(c) for c in zip(*poses))
         array = footprint_corners(x, y, h, 3.5, 1.8).tolist()
         assert [[list(c) for c in corners_at(*pose, 3.5, 1.8)] for pose in poses] == array
+
+
+def _pose_by_params(path, s):
+    """Path.pose_at as written before it kept its parameters in native fields: every one read
+    from the ModelParams, the branch's rotation and quarter turns from the tables, each call."""
+    from shared.model.geometry import _BRANCH_OF_INBOUND, _ROT
+
+    p = path.params
+    half_lane = p.lane_width_m / 2
+    jh = p.junction_half_m
+    r = path._radius
+    if s <= path.s_entry:
+        x, y, h = half_lane, -p.spawn_distance_m + s, 0.5 * math.pi
+    elif s >= path.s_exit:
+        w = s - path.s_exit
+        if path.movement == "S":
+            x, y, h = half_lane, jh + w, 0.5 * math.pi
+        elif path.movement == "L":
+            x, y, h = half_lane - r - w, -jh + r, math.pi
+        else:
+            x, y, h = half_lane + r + w, -jh + r, 0.0
+    else:
+        u = s - path.s_entry
+        if path.movement == "S":
+            x, y, h = half_lane, -jh + u, 0.5 * math.pi
+        elif path.movement == "L":
+            th = u / r
+            x, y, h = half_lane - r + r * math.cos(th), -jh + r * math.sin(th), 0.5 * math.pi + th
+        else:
+            th = u / r
+            x, y, h = half_lane + r - r * math.cos(th), -jh + r * math.sin(th), 0.5 * math.pi - th
+    k = _BRANCH_OF_INBOUND[path.lane_in]
+    c, sn = _ROT[k]
+    return c * x - sn * y, sn * x + c * y, (h + k * 0.5 * math.pi + math.pi) % (2 * math.pi) - math.pi
+
+
+def test_scalar_pose_is_the_formula_of_the_parameters_bit_for_bit():
+    """pose_at, with its parameters read once into native fields, gives the very floats of the
+    formula that reads them from the ModelParams at every call (before, on and past every edge),
+    and so do the outbound coordinates."""
+    from shared.model.geometry import World
+
+    other = ModelParams(junction_half_m=7.3, lane_width_m=3.3, right_turn_radius_m=1.65, left_turn_radius_m=8.95)
+    for params in (ModelParams(), other):
+        world = World(params)
+        for path in world.paths.values():
+            edges = [path.s_entry, path.s_exit, 0.0, path.length]
+            for s in np.linspace(-5.0, path.length + 5.0, 1501).tolist() + edges:
+                assert path.pose_at(s) == _pose_by_params(path, s)
+                assert path.outbound_coordinate(s) == params.junction_half_m + (s - path.s_exit)
+                assert path.s_at_outbound_coordinate(s) == path.s_exit + (s - params.junction_half_m)
+
+
+def test_world_lane_tables_are_its_paths_and_facts():
+    """World.lane_paths, lane_occupancy and lane_divergence hold what paths, junction_occupancy
+    and divergence give, for every lane and movement (pairs)."""
+    from shared.model.geometry import World
+
+    world = World(ModelParams())
+    for lane in INBOUND_LANES:
+        assert list(world.lane_paths[lane]) == list(MOVEMENTS)
+        for mv in MOVEMENTS:
+            assert world.lane_paths[lane][mv] is world.paths[(lane, mv)]
+            assert world.lane_occupancy[lane][mv] == world.junction_occupancy(lane, mv)
+            for ahead in MOVEMENTS:
+                assert world.lane_divergence[lane][mv][ahead] == world.divergence(lane, ahead, mv)

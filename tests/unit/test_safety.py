@@ -6,7 +6,7 @@ from rowsim.inprocess import run_inprocess
 from shared import strategies
 from shared.config import RunConfig
 from shared.model.records import VehicleRecord as R
-from shared.results.safety import SafetyChecker, close_pairs
+from shared.results.safety import ALL_PAIRS_BELOW, SafetyChecker, close_pairs
 from shared.strategies import Decision
 from shared.strategies.registry import NoParams, StrategySpec
 
@@ -93,11 +93,14 @@ def _close_pairs_by_matrix(xs, ys, reach):
 
 def test_close_pairs_are_the_distance_matrix_pairs():
     """On random scenes — a lane of queued cars at one x, exact duplicates, points exactly the
-    reach apart — the sweep finds the matrix's pairs, in its order."""
+    reach apart — both the all-pairs test (few points) and the sweep (many) find the matrix's
+    pairs, in its order."""
     rng = np.random.default_rng(7)
     reach = float(np.hypot(3.5, 1.8))
+    sizes = set()
     for trial in range(300):
         n = int(rng.integers(0, 60))
+        sizes.add(n < ALL_PAIRS_BELOW)
         xs = rng.uniform(-30, 30, n).tolist()
         ys = rng.uniform(-30, 30, n).tolist()
         if trial % 3 == 0 and n:  # a lane: one x, a queue of cars a little less to a little more than the reach apart
@@ -107,3 +110,4 @@ def test_close_pairs_are_the_distance_matrix_pairs():
             xs[1], ys[1] = xs[0], ys[0]
             xs[2], ys[2] = xs[0] + reach, ys[0]
         assert close_pairs(xs, ys, reach) == _close_pairs_by_matrix(xs, ys, reach)
+    assert sizes == {True, False}  # both ways were tried
