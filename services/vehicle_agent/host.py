@@ -216,7 +216,7 @@ class AgentHost:
         t_start = (k - 1) * p.dt_s
         prev_frames = self.frames.get(k - 1, {})
         listed = self.stepped[k - 1].hosts if k - 1 in self.stepped else ()
-        view = Perception((r for h in listed if h in prev_frames for r in prev_frames[h].records), self.world)
+        view = Perception([r for h in listed if h in prev_frames for r in prev_frames[h].records], self.world)
         listed_before = self.stepped[k - 2].hosts if k - 2 in self.stepped else ()
         start = self.frames.get(k - 2, {})  # the positions the channel reads: at the start of tick k-1
         self.deliveries.admit(
