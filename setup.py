@@ -23,8 +23,10 @@ from setuptools import setup
 
 #: the modules compiled, from a profile of an in-process RWA run at λ = 800 (issue 16):
 #: the vehicle agent and its host, the strategies' driving rules and kinematics, perception, the
-#: safety checker, the frame codec, the acceptance rules and the recorder; and MCTS's planners
+#: safety checker, the frame codec, the acceptance rules and the recorder; and MCTS's planners;
+#: and the model's parameters, so that every strategy reads their fields natively
 COMPILED = [
+    "shared/model/params.py",
     "shared/model/kinematics.py",
     "shared/model/geometry.py",
     "shared/model/perception.py",

@@ -16,7 +16,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from shared.model.bounds import bounded, check_bounds
+from shared.model.bounds import bounded, check_bounds, check_value
 from shared.model.channel import ChannelParams
 from shared.model.params import ConfigError, ModelParams
 from shared.strategies import REGISTRY
@@ -103,6 +103,8 @@ def split_flat(flat: Mapping[str, Any]) -> tuple[ModelParams, dict[str, Any], Ch
         owner, f = fields[key]
         if _field_type(f) is tuple and isinstance(value, list):
             value = tuple(value)
+        if owner is None:
+            value = _model_value(key, f, value)
         (model if owner is None else channel if owner == CHANNEL else per[owner])[f.name] = value
     if unknown:
         raise ConfigError(f"unknown model parameters: {', '.join(sorted(unknown))}")
@@ -111,6 +113,22 @@ def split_flat(flat: Mapping[str, Any]) -> tuple[ModelParams, dict[str, Any], Ch
         return ModelParams(**model), per_strategy, ChannelParams(**channel)
     except TypeError as exc:
         raise ConfigError(str(exc)) from None
+
+
+def _model_value(name: str, f: dataclasses.Field, value: Any) -> Any:
+    """Flat model parameter ``name``'s ``value`` as :class:`ModelParams` holds it: a number for a
+    float field as a float.
+
+    ModelParams is compiled (setup.py): its float fields are C doubles, which would take ``True``
+    as 1.0, and turn an int into a float, without a word. So a bool or a non-number there is refused
+    here, naming the parameter as :func:`check_bounds` would, and an int is made a float here in
+    either build, so that a pure and a compiled run record the same configuration."""
+    if _field_type(f) is not float:
+        return value
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        check_value(name, f, value)  # refuses it, naming its range
+        raise ConfigError(f"{name} must be a number, got {value!r}")
+    return float(value)
 
 
 def flatten(

@@ -5,6 +5,13 @@ are marked (paper); values ``../shared/SPEC.md`` chose where the paper is silent
 [choice] and can be overridden like any other field. Each strategy's own knobs live in its folder
 (``shared/strategies/<name>/params.py``); a run's configuration (``shared.config.RunConfig``)
 holds both.
+
+Compiled (setup.py's ``COMPILED``): :class:`ModelParams` is then a native class, and the hot paths
+(kinematics, the driving rules, the strategies, the vehicle agent) read its fields as C doubles from
+its struct, where a Python dataclass's field is a lookup by name (issue 16). A native float field
+holds a float: it takes an int or a bool as one (``True`` as 1.0) without a word, so configurations
+reach it through ``shared.config.split_flat``, which refuses a bool or a non-number there, naming
+the parameter, and makes an int a float in either build.
 """
 
 from __future__ import annotations

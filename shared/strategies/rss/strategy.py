@@ -61,9 +61,13 @@ class RssStrategy:
         self.world = world
         self.model = world.params
         self.params = params
+        # RssParams' fields, read for every lane head every tick: fields of this (compiled, native)
+        # object are C struct reads, a dataclass's are lookups by name
+        self.stopped_window_m = params.stopped_window_m  # m
+        self.stop_before_entry = params.stop_before_entry
 
     def decide(self, ego: Ego, view: Perception, inbox: Sequence[Message], memory: Any, rng=None) -> Decision:
-        p, own = self.model, self.params
+        p = self.model
         path = ego.path
         accel = follow_accel(ego, view, p)
         note = ""
@@ -71,10 +75,10 @@ class RssStrategy:
             head = view.lane_heads.get(path.lane_in)
             released, tie = False, False
             if head is not None and head.vehicle_id == ego.vehicle_id:
-                winner, tie = priority_vehicle(view, p.lane_order, own.stopped_window_m)
+                winner, tie = priority_vehicle(view, p.lane_order, self.stopped_window_m)
                 others_inside = any(v != ego.vehicle_id for v in view.junction_occupants)
                 released = winner == ego.vehicle_id and not others_inside
-                if own.stop_before_entry and not at_line(head, own.stopped_window_m):
+                if self.stop_before_entry and not at_line(head, self.stopped_window_m):
                     released = False
             if not released:
                 accel = min(accel, stop_line_accel(ego, self.world))
