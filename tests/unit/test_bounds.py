@@ -121,3 +121,12 @@ def test_a_new_parameter_set_gets_the_same_checks():
 def test_docs_parameters_md_is_generated_from_the_code():
     regenerate = "python -m rowsim.parameters > docs/parameters.md"
     assert (ROOT / "docs/parameters.md").read_text() == markdown(), f"out of date: {regenerate}"
+
+
+def test_a_model_number_given_as_an_int_is_held_as_a_float_in_either_build():
+    """ModelParams is compiled (its float fields are C doubles): the configuration makes an int a
+    float on the way in, so that a pure and a compiled run record the same value."""
+    model = RunConfig().with_params({"vehicle_length_m": 4}).model
+    assert type(model.vehicle_length_m) is float and model.vehicle_length_m == 4.0
+    with pytest.raises(ConfigError, match="vehicle_length_m must be a number in"):
+        RunConfig().with_params({"vehicle_length_m": "4"})
