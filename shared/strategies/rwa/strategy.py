@@ -837,7 +837,8 @@ def _same(new: dict[int, Any], old: dict[int, Any]) -> bool:
 class _Figures:
     """What RWA's rules read for every vehicle every tick, set once per strategy: the fields of a
     native object (compiled, a read costs a few instructions, where one of a Python object's
-    attribute — RwaStrategy stays one — or of a ModelParams or RwaParams field is a lookup by name).
+    attribute — RwaStrategy stays one — or of an RwaParams field is a lookup by name; ModelParams
+    is compiled too, a native class, and its fields are read from ``model`` directly).
     """
 
     def __init__(self, world: World, params: RwaParams, table: ConflictTable) -> None:
