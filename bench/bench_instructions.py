@@ -10,8 +10,9 @@ Each case is two in-process runs under callgrind (about 50 times slower than nat
 ``--duration`` seconds of demand (drained) and one of 1 s, whose count is the start-up (imports,
 the geometry's sampled facts, a strategy's tables). What a tick costs is the difference over the
 ticks between them. Counts are of this interpreter and build: compare trees on one machine.
-The start-up tables (conflict table, path facts) come from the disk cache once it is warm
-(``shared.model.table_cache``); run with ``ROWSIM_CACHE_DIR=off`` to count their computation.
+The start-up tables (conflict table, path facts) come from the disk cache, warmed by an uncounted
+1 s run first (``shared.model.table_cache``); run with ``ROWSIM_CACHE_DIR=off`` to count their
+computation in every run.
 Needs ``valgrind`` (Debian's package).
 """
 
@@ -70,7 +71,20 @@ def instructions(tree: Path, strategy: str, rate: float, duration_s: float, seed
         return int(found.group(1)), int(ticks)
 
 
+def warm(tree: Path, strategy: str, seed: int) -> None:
+    """One uncounted 1 s run of ``tree``'s code, so that both counted runs find the start-up tables
+    in the disk cache: a table computed in one and read in the other would move its instructions
+    between the start-up and the ticks (a rebuilt tree has new cache keys)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-c", RUN, "run", "--transport", "inprocess", "--agents", "1", "--strategy", strategy]
+        cmd += ["--duration", "1", "--seed", str(seed), "--no-trace", "--quiet", "--no-db", "--out", f"{tmp}/run"]
+        env = {**os.environ, "PYTHONPATH": str(tree)}
+        subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True, check=True)
+
+
 def case(tree: Path, strategy: str, rate: float, duration_s: float, seed: int) -> dict:
+    if os.environ.get("ROWSIM_CACHE_DIR") != "off":
+        warm(tree, strategy, seed)
     total, ticks = instructions(tree, strategy, rate, duration_s, seed)
     start, start_ticks = instructions(tree, strategy, rate, 1.0, seed)
     return {
