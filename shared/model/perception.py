@@ -72,7 +72,10 @@ class Perception:
         self.world = world
         self.length = p.vehicle_length_m
         self.junction_half = p.junction_half_m
-        self.records: dict[int, Sensed] = {}
+        #: each vehicle's Sensed fields, in vehicle id order; ``records`` builds the Sensed from
+        #: them the first time it is read (RSS never reads it: a NamedTuple per vehicle saved)
+        self._sensed: list[tuple[int, int, float, float, float | None, bool, bool]] = []
+        self._records: dict[int, Sensed] | None = None
         self._paths: dict[int, Path] = {}  # the ground truth's, to place bodies (never exposed)
         by_lane: dict[int, list[tuple[float, float, int, str]]] = {lane: [] for lane in INBOUND_LANES}
         outbound: dict[int, list[tuple[float, float, int]]] = {}
@@ -93,7 +96,7 @@ class Perception:
             inside = lo + 1e-9 < s < hi
             if inside:
                 occupants.append(vid)
-            self.records[vid] = _new_tuple(Sensed, (vid, lane, s, v, stopped, s > path.s_entry + 1e-9, inside))
+            self._sensed.append((vid, lane, s, v, stopped, s > path.s_entry + 1e-9, inside))
             if s <= path.s_entry + 1e-9:
                 head = ahead.get(lane)  # (distance, id, speed, stopped, s) of the lane's head so far
                 if head is None or s > path.s_entry - head[0]:
@@ -116,6 +119,14 @@ class Perception:
         self._outbound_fronts: dict[int, list[float]] = {lane: [e[0] for e in lst] for lane, lst in outbound.items()}
         self.junction_occupants: tuple[int, ...] = tuple(occupants)
         self.lane_heads: dict[int, LaneHead] = heads
+
+    @property
+    def records(self) -> dict[int, Sensed]:
+        """Every vehicle on the road as the sensors see it, by vehicle id (in id order)."""
+        records = self._records
+        if records is None:
+            records = self._records = {f[0]: _new_tuple(Sensed, f) for f in self._sensed}  # Sensed(*f)
+        return records
 
     def leaving(self, vehicle_id: int, within_m: float) -> bool:
         """Whether vehicle ``vehicle_id``'s front is within ``within_m`` of its exit from the model
