@@ -123,50 +123,82 @@ class Problem:
         """Complete an order from ``state``: each step places the candidate whose next vehicle
         reaches its last cell earliest (ties: the first queue) — or, with ``rng`` and only when
         more than one queue is left, a seeded random candidate when a draw is ≥ ``greedy_prob``
-        (``rng``: a Generator, or :class:`shared.strategies.mcts.draws.Draws` over one).
+        (``rng``: a Generator over PCG64, drawn from through :class:`shared.strategies.mcts.draws.Draws`
+        — the same values, the stream left alike — or a Draws).
         Returns the queue indices placed and the final summary.
 
         Exactly the greedy rule and :meth:`step` in a loop, the same float expressions in
-        the same order (tests/unit/test_schedule.py compares them bit for bit), on mutable
-        lists, each vehicle's figures as plain lists (:class:`_Row`), and with the chosen
-        vehicle's entry time kept from the comparison instead of computed again: the tree
-        search's rollouts are most of its time."""
-        rows, sizes, gap = self._rows, self.sizes, self.interval_s
+        the same order (tests/unit/test_schedule.py compares them bit for bit): :meth:`rollout`
+        on a copy of ``state``."""
         counts = list(state.counts)
-        last = list(state.last)
-        delay = state.delay_s
-        cands = [q for q, n in enumerate(sizes) if counts[q] < n]
+        cells = [Cell(x) for x in state.last]
+        if rng is None or isinstance(rng, Draws):
+            order, delay = self.rollout(counts, cells, state.delay_s, rng, greedy_prob)
+        else:
+            draws = Draws(rng, self.n_vehicles + 1)  # at most one raw output and a half per step
+            try:
+                order, delay = self.rollout(counts, cells, state.delay_s, draws, greedy_prob)
+            finally:
+                draws.close()
+        return order, Placement(tuple(counts), tuple([c.free_s for c in cells]), delay)
+
+    def place(self, counts: list[int], cells: list[Cell], delay_s: float, q: int) -> float:
+        """:meth:`step` in place: the next vehicle of queue ``q`` placed on ``counts`` and
+        ``cells`` (a partial order: vehicles placed per queue, and each cell as a
+        :class:`Cell`), and the new total delay (s) after ``delay_s``."""
+        r = self._rows[q][counts[q]]
+        t, held = _earliest_of(cells, r)
+        gap = self.interval_s
+        for u in r.stand if held else r.fly:
+            cells[u.cell].free_s = max(t + u.t_in + gap, t + u.t_out)
+        counts[q] += 1
+        return delay_s + t - r.release
+
+    def rollout(
+        self, counts: list[int], cells: list[Cell], delay_s: float, draws: Draws | None, greedy_prob: float
+    ) -> tuple[list[int], float]:
+        """:meth:`complete` in place, from the partial order ``counts``, ``cells``, ``delay_s``
+        (as in :meth:`place`) and with the draws of ``draws``: the queue indices placed and
+        the final total delay (s). The tree search's rollouts, most of its time: the vehicles'
+        figures as native objects (:class:`_Row`), each cell's time kept unboxed in its
+        :class:`Cell`, and the chosen vehicle's entry time kept from the comparison instead
+        of computed again."""
+        rows, sizes, gap = self._rows, self.sizes, self.interval_s
+        delay = delay_s
+        cands = [q for q in range(len(sizes)) if counts[q] < sizes[q]]
         order: list[int] = []
         while cands:
-            if rng is not None and len(cands) > 1 and rng.random() >= greedy_prob:
-                q = cands[int(rng.integers(len(cands)))]
+            if draws is not None and len(cands) > 1 and draws.random() >= greedy_prob:
+                q = cands[draws.integers(len(cands))]
                 r = rows[q][counts[q]]
-                t, held = _earliest_of(last, r)
+                t, held = _earliest_of(cells, r)
             else:
                 q, best_reach, t, held = -1, math.inf, 0.0, False
                 for c in cands:
                     rc = rows[c][counts[c]]
-                    tc, hc = _earliest_of(last, rc)
+                    tc, hc = _earliest_of(cells, rc)
                     reach = tc + (rc.stand_reach if hc else rc.fly_reach)
                     if reach < best_reach:
                         q, best_reach, t, held = c, reach, tc, hc
                 r = rows[q][counts[q]]
-            if held:
-                cells, t_ins, t_outs = r.stand_cells, r.stand_in, r.stand_out
-            else:
-                cells, t_ins, t_outs = r.fly_cells, r.fly_in, r.fly_out
-            for i in range(len(cells)):
-                last[cells[i]] = max(t + t_ins[i] + gap, t + t_outs[i])
+            for u in r.stand if held else r.fly:
+                cells[u.cell].free_s = max(t + u.t_in + gap, t + u.t_out)
             delay = delay + t - r.release
-            counts[q] += 1
-            if counts[q] == sizes[q]:
+            k = counts[q] + 1
+            counts[q] = k
+            if k == sizes[q]:
                 cands.remove(q)
             order.append(q)
-        return order, Placement(tuple(counts), tuple(last), delay)
+        return order, delay
 
     def candidates(self, state: Placement) -> list[int]:
         """Queues that still have a vehicle to place."""
         return [q for q, n in enumerate(self.sizes) if state.counts[q] < n]
+
+    def open_queues(self, counts: list[int]) -> list[int]:
+        """:meth:`candidates` of a partial order's ``counts`` (as in :meth:`place`)."""
+        sizes = self.sizes
+        return [q for q in range(len(sizes)) if counts[q] < sizes[q]]
 
     def times(self, order: Sequence[int]) -> tuple[dict[int, float], float]:
         """Entry time of every vehicle for an order of queue indices, and the total delay of
@@ -190,41 +222,60 @@ class Problem:
         return out
 
 
+class Cell:
+    """One cell (subzone) of a partial order as :meth:`Problem.rollout` reads and writes it: when
+    it is free again for the next vehicle, max(latest entry + Δ, latest exit) (s) — a float kept
+    unboxed in a compiled object, changed in place."""
+
+    __slots__ = ("free_s",)
+
+    def __init__(self, free_s: float) -> None:
+        self.free_s = free_s
+
+
+class _Use:
+    """One cell of a crossing profile: the cell, and when the vehicle reaches and leaves it after
+    crossing the line (s)."""
+
+    __slots__ = ("cell", "t_in", "t_out")
+
+    def __init__(self, cell: int, t_in: float, t_out: float) -> None:
+        self.cell = cell
+        self.t_in = t_in
+        self.t_out = t_out
+
+
 class _Row:
-    """One vehicle as :meth:`Problem.complete` reads it: its release, the latest entry at which
+    """One vehicle as :meth:`Problem.rollout` reads it: its release, the latest entry at which
     it still crosses flying (release + wait tolerance, s), and per profile (flying, standing) its
-    cells, their t_in and t_out as plain lists and the last cell's t_in (s) — the same floats as
-    its :class:`Vehicle`, laid out for the compiled rollouts."""
+    cells (:class:`_Use`) and the last cell's t_in (s) — the same floats as its
+    :class:`Vehicle`, laid out for the compiled rollouts."""
+
+    __slots__ = ("release", "latest_flying", "fly", "fly_reach", "stand", "stand_reach")
 
     def __init__(self, v: Vehicle, wait_tol_s: float) -> None:
         if not v.flying or not v.standing:
             raise ValueError(f"vehicle {v.vehicle_id}: a crossing uses at least one cell")
         self.release: float = v.release_s
         self.latest_flying: float = v.release_s + wait_tol_s
-        self.fly_cells: list[int] = [u[0] for u in v.flying]
-        self.fly_in: list[float] = [u[1] for u in v.flying]
-        self.fly_out: list[float] = [u[2] for u in v.flying]
+        self.fly: list[_Use] = [_Use(c, t_in, t_out) for c, t_in, t_out in v.flying]
         self.fly_reach: float = v.flying[-1][1]
-        self.stand_cells: list[int] = [u[0] for u in v.standing]
-        self.stand_in: list[float] = [u[1] for u in v.standing]
-        self.stand_out: list[float] = [u[2] for u in v.standing]
+        self.stand: list[_Use] = [_Use(c, t_in, t_out) for c, t_in, t_out in v.standing]
         self.stand_reach: float = v.standing[-1][1]
 
 
-def _earliest_of(last: list[float], r: _Row) -> tuple[float, bool]:
-    """:func:`_earliest_in` on a :class:`_Row`: the entry time (s) and whether the vehicle is
-    held (crosses from its line) — the same comparisons on the same floats."""
+def _earliest_of(cells: list[Cell], r: _Row) -> tuple[float, bool]:
+    """:func:`_earliest_in` on a :class:`_Row` and :class:`Cell` objects: the entry time (s) and
+    whether the vehicle is held (crosses from its line) — the same comparisons on the same floats."""
     t = r.release
-    cells, t_ins = r.fly_cells, r.fly_in
-    for i in range(len(cells)):
-        x = last[cells[i]] - t_ins[i]
+    for u in r.fly:
+        x = cells[u.cell].free_s - u.t_in
         if x > t:
             t = x
     if t <= r.latest_flying:
         return t, False
-    cells, t_ins = r.stand_cells, r.stand_in
-    for i in range(len(cells)):  # held: it will start from its line
-        x = last[cells[i]] - t_ins[i]
+    for u in r.stand:  # held: it will start from its line
+        x = cells[u.cell].free_s - u.t_in
         if x > t:
             t = x
     return t, True

@@ -17,7 +17,7 @@ from typing import NamedTuple
 import numpy as np
 
 from shared.strategies.mcts.draws import Draws
-from shared.strategies.mcts.schedule import Placement, Problem, greedy_order
+from shared.strategies.mcts.schedule import Cell, Problem, greedy_order
 
 
 class SearchResult(NamedTuple):
@@ -28,12 +28,19 @@ class SearchResult(NamedTuple):
 
 
 class _Node:
-    __slots__ = ("state", "untried", "children", "visits", "reward")
+    """A tree node: the queue placed to reach it (-1 at the root) and the partial order there —
+    vehicles placed per queue, when each cell is free again (s), total delay (s) — as
+    :meth:`Problem.place` works on them."""
 
-    def __init__(self, state: Placement, untried: list[int]):
-        self.state = state
+    __slots__ = ("action", "counts", "last", "delay_s", "untried", "children", "visits", "reward")
+
+    def __init__(self, action: int, counts: list[int], last: list[float], delay_s: float, untried: list[int]):
+        self.action = action
+        self.counts = counts
+        self.last = last
+        self.delay_s = delay_s
         self.untried = untried
-        self.children: dict[int, _Node] = {}
+        self.children: list[_Node] = []  # in the order expanded
         self.visits = 0
         self.reward = 0.0
 
@@ -61,14 +68,18 @@ def search(
         return SearchResult(best_order, best_delay, greedy_delay, 0)
     # rewards near 1 for the greedy order; padding by one second per vehicle keeps them finite
     scale = greedy_delay + problem.n_vehicles
-    root = _Node(problem.root, problem.candidates(problem.root))
+    start = problem.root
+    root = _Node(-1, list(start.counts), list(start.last), start.delay_s, problem.candidates(start))
+    cells = [Cell(x) for x in start.last]  # the rollouts' scratch, loaded from a node each iteration
     # the same draws as from rng, taken in blocks (a rollout step takes at most about one: in
     # runs at λ 800, 0.83 per iteration and vehicle on average, 0.96 at most); rng is left where
     # the same calls on it would leave it
     draws = Draws(rng, iterations * problem.n_vehicles)
     try:
         for _ in range(iterations):
-            best_order, best_delay = _iterate(problem, root, draws, uct_c, greedy_prob, scale, best_order, best_delay)
+            best_order, best_delay = _iterate(
+                problem, root, cells, draws, uct_c, greedy_prob, scale, best_order, best_delay
+            )
     finally:
         draws.close()
     return SearchResult(best_order, best_delay, greedy_delay, iterations)
@@ -77,6 +88,7 @@ def search(
 def _iterate(
     problem: Problem,
     root: _Node,
+    cells: list[Cell],
     draws: Draws,
     uct_c: float,
     greedy_prob: float,
@@ -86,24 +98,34 @@ def _iterate(
 ) -> tuple[list[int], float]:
     """One iteration — selection, expansion, rollout, backpropagation — and the best order so far."""
     node, path, actions = root, [root], []
-    while not node.untried and node.children:  # selection
+    while not node.untried and node.children:  # selection: the first child of highest UCT value
         log_n = math.log(node.visits)
-        q, node = max(
-            node.children.items(),
-            key=lambda kv: kv[1].reward / kv[1].visits + uct_c * math.sqrt(log_n / kv[1].visits),
-        )
+        children = node.children
+        node = children[0]
+        best_uct = node.reward / node.visits + uct_c * math.sqrt(log_n / node.visits)
+        for i in range(1, len(children)):
+            child = children[i]
+            uct = child.reward / child.visits + uct_c * math.sqrt(log_n / child.visits)
+            if uct > best_uct:
+                node, best_uct = child, uct
         path.append(node)
-        actions.append(q)
+        actions.append(node.action)
+    counts = node.counts.copy()
+    last = node.last
+    for i in range(len(cells)):
+        cells[i].free_s = last[i]
+    delay_s = node.delay_s
     if node.untried:  # expansion
         q = node.untried.pop(draws.integers(len(node.untried)))
-        _, child_state = problem.step(node.state, q)
-        child = _Node(child_state, problem.candidates(child_state))
-        node.children[q] = child
+        delay_s = problem.place(counts, cells, delay_s, q)
+        child = _Node(q, counts.copy(), [c.free_s for c in cells], delay_s, problem.open_queues(counts))
+        node.children.append(child)
         node = child
         path.append(node)
         actions.append(q)
-    tail, final = _rollout(problem, node.state, draws, greedy_prob)
-    delay = final.delay_s - problem.root.delay_s
+    # rollout: the rule of the module docstring (Problem.complete), on the scratch
+    tail, final_delay_s = problem.rollout(counts, cells, delay_s, draws, greedy_prob)
+    delay = final_delay_s - problem.root.delay_s
     if delay < best_delay - 1e-9:
         best_order, best_delay = actions + tail, delay
     reward = scale / (delay + problem.n_vehicles)
@@ -111,8 +133,3 @@ def _iterate(
         n.visits += 1
         n.reward += reward
     return best_order, best_delay
-
-
-def _rollout(problem: Problem, state: Placement, draws: Draws, greedy_prob: float) -> tuple[list[int], Placement]:
-    """The rollout rule of the module docstring, from ``state`` (:meth:`Problem.complete`)."""
-    return problem.complete(state, draws, greedy_prob)
