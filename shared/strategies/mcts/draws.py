@@ -23,13 +23,13 @@ stream of a run (``shared.model.demand.stream``), is taken.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Final
 
 import numpy as np
 
-_MASK32 = 0xFFFFFFFF
+_MASK32: Final = 0xFFFFFFFF
 #: 2⁻⁵³: a raw output's top 53 bits as a double in [0, 1)
-_TO_DOUBLE = 1.0 / 9007199254740992.0
+_TO_DOUBLE: Final = 1.0 / 9007199254740992.0
 #: raw outputs taken first unless told (the block doubles each time it runs out: at most twice
 #: as many taken as used, plus the first block; close puts back what was not used)
 FIRST_BLOCK = 1024
@@ -38,7 +38,7 @@ FIRST_BLOCK = 1024
 class Draws:
     """``random()`` and ``integers(n)`` of ``rng`` (a numpy Generator over PCG64), drawn in
     blocks, the first of ``first_block`` raw outputs (each random() takes one, each integers(n)
-    about half of one: a good guess of the draws to come saves converting unused ones); nothing
+    about half of one: a good guess of the draws to come saves drawing unused ones); nothing
     else may draw from ``rng`` until :meth:`close`."""
 
     def __init__(self, rng: np.random.Generator, first_block: int = FIRST_BLOCK):
@@ -49,41 +49,48 @@ class Draws:
         self._start: Any = bg.state  # the stream as it was (PCG64.state: its state dict)
         self._has32: int = int(self._start["has_uint32"])
         self._u32: int = int(self._start["uinteger"])
-        self._dbl: list[float] = []  # per raw output of the block: as random() takes it
-        self._lo: list[int] = []  # its low and high 32-bit halves
-        self._hi: list[int] = []
-        self._pos = 0  # the next raw output of the block
+        #: the block's raw outputs, 8 little-endian bytes each: read a byte at a time (compiled,
+        #: no Python object per output, none for those not used)
+        self._raw = b""
+        self._pos = 0  # the next raw output's first byte
         self._taken = 0  # raw outputs of the blocks before this one
         self._block = max(first_block, 1)
 
     def _refill(self) -> None:
-        self._taken += len(self._dbl)
-        raw = self._bg.random_raw(self._block)
-        self._dbl = ((raw >> np.uint64(11)) * _TO_DOUBLE).tolist()
-        self._lo = (raw & np.uint64(_MASK32)).tolist()
-        self._hi = (raw >> np.uint64(32)).tolist()
+        self._taken += len(self._raw) // 8
+        self._raw = self._bg.random_raw(self._block).astype("<u8", copy=False).tobytes()
         self._pos = 0
         self._block *= 2
 
     def random(self) -> float:
         """As ``Generator.random()``: a double in [0, 1)."""
-        if self._pos == len(self._dbl):
+        if self._pos == len(self._raw):
             self._refill()
-        x = self._dbl[self._pos]
-        self._pos += 1
-        return x
+        b, p = self._raw, self._pos
+        self._pos = p + 8
+        # the raw output's top 53 bits (x >> 11), exactly a double
+        top = (
+            (b[p + 1] >> 3)
+            | (b[p + 2] << 5)
+            | (b[p + 3] << 13)
+            | (b[p + 4] << 21)
+            | (b[p + 5] << 29)
+            | (b[p + 6] << 37)
+            | (b[p + 7] << 45)
+        )
+        return top * _TO_DOUBLE
 
     def _next32(self) -> int:
         if self._has32:
             self._has32 = 0
             return self._u32
-        if self._pos == len(self._dbl):
+        if self._pos == len(self._raw):
             self._refill()
-        pos = self._pos
-        self._pos = pos + 1
+        b, p = self._raw, self._pos
+        self._pos = p + 8
         self._has32 = 1
-        self._u32 = self._hi[pos]
-        return self._lo[pos]
+        self._u32 = b[p + 4] | (b[p + 5] << 8) | (b[p + 6] << 16) | (b[p + 7] << 24)
+        return b[p] | (b[p + 1] << 8) | (b[p + 2] << 16) | (b[p + 3] << 24)
 
     def integers(self, n: int) -> int:
         """As ``int(Generator.integers(n))``: an integer in [0, n), 1 ≤ n ≤ 2³²."""
@@ -107,12 +114,12 @@ class Draws:
         32-bit half kept, the rest of the blocks put back."""
         bg = self._bg
         bg.state = self._start
-        bg.advance(self._taken + self._pos)
+        bg.advance(self._taken + self._pos // 8)
         state = bg.state
         state["has_uint32"] = self._has32
         state["uinteger"] = self._u32
         bg.state = state
         # from here on, draws continue the stream (and a second close changes nothing)
         self._start = state
-        self._dbl, self._lo, self._hi = [], [], []
+        self._raw = b""
         self._taken = self._pos = 0

@@ -169,17 +169,19 @@ class Problem:
         order: list[int] = []
         while cands:
             if draws is not None and len(cands) > 1 and draws.random() >= greedy_prob:
-                q = cands[draws.integers(len(cands))]
+                i = draws.integers(len(cands))
+                q = cands[i]
                 r = rows[q][counts[q]]
                 t, held = _earliest_of(cells, r)
             else:
-                q, best_reach, t, held = -1, math.inf, 0.0, False
-                for c in cands:
+                i, q, best_reach, t, held = -1, -1, math.inf, 0.0, False
+                for j in range(len(cands)):
+                    c = cands[j]
                     rc = rows[c][counts[c]]
                     tc, hc = _earliest_of(cells, rc)
                     reach = tc + (rc.stand_reach if hc else rc.fly_reach)
                     if reach < best_reach:
-                        q, best_reach, t, held = c, reach, tc, hc
+                        i, q, best_reach, t, held = j, c, reach, tc, hc
                 r = rows[q][counts[q]]
             for u in r.stand if held else r.fly:
                 cells[u.cell].free_s = max(t + u.t_in + gap, t + u.t_out)
@@ -187,7 +189,7 @@ class Problem:
             k = counts[q] + 1
             counts[q] = k
             if k == sizes[q]:
-                cands.remove(q)
+                cands.pop(i)  # q, found by index
             order.append(q)
         return order, delay
 

@@ -99,7 +99,7 @@ def _iterate(
     """One iteration — selection, expansion, rollout, backpropagation — and the best order so far."""
     node, path, actions = root, [root], []
     while not node.untried and node.children:  # selection: the first child of highest UCT value
-        log_n = math.log(node.visits)
+        log_n = math.log(float(node.visits))  # as math.log of the int (compiled: no call through the module)
         children = node.children
         node = children[0]
         best_uct = node.reward / node.visits + uct_c * math.sqrt(log_n / node.visits)
