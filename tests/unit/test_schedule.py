@@ -221,3 +221,28 @@ def test_complete_is_the_step_by_step_rule_bit_for_bit(greedy_prob):
     # without a stream it never draws and is the greedy order
     pr = random_problem(P, 20, np.random.default_rng(7))
     assert pr.complete(pr.root) == _reference_completion(pr, pr.root, None, 1.0)
+
+
+@pytest.mark.parametrize("greedy_prob", [1.0, 0.8])
+def test_complete_is_the_step_by_step_rule_when_standing_is_not_the_slower(greedy_prob):
+    """As above, with standing profiles that reach a cell earlier than flying or use one more
+    cell, for some vehicles: entry times from both loops of the earliest-entry rule."""
+    for k in range(12):
+        base = random_problem(P, 20, np.random.default_rng([99, k]))
+        meta = np.random.default_rng([98, k])
+        queues = []
+        for queue in base.queues:
+            lane = []
+            for v in queue:
+                standing = v.standing
+                if meta.random() < 0.5:  # earlier into its cells, or into one more
+                    standing = tuple((c, t_in - 0.3, t_out) for c, t_in, t_out in standing)
+                if meta.random() < 0.3:
+                    standing = (*standing, (int(meta.integers(base.n_cells)), 0.2, 1.5))
+                lane.append(v._replace(standing=standing))
+            queues.append(lane)
+        pr = Problem(queues, base.n_cells, base.interval_s, 1.0)
+        for i, state in enumerate([pr.root, *(pr.step(pr.root, q)[1] for q in pr.candidates(pr.root)[:2])]):
+            fast_rng, ref_rng = np.random.default_rng([k, i]), np.random.default_rng([k, i])
+            assert pr.complete(state, fast_rng, greedy_prob) == _reference_completion(pr, state, ref_rng, greedy_prob)
+            assert fast_rng.random() == ref_rng.random()

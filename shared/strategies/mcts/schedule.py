@@ -253,7 +253,7 @@ class _Row:
     cells (:class:`_Use`) and the last cell's t_in (s) — the same floats as its
     :class:`Vehicle`, laid out for the compiled rollouts."""
 
-    __slots__ = ("release", "latest_flying", "fly", "fly_reach", "stand", "stand_reach")
+    __slots__ = ("release", "latest_flying", "fly", "fly_reach", "stand", "stand_reach", "stand_within")
 
     def __init__(self, v: Vehicle, wait_tol_s: float) -> None:
         if not v.flying or not v.standing:
@@ -264,6 +264,11 @@ class _Row:
         self.fly_reach: float = v.flying[-1][1]
         self.stand: list[_Use] = [_Use(c, t_in, t_out) for c, t_in, t_out in v.standing]
         self.stand_reach: float = v.standing[-1][1]
+        #: every standing cell is a flying one reached no later flying: then no standing term
+        #: last[cell] − t_in exceeds that cell's flying term (rounding is monotone), and the
+        #: entry time of a held vehicle is the flying loop's (as from rest, the usual case)
+        fly_in = {c: t_in for c, t_in, _ in v.flying}
+        self.stand_within: bool = all(c in fly_in and fly_in[c] <= t_in for c, t_in, _ in v.standing)
 
 
 def _earliest_of(cells: list[Cell], r: _Row) -> tuple[float, bool]:
@@ -276,6 +281,8 @@ def _earliest_of(cells: list[Cell], r: _Row) -> tuple[float, bool]:
             t = x
     if t <= r.latest_flying:
         return t, False
+    if r.stand_within:  # held, and no standing term can raise t
+        return t, True
     for u in r.stand:  # held: it will start from its line
         x = cells[u.cell].free_s - u.t_in
         if x > t:
