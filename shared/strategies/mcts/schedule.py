@@ -79,7 +79,7 @@ class Problem:
         self.wait_tol_s = wait_tol_s
         self.n_cells = n_cells
         self.sizes = tuple(len(q) for q in self.queues)
-        self._rows = tuple(tuple(_Row(v, wait_tol_s) for v in q) for q in self.queues)  # for complete
+        self._rows = tuple([_Row(v, wait_tol_s) for v in q] for q in self.queues)  # for rollout
         self.n_vehicles = sum(self.sizes)
         state = Placement(tuple(0 for _ in self.queues), tuple(NEG_INF for _ in range(n_cells)), 0.0)
         self.prefix = tuple(prefix)
@@ -130,77 +130,81 @@ class Problem:
         Exactly the greedy rule and :meth:`step` in a loop, the same float expressions in
         the same order (tests/unit/test_schedule.py compares them bit for bit): :meth:`rollout`
         on a copy of ``state``."""
-        counts = list(state.counts)
+        lanes = self.lanes()
+        for q in range(len(lanes)):
+            lanes[q].placed = state.counts[q]
         cells = [Cell(x) for x in state.last]
         if rng is None or isinstance(rng, Draws):
-            order, delay = self.rollout(counts, cells, state.delay_s, rng, greedy_prob)
+            order, delay = self.rollout(lanes, cells, state.delay_s, rng, greedy_prob)
         else:
             draws = Draws(rng, self.n_vehicles + 1)  # at most one raw output and a half per step
             try:
-                order, delay = self.rollout(counts, cells, state.delay_s, draws, greedy_prob)
+                order, delay = self.rollout(lanes, cells, state.delay_s, draws, greedy_prob)
             finally:
                 draws.close()
-        return order, Placement(tuple(counts), tuple([c.free_s for c in cells]), delay)
+        return order, Placement(tuple([ln.placed for ln in lanes]), tuple([c.free_s for c in cells]), delay)
 
-    def place(self, counts: list[int], cells: list[Cell], delay_s: float, q: int) -> float:
-        """:meth:`step` in place: the next vehicle of queue ``q`` placed on ``counts`` and
-        ``cells`` (a partial order: vehicles placed per queue, and each cell as a
+    def lanes(self) -> list[Lane]:
+        """A partial order's queues, as :meth:`place` and :meth:`rollout` work on them: one
+        :class:`Lane` per queue, none of its vehicles placed."""
+        return [Lane(q, rows) for q, rows in enumerate(self._rows)]
+
+    def place(self, lanes: list[Lane], cells: list[Cell], delay_s: float, q: int) -> float:
+        """:meth:`step` in place: the next vehicle of queue ``q`` placed on ``lanes`` and
+        ``cells`` (a partial order: each queue as a :class:`Lane`, each cell as a
         :class:`Cell`), and the new total delay (s) after ``delay_s``."""
-        r = self._rows[q][counts[q]]
+        lane = lanes[q]
+        r = lane.rows[lane.placed]
         t, held = _earliest_of(cells, r)
         gap = self.interval_s
         for u in r.stand if held else r.fly:
             cells[u.cell].free_s = max(t + u.t_in + gap, t + u.t_out)
-        counts[q] += 1
+        lane.placed += 1
         return delay_s + t - r.release
 
     def rollout(
-        self, counts: list[int], cells: list[Cell], delay_s: float, draws: Draws | None, greedy_prob: float
+        self, lanes: list[Lane], cells: list[Cell], delay_s: float, draws: Draws | None, greedy_prob: float
     ) -> tuple[list[int], float]:
-        """:meth:`complete` in place, from the partial order ``counts``, ``cells``, ``delay_s``
+        """:meth:`complete` in place, from the partial order ``lanes``, ``cells``, ``delay_s``
         (as in :meth:`place`) and with the draws of ``draws``: the queue indices placed and
         the final total delay (s). The tree search's rollouts, most of its time: the vehicles'
-        figures as native objects (:class:`_Row`), each cell's time kept unboxed in its
-        :class:`Cell`, and the chosen vehicle's entry time kept from the comparison instead
-        of computed again."""
-        rows, sizes, gap = self._rows, self.sizes, self.interval_s
+        figures as native objects (:class:`_Row`), each queue's count and each cell's time kept
+        unboxed in its :class:`Lane` and :class:`Cell`, and the chosen vehicle's entry time
+        kept from the comparison instead of computed again."""
+        gap = self.interval_s
         delay = delay_s
-        cands = [q for q in range(len(sizes)) if counts[q] < sizes[q]]
+        cands = [lane for lane in lanes if lane.placed < lane.size]
         order: list[int] = []
         while cands:
             if draws is not None and len(cands) > 1 and draws.random() >= greedy_prob:
                 i = draws.integers(len(cands))
-                q = cands[i]
-                r = rows[q][counts[q]]
+                lane = cands[i]
+                r = lane.rows[lane.placed]
                 t, held = _earliest_of(cells, r)
-            else:
-                i, q, best_reach, t, held = -1, -1, math.inf, 0.0, False
+            else:  # the first of the earliest to reach their last cells
+                i, best_reach = -1, math.inf
+                lane = cands[0]
+                r = lane.rows[lane.placed]
+                t, held = 0.0, False
                 for j in range(len(cands)):
                     c = cands[j]
-                    rc = rows[c][counts[c]]
+                    rc = c.rows[c.placed]
                     tc, hc = _earliest_of(cells, rc)
                     reach = tc + (rc.stand_reach if hc else rc.fly_reach)
-                    if reach < best_reach:
-                        i, q, best_reach, t, held = j, c, reach, tc, hc
-                r = rows[q][counts[q]]
+                    if reach < best_reach or i < 0:
+                        i, lane, r, best_reach, t, held = j, c, rc, reach, tc, hc
             for u in r.stand if held else r.fly:
                 cells[u.cell].free_s = max(t + u.t_in + gap, t + u.t_out)
             delay = delay + t - r.release
-            k = counts[q] + 1
-            counts[q] = k
-            if k == sizes[q]:
-                cands.pop(i)  # q, found by index
-            order.append(q)
+            lane.placed += 1
+            if lane.placed == lane.size:
+                cands.pop(i)  # the lane, found by index
+            order.append(lane.q)
         return order, delay
 
     def candidates(self, state: Placement) -> list[int]:
         """Queues that still have a vehicle to place."""
         return [q for q, n in enumerate(self.sizes) if state.counts[q] < n]
-
-    def open_queues(self, counts: list[int]) -> list[int]:
-        """:meth:`candidates` of a partial order's ``counts`` (as in :meth:`place`)."""
-        sizes = self.sizes
-        return [q for q in range(len(sizes)) if counts[q] < sizes[q]]
 
     def times(self, order: Sequence[int]) -> tuple[dict[int, float], float]:
         """Entry time of every vehicle for an order of queue indices, and the total delay of
@@ -233,6 +237,19 @@ class Cell:
 
     def __init__(self, free_s: float) -> None:
         self.free_s = free_s
+
+
+class Lane:
+    """One queue of a partial order as :meth:`Problem.rollout` reads and changes it: its index,
+    its vehicles (as :class:`_Row`), how many there are and how many are placed."""
+
+    __slots__ = ("q", "rows", "size", "placed")
+
+    def __init__(self, q: int, rows: list[_Row]) -> None:
+        self.q = q
+        self.rows = rows
+        self.size = len(rows)
+        self.placed = 0
 
 
 class _Use:

@@ -17,7 +17,7 @@ from typing import NamedTuple
 import numpy as np
 
 from shared.strategies.mcts.draws import Draws
-from shared.strategies.mcts.schedule import Cell, Problem, greedy_order
+from shared.strategies.mcts.schedule import Cell, Lane, Problem, greedy_order
 
 
 class SearchResult(NamedTuple):
@@ -70,7 +70,8 @@ def search(
     scale = greedy_delay + problem.n_vehicles
     start = problem.root
     root = _Node(-1, list(start.counts), list(start.last), start.delay_s, problem.candidates(start))
-    cells = [Cell(x) for x in start.last]  # the rollouts' scratch, loaded from a node each iteration
+    # the rollouts' scratch, loaded from a node each iteration
+    lanes, cells = problem.lanes(), [Cell(x) for x in start.last]
     # the same draws as from rng, taken in blocks (a rollout step takes at most about one: in
     # runs at λ 800, 0.83 per iteration and vehicle on average, 0.96 at most); rng is left where
     # the same calls on it would leave it
@@ -78,7 +79,7 @@ def search(
     try:
         for _ in range(iterations):
             best_order, best_delay = _iterate(
-                problem, root, cells, draws, uct_c, greedy_prob, scale, best_order, best_delay
+                problem, root, lanes, cells, draws, uct_c, greedy_prob, scale, best_order, best_delay
             )
     finally:
         draws.close()
@@ -88,6 +89,7 @@ def search(
 def _iterate(
     problem: Problem,
     root: _Node,
+    lanes: list[Lane],
     cells: list[Cell],
     draws: Draws,
     uct_c: float,
@@ -110,21 +112,23 @@ def _iterate(
                 node, best_uct = child, uct
         path.append(node)
         actions.append(node.action)
-    counts = node.counts.copy()
-    last = node.last
+    counts, last = node.counts, node.last
+    for i in range(len(lanes)):
+        lanes[i].placed = counts[i]
     for i in range(len(cells)):
         cells[i].free_s = last[i]
     delay_s = node.delay_s
     if node.untried:  # expansion
         q = node.untried.pop(draws.integers(len(node.untried)))
-        delay_s = problem.place(counts, cells, delay_s, q)
-        child = _Node(q, counts.copy(), [c.free_s for c in cells], delay_s, problem.open_queues(counts))
+        delay_s = problem.place(lanes, cells, delay_s, q)
+        untried = [lane.q for lane in lanes if lane.placed < lane.size]
+        child = _Node(q, [lane.placed for lane in lanes], [c.free_s for c in cells], delay_s, untried)
         node.children.append(child)
         node = child
         path.append(node)
         actions.append(q)
     # rollout: the rule of the module docstring (Problem.complete), on the scratch
-    tail, final_delay_s = problem.rollout(counts, cells, delay_s, draws, greedy_prob)
+    tail, final_delay_s = problem.rollout(lanes, cells, delay_s, draws, greedy_prob)
     delay = final_delay_s - problem.root.delay_s
     if delay < best_delay - 1e-9:
         best_order, best_delay = actions + tail, delay
