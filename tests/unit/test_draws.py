@@ -53,3 +53,19 @@ def test_only_pcg64_and_ranges_numpy_draws_on_32_bits():
         draws.integers(0)
     with pytest.raises(ValueError):
         draws.integers(2**32 + 1)
+
+
+@pytest.mark.parametrize("trial", range(10))
+def test_random_at_least_is_the_comparison_of_random(trial):
+    """Thresholds anywhere, on the top byte's bounds (k / 256) and just beside them."""
+    meta = np.random.default_rng([11, trial])
+    ref, rng = _pair(int(meta.integers(2**62)), int(meta.integers(3)))
+    draws = Draws(rng, int(meta.integers(1, 300)))
+    for _ in range(3000):
+        k = int(meta.integers(0, 257))
+        p = float(np.nextafter(k / 256, float(meta.integers(-1, 2)))) if meta.random() < 0.5 else meta.random()
+        if meta.random() < 0.2:
+            assert draws.integers(5) == int(ref.integers(5))
+        assert draws.random_at_least(p) == (ref.random() >= p), p
+    draws.close()
+    assert rng.bit_generator.state == ref.bit_generator.state

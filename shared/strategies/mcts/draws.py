@@ -30,6 +30,8 @@ import numpy as np
 _MASK32: Final = 0xFFFFFFFF
 #: 2⁻⁵³: a raw output's top 53 bits as a double in [0, 1)
 _TO_DOUBLE: Final = 1.0 / 9007199254740992.0
+#: 2⁻⁸: a raw output's top byte as a double in [0, 1)
+_BYTE: Final = 1.0 / 256.0
 #: raw outputs taken first unless told (the block doubles each time it runs out: at most twice
 #: as many taken as used, plus the first block; close puts back what was not used)
 FIRST_BLOCK = 1024
@@ -79,6 +81,22 @@ class Draws:
             | (b[p + 7] << 45)
         )
         return top * _TO_DOUBLE
+
+    def random_at_least(self, p: float) -> bool:
+        """As ``Generator.random() >= p``, the draw taken: the raw output's top byte b puts the
+        draw in [b/256, (b+1)/256), which decides the comparison unless p is inside (both
+        bounds exact doubles); else as :meth:`random`."""
+        if self._pos == len(self._raw):
+            self._refill()
+        b, pos = self._raw, self._pos
+        top = b[pos + 7]
+        if top * _BYTE >= p:
+            self._pos = pos + 8
+            return True
+        if (top + 1) * _BYTE <= p:
+            self._pos = pos + 8
+            return False
+        return self.random() >= p
 
     def _next32(self) -> int:
         if self._has32:

@@ -176,7 +176,7 @@ class Problem:
         cands = [lane for lane in lanes if lane.placed < lane.size]
         order: list[int] = []
         while cands:
-            if draws is not None and len(cands) > 1 and draws.random() >= greedy_prob:
+            if draws is not None and len(cands) > 1 and draws.random_at_least(greedy_prob):
                 i = draws.integers(len(cands))
                 lane = cands[i]
                 r = lane.rows[lane.placed]
