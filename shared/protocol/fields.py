@@ -116,7 +116,7 @@ def structure(make: Callable[..., Any], *checks: Checker) -> Checker:
 
     def check(x: Any, what: str) -> Any:
         array(x, what, n)
-        return make(*(c(v, what) for c, v in zip(checks, x)))
+        return make(*[c(v, what) for c, v in zip(checks, x)])  # a list, not a generator: cheaper compiled
 
     return check
 
@@ -127,6 +127,6 @@ def array_of(item: Checker) -> Checker:
     def check(x: Any, what: str) -> tuple:
         array(x, what)
         w = what + " item"
-        return tuple(item(v, w) for v in x)
+        return tuple([item(v, w) for v in x])
 
     return check

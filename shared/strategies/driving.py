@@ -78,7 +78,14 @@ def keep_behind(
 def image_accel(ego: Ego, first: Sensed, c: Conflict, same_intention: bool, p: ModelParams) -> float | None:
     """Largest acceleration (m/s²) keeping ``ego`` behind the image of ``first``'s rear mapped
     through conflict ``c`` onto its own path, or None once ``first`` has left its conflict zone."""
-    my_lo, its_hi = c.a_interval[0], c.b_interval[1]
+    return image_accel_in(ego, first, c.a_interval[0], c.b_interval[1], same_intention, p)
+
+
+def image_accel_in(
+    ego: Ego, first: Sensed, my_lo: float, its_hi: float, same_intention: bool, p: ModelParams
+) -> float | None:
+    """:func:`image_accel` of a conflict given by where its zone starts on ``ego``'s path
+    (``my_lo``, m) and ends on ``first``'s (``its_hi``, m): for callers that keep them as floats."""
     if first.s_m >= its_hi:  # it has left the conflict zone
         return None
     s_f, v_f = kin.braking_advance(first.s_m, first.speed_mps, p.brake_max_mps2, p.dt_s)

@@ -47,7 +47,7 @@ from shared.strategies.driving import (
     before_line,
     cannot_stop_before,
     follow_accel,
-    image_accel,
+    image_accel_in,
     stop_line_accel,
     zone_wait_accel,
 )
@@ -131,6 +131,12 @@ class MctsStrategy:
         for (a, (lane, mv)), c in self.table.items():
             if lane != a[0]:
                 self.conflicting.setdefault(a, {}).setdefault(lane, {})[mv] = c
+        #: the same conflicts by the two ends plan_accel reads, as floats: where the zone starts on
+        #: the movement's path and where it ends on the other's (m)
+        self.zone_ends: dict[tuple[int, str], dict[int, dict[str, tuple[float, float]]]] = {
+            a: {lane: {mv: (c.a_interval[0], c.b_interval[1]) for mv, c in by_mv.items()} for lane, by_mv in by.items()}
+            for a, by in self.conflicting.items()
+        }
         # past this front position a movement's body can no longer touch anyone's conflict zone
         self.clear_s = {
             key: max(
@@ -383,22 +389,22 @@ class MctsStrategy:
             # no slot yet (or any more): wait at the line; a vehicle in the junction has one
             return (stop_line_accel(ego, self.world) if waiting else math.inf), None
         accel = math.inf
-        conflicting = self.conflicting.get((path.lane_in, path.movement), {})
+        zone_ends = self.zone_ends.get((path.lane_in, path.movement), {})
         margin = self.params.zone_margin_m
+        records = view.records  # read once: a property
         still = []
         # keep_behind vehicle by vehicle, the wait short of a zone computed once per zone (it
         # depends on the zone's start only, and earlier vehicles of a lane share their zone)
         waits: dict[float, float] = {}
         for entry in part.ahead:
             vid, lane, mv = entry
-            r = view.records.get(vid)
+            r = records.get(vid)
             if r is None:
                 continue  # gone
-            c = conflicting[lane][mv]  # self.table[((path.lane_in, path.movement), (lane, mv))]
-            follow = image_accel(ego, r, c, mv == path.movement, p)
+            zone_start, its_end = zone_ends[lane][mv]  # of self.table[((path.lane_in, path.movement), (lane, mv))]
+            follow = image_accel_in(ego, r, zone_start, its_end, mv == path.movement, p)
             if follow is None:
                 continue  # it has left its zone
-            zone_start = c.a_interval[0]
             wait = waits.get(zone_start)
             if wait is None:
                 wait = waits[zone_start] = zone_wait_accel(ego, zone_start, margin, p)
