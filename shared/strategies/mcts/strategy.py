@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any, NamedTuple
+from typing import Any, Final, NamedTuple
 
 import numpy as np
 
@@ -69,6 +69,8 @@ PLAN_LATENCY_TICKS = 2
 PLANNER_EXIT_GUARD_M = 5.0
 #: The exact solver gives up (and the tree search plans) beyond this many partial orders.
 EXACT_MAX_LABELS = 20_000
+#: a NamedTuple from its fields' tuple, without its Python-level __new__ (every vehicle, every tick)
+_new_tuple: Final = tuple.__new__
 
 
 class Plan(NamedTuple):
@@ -124,6 +126,7 @@ class MctsStrategy:
         delay = max(params.channel_delay_ticks, 0)  # -1 (follow the channel) unresolved: the ideal one
         self.plan_tick = 1 + delay  # a round's planner plans this many ticks after the round
         self.due_ticks = PLAN_LATENCY_TICKS + 2 * delay  # a round's plan is due this many ticks after it
+        self._elected: tuple[Perception, int | None] | None = None  # planner()'s last view and answer
         # per movement, per other inbound lane, per movement from there whose path conflicts with
         # it: their conflict (the conflict table's pairs, vehicles of its own lane left to car
         # following; dictionaries of plain keys, looked up every tick for every vehicle ahead)
@@ -147,11 +150,21 @@ class MctsStrategy:
 
     # --- who plans ---------------------------------------------------------------------------
     def planner(self, view: Perception) -> int | None:
-        """The elected planner: lowest id among the vehicles not about to leave the model."""
+        """The elected planner: lowest id among the vehicles not about to leave the model.
+
+        A pure function of ``view``: the answer for the last view asked about is kept (every
+        vehicle a host steps in a tick asks about the same one), with the view itself so that
+        it is never mistaken for another."""
+        held = self._elected
+        if held is not None and held[0] is view:
+            return held[1]
+        elected = None
         for vid in sorted(view.records):  # the lowest first: the others need not be asked
             if not view.leaving(vid, PLANNER_EXIT_GUARD_M):
-                return vid
-        return None
+                elected = vid
+                break
+        self._elected = (view, elected)
+        return elected
 
     def cleared(self, lane_in: int, movement: str, s_m: float) -> bool:
         return s_m >= self.clear_s[(lane_in, movement)]
@@ -258,11 +271,8 @@ class MctsStrategy:
             accel = min(accel, a)
             if self._plan_missing(ego, plan, joined) and before_line(ego):  # no current plan: wait at the line
                 accel = min(accel, stop_line_accel(ego, self.world))
-        return Decision(
-            accel_mps2=accel,
-            messages=tuple(out),
-            memory=self._memory(mem, plan, pending, own, part, joined, collected, absent),
-        )
+        memory = self._memory(mem, plan, pending, own, part, joined, collected, absent)
+        return _new_tuple(Decision, (accel, tuple(out), memory, "", ""))  # Decision(accel, ..., memory), cheaper
 
     @staticmethod
     def _memory(
