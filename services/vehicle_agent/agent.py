@@ -19,7 +19,7 @@ from shared.model import kinematics as kin
 from shared.model.demand import STREAM_VEHICLE, stream
 from shared.model.geometry import World
 from shared.model.perception import Perception
-from shared.model.records import TICK_NOTE, V2X_DROPPED, VehicleEvent, VehicleRecord
+from shared.model.records import TICK_NOTE, V2X_DROPPED, VehicleEvent
 from shared.protocol.bodies import Body, decode_body
 from shared.protocol.fields import MessageError
 from shared.protocol.messages import V2X
@@ -92,11 +92,9 @@ class VehicleAgent:
         self._rng_of: Any = None
         self._rng_wire = b""
 
-    def record(self) -> VehicleRecord:
-        return _new_tuple(VehicleRecord, self.record_fields())  # VehicleRecord(...), without its Python-level __new__
-
     def record_fields(self) -> RecordFields:
-        """:meth:`record`'s fields, as a plain tuple (what a frame carries)."""
+        """The fields of this vehicle's :class:`~shared.model.records.VehicleRecord` now, as a
+        plain tuple (what a frame carries)."""
         path = self.path
         return (self.vehicle_id, path.lane_in, path.movement, self.s, self.v, self.a, self.stopped_since)
 
