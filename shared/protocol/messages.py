@@ -19,6 +19,7 @@ Channels (see ``topics``):
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from collections.abc import Callable
 from typing import Final, NamedTuple
 
@@ -343,7 +344,10 @@ class DecodeMemo:
         if capacity < 1:
             raise ValueError(f"capacity must be at least 1, got {capacity}")
         self.capacity = capacity
-        self._decoded: dict[bytes, Message] = {}
+        #: oldest first; an OrderedDict lets the oldest go in O(1), where a dict's first key is
+        #: found by skipping the slots its earlier deletions left (measured: 35 k instructions a
+        #: time once the memo was full, 3 % of an MCTS run)
+        self._decoded: OrderedDict[bytes, Message] = OrderedDict()
 
     def decode_or_log(self, payload: bytes, topic: str, log) -> Message | None:
         """The message of ``payload``, decoded once (see :func:`decode_or_log`)."""
@@ -353,6 +357,6 @@ class DecodeMemo:
             msg = decode_or_log(payload, topic, log)
             if msg is not None:
                 if len(decoded) >= self.capacity:
-                    del decoded[next(iter(decoded))]  # the oldest
+                    decoded.popitem(last=False)  # the oldest
                 decoded[payload] = msg
         return msg
