@@ -35,6 +35,7 @@ COMPILED = [
     "shared/strategies/rwa/areas.py",
     "shared/strategies/rwa/strategy.py",
     "shared/strategies/mcts/schedule.py",
+    "shared/strategies/mcts/subzones.py",
     "shared/strategies/mcts/draws.py",
     "shared/strategies/mcts/search.py",
     "shared/strategies/mcts/beam.py",

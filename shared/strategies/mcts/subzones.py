@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Final
 
 import numpy as np
 
@@ -21,6 +22,7 @@ from shared.model.params import ModelParams
 from shared.strategies.mcts.schedule import Vehicle
 
 SAMPLE_M = 0.01  # sampling step along a path (m)
+_new_tuple: Final = tuple.__new__  # a NamedTuple from its fields' tuple, without its Python-level __new__
 
 
 @dataclass(frozen=True)
@@ -79,6 +81,12 @@ class Crossing:
     def __init__(self, params: ModelParams, grid: int):
         self.params = params
         self.table = subzone_table(params, grid)
+        #: each movement's cells as (cell, d_in_m, d_out_m), read by :meth:`uses`
+        self._rows: dict[tuple[int, str], list[tuple[int, float, float]]] = {
+            key: [(u.cell, u.d_in_m, u.d_out_m) for u in uses] for key, uses in self.table.items()
+        }
+        #: each movement's profile from rest, the same for every vehicle that is held
+        self._from_rest = {(lane, mv): self.uses(lane, mv, 0.0) for lane, mv in self.table}
 
     def uses(self, lane_in: int, movement: str, v_entry_mps: float) -> tuple[tuple[int, float, float], ...]:
         """(cell, t_in, t_out) after crossing the line at ``v_entry_mps`` and accelerating at
@@ -86,22 +94,17 @@ class Crossing:
         p = self.params
         v_lim = p.speed_limit_mps(movement)
         v = min(max(v_entry_mps, 0.0), v_lim)
+        a_max = p.accel_max_mps2
         return tuple(
-            (
-                u.cell,
-                earliest_arrival_s(u.d_in_m, v, v_lim, p.accel_max_mps2),
-                earliest_arrival_s(u.d_out_m, v, v_lim, p.accel_max_mps2),
-            )
-            for u in self.table[(lane_in, movement)]
+            [
+                (cell, earliest_arrival_s(d_in, v, v_lim, a_max), earliest_arrival_s(d_out, v, v_lim, a_max))
+                for cell, d_in, d_out in self._rows[(lane_in, movement)]
+            ]
         )
 
     def vehicle(self, vehicle_id: int, lane_in: int, movement: str, release_s: float, v_free_mps: float) -> Vehicle:
         """A vehicle to plan, crossing at ``v_free_mps`` when it is not held, else from rest."""
-        return Vehicle(
-            vehicle_id,
-            lane_in,
-            movement,
-            release_s,
-            self.uses(lane_in, movement, v_free_mps),
-            self.uses(lane_in, movement, 0.0),
+        uses = self.uses(lane_in, movement, v_free_mps)
+        return _new_tuple(
+            Vehicle, (vehicle_id, lane_in, movement, release_s, uses, self._from_rest[(lane_in, movement)])
         )
