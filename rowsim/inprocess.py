@@ -17,6 +17,7 @@ from shared.protocol.parts import PartReader
 from shared.protocol.topics import FRAME, V2X
 from shared.results.recording import Recorder
 from shared.results.result import RunResult
+from shared.runtime.collector import fewer_collections
 from shared.strategies import REGISTRY
 
 from .progress import Progress
@@ -93,7 +94,8 @@ def run_inprocess(
         bar.update()
         return rec.done
 
-    net.pump(handlers, done=done)
+    with fewer_collections():
+        net.pump(handlers, done=done)
     bar.close()
     if not rec.done:
         seen = rec.violations()

@@ -37,6 +37,7 @@ from shared.config import RunConfig
 from shared.protocol.topics import MANAGER_HOST
 from shared.results.recording import Recorder
 from shared.results.result import RunResult
+from shared.runtime.collector import fewer_collections
 from shared.runtime.readiness import wait_for_ready
 from shared.strategies import REGISTRY
 
@@ -144,16 +145,17 @@ def run_distributed(
             cmds = service_commands(config, endpoint, run_id, host_timeout_s=host_timeout_s)
             procs = spawn(cmds, env, credentials=[access.credentials(u) for u in service_users(config)])
             agents = dict(zip(host_ids(config.agents), procs[1 : 1 + config.agents]))
-            _record(
-                bus,
-                rec,
-                [procs[0], *procs[1 + config.agents :]],
-                agents,
-                progress,
-                stall_timeout_s,
-                watch,
-                fence_after_s,
-            )
+            with fewer_collections():
+                _record(
+                    bus,
+                    rec,
+                    [procs[0], *procs[1 + config.agents :]],
+                    agents,
+                    progress,
+                    stall_timeout_s,
+                    watch,
+                    fence_after_s,
+                )
     except RouterLost as exc:
         raise RunFailed(str(exc)) from None
     finally:

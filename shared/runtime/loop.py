@@ -9,6 +9,7 @@ from collections.abc import Iterator
 from typing import Protocol
 
 from shared.bus import Bus, Delivery
+from shared.runtime.collector import fewer_collections
 
 
 class Node(Protocol):
@@ -29,16 +30,17 @@ def serve(bus: Bus, node: Node, idle_timeout_s: float = 120.0) -> None:
     node.start()
     poll = getattr(node, "poll", None)
     last = time.monotonic()
-    while not node.done:
-        d = bus.receive(timeout_s=1.0)
-        if d is None:
-            if poll is not None:
-                poll()
-            if time.monotonic() - last > idle_timeout_s:
-                raise TimeoutError(f"nothing received for {idle_timeout_s:.0f} s")
-            continue
-        last = time.monotonic()
-        node.handle(d)
+    with fewer_collections():
+        while not node.done:
+            d = bus.receive(timeout_s=1.0)
+            if d is None:
+                if poll is not None:
+                    poll()
+                if time.monotonic() - last > idle_timeout_s:
+                    raise TimeoutError(f"nothing received for {idle_timeout_s:.0f} s")
+                continue
+            last = time.monotonic()
+            node.handle(d)
 
 
 class Stopped(Exception):
