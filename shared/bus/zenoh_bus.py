@@ -131,26 +131,37 @@ class ZenohBus:
         pub.put(payload)
 
     def receive(self, timeout_s: float | None = None) -> Delivery | None:
-        """As :meth:`Bus.receive`; raises :class:`RouterLost` once the router has gone."""
+        """As :meth:`Bus.receive`; raises :class:`RouterLost` once the router has gone — found out
+        before waiting: a delivery already in the inbox came before the loss and is handed over."""
+        try:
+            d: Delivery | None = self._inbox.get_nowait()
+        except queue.Empty:
+            d = None
+        if isinstance(d, Sample):
+            return d  # a lockstep's common case: no call into Zenoh for its routers (about 4 µs)
         deadline = None if timeout_s is None else time.monotonic() + timeout_s
         while True:
-            if self._router_lost():
-                raise RouterLost(
-                    "lost the Zenoh router mid-run (it exited or restarted): the run cannot resume — the "
-                    "messages in flight and every process's liveliness went with it, and the lockstep has "
-                    "no way to replay them"
+            if d is None:
+                if self._router_lost():
+                    raise RouterLost(
+                        "lost the Zenoh router mid-run (it exited or restarted): the run cannot resume — the "
+                        "messages in flight and every process's liveliness went with it, and the lockstep has "
+                        "no way to replay them"
+                    )
+                left = (
+                    self.ROUTER_CHECK_S if deadline is None else min(self.ROUTER_CHECK_S, deadline - time.monotonic())
                 )
-            left = self.ROUTER_CHECK_S if deadline is None else min(self.ROUTER_CHECK_S, deadline - time.monotonic())
-            try:
-                d = self._inbox.get(timeout=max(0.0, left))
-            except queue.Empty:
-                if deadline is not None and time.monotonic() >= deadline:
-                    return None
-                continue
+                try:
+                    d = self._inbox.get(timeout=max(0.0, left))
+                except queue.Empty:
+                    if deadline is not None and time.monotonic() >= deadline:
+                        return None
+                    continue
             if isinstance(d, Liveliness) and not d.alive:
                 # a token that vanishes with the router may be told before the link is seen down
                 time.sleep(self.ROUTER_SETTLE_S)
                 if self._router_lost():
+                    d = None
                     continue  # raised at the top
             return d
 
