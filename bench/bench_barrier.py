@@ -17,6 +17,8 @@ median of each is reported with the load average seen before and after. Variants
 
 - ``acl``: the router as every run has it (authenticated, default-deny access control);
 - ``noacl``: the same users and passwords, the access control off (what the ACL costs);
+- ``unix``: ``acl`` with the router listening on a Unix socket in a private directory instead of
+  TCP on the loopback (one machine's links without the TCP stack);
 - ``against``: ``acl`` as the source tree given by ``--against`` has it (its own
   ``bench/bench_barrier.py``, one case per subprocess with ``PYTHONPATH`` on that tree).
 """
@@ -41,7 +43,7 @@ from bench_rss import machine  # noqa: E402
 from rowsim.launcher import free_port, run_distributed, shared_access, start_router, stop_processes  # noqa: E402
 from shared.config import RunConfig  # noqa: E402
 
-VARIANTS = ("acl", "noacl", "against")
+VARIANTS = ("acl", "noacl", "unix", "against")
 SHORT_S, LONG_S = 30.0, 150.0
 
 
@@ -65,12 +67,13 @@ def barrier_ms(agents: int, variant: str) -> tuple[float, float]:
     access = shared_access()
     if variant == "noacl":
         access = replace(access, enforce=False)
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    router = start_router(endpoint, access=access)
-    try:
-        (short, _), (long, gaps) = (empty_run_s(agents, d, endpoint, access) for d in (SHORT_S, LONG_S))
-    finally:
-        stop_processes([router])
+    with tempfile.TemporaryDirectory(prefix="rowsim-bench-") as private:  # 0700
+        endpoint = f"unixsock-stream/{private}/router.sock" if variant == "unix" else f"tcp/127.0.0.1:{free_port()}"
+        router = start_router(endpoint, access=access)
+        try:
+            (short, _), (long, gaps) = (empty_run_s(agents, d, endpoint, access) for d in (SHORT_S, LONG_S))
+        finally:
+            stop_processes([router])
     ticks = (LONG_S - SHORT_S) / RunConfig().model.dt_s
     return 1000 * (long - short) / ticks, 1000 * statistics.median(gaps)
 
