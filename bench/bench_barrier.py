@@ -19,6 +19,8 @@ median of each is reported with the load average seen before and after. Variants
 - ``noacl``: the same users and passwords, the access control off (what the ACL costs);
 - ``unix``: ``acl`` with the router listening on a Unix socket in a private directory instead of
   TCP on the loopback (one machine's links without the TCP stack);
+- ``clock``: the clock hosts the router (``run_distributed(clock_router=True)``, what ``rowsim
+  run --transport zenoh`` does): a fresh one in each run, the same users and access control;
 - ``against``: ``acl`` as the source tree given by ``--against`` has it (its own
   ``bench/bench_barrier.py``, one case per subprocess with ``PYTHONPATH`` on that tree).
 """
@@ -43,19 +45,24 @@ from bench_rss import machine  # noqa: E402
 from rowsim.launcher import free_port, run_distributed, shared_access, start_router, stop_processes  # noqa: E402
 from shared.config import RunConfig  # noqa: E402
 
-VARIANTS = ("acl", "noacl", "unix", "against")
+VARIANTS = ("acl", "noacl", "unix", "clock", "against")
 SHORT_S, LONG_S = 30.0, 150.0
 
 
-def empty_run_s(agents: int, duration_s: float, endpoint: str, access) -> tuple[float, list[float]]:
-    """Wall time of one empty run on the router at ``endpoint``, s, and the recorder's intervals
-    between consecutive completed ticks, s."""
+def empty_run_s(agents: int, duration_s: float, endpoint: str | None, access) -> tuple[float, list[float]]:
+    """Wall time of one empty run on the router at ``endpoint`` (None: the clock hosts one), s,
+    and the recorder's intervals between consecutive completed ticks, s."""
     cfg = RunConfig(rate_veh_per_lane_h=0.0, duration_s=duration_s, agents=agents, max_drain_s=0)
     seen: list[float] = []
     t0 = time.perf_counter()
-    rec = run_distributed(
-        cfg, router_endpoint=endpoint, access=access, watch=lambda *_: seen.append(time.perf_counter())
-    )
+
+    def watch(*_) -> None:
+        seen.append(time.perf_counter())
+
+    if endpoint is None:
+        rec = run_distributed(cfg, clock_router=True, watch=watch)
+    else:
+        rec = run_distributed(cfg, router_endpoint=endpoint, access=access, watch=watch)
     wall = time.perf_counter() - t0
     assert rec.end is not None and rec.end.last_tick == cfg.n_demand_ticks, "the run did not end as expected"
     return wall, [b - a for a, b in zip(seen, seen[1:])]
@@ -64,6 +71,10 @@ def empty_run_s(agents: int, duration_s: float, endpoint: str, access) -> tuple[
 def barrier_ms(agents: int, variant: str) -> tuple[float, float]:
     """ms per tick of ``variant`` with ``agents`` processes: the slope between the two empty runs,
     and the median interval between ticks the recorder saw complete (in the longer run)."""
+    ticks = (LONG_S - SHORT_S) / RunConfig().model.dt_s
+    if variant == "clock":
+        (short, _), (long, gaps) = (empty_run_s(agents, d, None, None) for d in (SHORT_S, LONG_S))
+        return 1000 * (long - short) / ticks, 1000 * statistics.median(gaps)
     access = shared_access()
     if variant == "noacl":
         access = replace(access, enforce=False)
@@ -74,7 +85,6 @@ def barrier_ms(agents: int, variant: str) -> tuple[float, float]:
             (short, _), (long, gaps) = (empty_run_s(agents, d, endpoint, access) for d in (SHORT_S, LONG_S))
         finally:
             stop_processes([router])
-    ticks = (LONG_S - SHORT_S) / RunConfig().model.dt_s
     return 1000 * (long - short) / ticks, 1000 * statistics.median(gaps)
 
 

@@ -25,6 +25,8 @@ from shared.results.files import BadDestination, check_db, check_out_dir
 from shared.runtime.loop import Stopped, stopped_by
 from shared.strategies import REGISTRY
 
+from .play import ROUTERS
+
 EXIT_UNSAFE = 3
 EXIT_VIOLATIONS = 4
 
@@ -114,7 +116,12 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     try:
         played = play(
-            config, args.transport, keep_trace=keep_trace, progress=not args.quiet, run_id=uuid.uuid4().hex[:12]
+            config,
+            args.transport,
+            keep_trace=keep_trace,
+            progress=not args.quiet,
+            run_id=uuid.uuid4().hex[:12],
+            router=args.router,
         )
     except KeyboardInterrupt:
         print("rowsim run: interrupted", file=sys.stderr)
@@ -358,6 +365,13 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("zenoh", "inprocess"),
         default="zenoh",
         help="zenoh: separate processes over Zenoh on loopback (default); inprocess: same code, one process",
+    )
+    run.add_argument(
+        "--router",
+        choices=ROUTERS,
+        default="clock",
+        help="over Zenoh, where the router lives: clock (in the clock's process, one link per trip: the "
+        "default) or process (a router process of its own, as compose runs it); the same results",
     )
     run.add_argument("--out", default="runs/latest", help="result folder (default runs/latest)")
     run.add_argument(

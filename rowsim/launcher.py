@@ -116,6 +116,7 @@ def run_distributed(
     host_timeout_s: float = DEFAULT_HOST_TIMEOUT_S,
     fence_after_s: float = 2.0,
     watch: Watch | None = None,
+    clock_router: bool = False,
     access: Access | None = None,
 ) -> RunResult:
     """Play a run over Zenoh between separate processes; what this process, its recorder, saw.
@@ -126,30 +127,43 @@ def run_distributed(
     credentials. Each child process gets only its own credentials, in its environment.
     ``host_timeout_s`` is the clock's time-out for an agent process that stops answering;
     ``fence_after_s`` how long a process declared failed may linger before it is killed.
+    ``clock_router``: the clock process hosts the run's router (``services.clock --listen``)
+    instead of a router process of its own: each tick's two trips take one link each, not two
+    (docs/benchmarks.md, "The clock hosts the router"); the same messages, users and access
+    control, so the same results. Not with ``router_endpoint``.
     """
     config.validate()
     run_id = run_id or uuid.uuid4().hex[:12]
     endpoint = router_endpoint or f"tcp/127.0.0.1:{port or free_port()}"
     if router_endpoint is not None and access is None:
         raise ValueError("joining a router takes the access it was started with")
+    if router_endpoint is not None and clock_router:
+        raise ValueError("a run that joins a router cannot have its clock host one")
     access = access or run_access(config, run_id)
     rec = Recorder(config, run_id, keep_trace=keep_trace)
     env = service_env()
-    router: list[subprocess.Popen] = []
+    router: list[subprocess.Popen] = []  # what hosts the router: stopped last, once its clients have left
     procs: list[subprocess.Popen] = []
+    cmds = service_commands(config, endpoint, run_id, host_timeout_s=host_timeout_s)
+    creds = [access.credentials(u) for u in service_users(config)]
     try:  # whatever stops the run (its end, a failure, a signal: Stopped), the finally stops its processes
-        if router_endpoint is None:
+        if clock_router:  # the clock first: it waits for the agent processes before tick 1
+            clock_env = dict(env, **creds[0].env())
+            what = "the clock (hosting the Zenoh router)"
+            router.append(start_listening([*cmds[0], "--listen", endpoint], endpoint, what, clock_env, False, access))
+            cmds, creds = cmds[1:], creds[1:]
+        elif router_endpoint is None:
             router.append(start_router(endpoint, env, access=access))
         with _recorder_bus(endpoint, access.credentials(bus_access.RECORDER)) as bus:
             rec.subscribe(bus)
-            cmds = service_commands(config, endpoint, run_id, host_timeout_s=host_timeout_s)
-            procs = spawn(cmds, env, credentials=[access.credentials(u) for u in service_users(config)])
-            agents = dict(zip(host_ids(config.agents), procs[1 : 1 + config.agents]))
+            procs = spawn(cmds, env, credentials=creds)
+            clock, rest = (router[0], procs) if clock_router else (procs[0], procs[1:])
+            agents = dict(zip(host_ids(config.agents), rest[: config.agents]))
             with fewer_collections():
                 _record(
                     bus,
                     rec,
-                    [procs[0], *procs[1 + config.agents :]],
+                    [clock, *rest[config.agents :]],
                     agents,
                     progress,
                     stall_timeout_s,
@@ -205,28 +219,38 @@ def start_router(
 ) -> subprocess.Popen:
     """A Zenoh router process listening on ``endpoint`` for the users of ``access``; returns once it
     says it listens. The access file it reads (0600, in a private directory) is gone by then."""
+    cmd = [sys.executable, "-m", "services.router", "--listen", endpoint]
+    return start_listening(cmd, endpoint, "the Zenoh router", env or service_env(), own_group, access)
+
+
+def start_listening(
+    cmd: list[str], endpoint: str, what: str, env: dict[str, str], own_group: bool, access: Access
+) -> subprocess.Popen:
+    """``cmd --access FILE`` started, returned once it says on stdout that it listens on
+    ``endpoint`` (a handshake, not a sleep); the access file (0600, in a private directory) is
+    gone by then. A router (``services.router``), or the clock hosting one (``--listen``)."""
     private = Path(tempfile.mkdtemp(prefix="rowsim-access-"))  # 0700
     try:
         path = access.write(private / "access.json")
-        router = subprocess.Popen(
-            [sys.executable, "-m", "services.router", "--listen", endpoint, "--access", str(path)],
-            env=env or service_env(),
+        proc = subprocess.Popen(
+            [*cmd, "--access", str(path)],
+            env=env,
             stdout=subprocess.PIPE,
             text=True,
             process_group=0 if own_group else None,
         )
-        assert router.stdout is not None  # stdout=PIPE
+        assert proc.stdout is not None  # stdout=PIPE
         try:
-            line = router.stdout.readline()  # the router says when it listens: a handshake, not a sleep
-        except BaseException:  # a signal while waiting: the router is not left behind
-            stop_processes([router])
+            line = proc.stdout.readline()
+        except BaseException:  # a signal while waiting: the process is not left behind
+            stop_processes([proc])
             raise
     finally:
         shutil.rmtree(private, ignore_errors=True)
     if "listening" not in line:
-        stop_processes([router])
-        raise RunFailed(f"the Zenoh router did not start on {endpoint} (exit code {router.poll()})")
-    return router
+        stop_processes([proc])
+        raise RunFailed(f"{what} did not start on {endpoint} (exit code {proc.poll()})")
+    return proc
 
 
 def start_metrics_service(

@@ -26,15 +26,24 @@ class Played:
     write: Callable[[Path, bool], None]
 
 
+#: where a Zenoh run's router lives: in the clock's process (the default), or in a process of its own
+ROUTERS = ("clock", "process")
+
+
 def play(
     config: RunConfig,
     transport: str = "inprocess",
     keep_trace: bool = False,
     progress: bool = False,
     run_id: str = "local",
+    router: str = "clock",
 ) -> Played:
     """Play ``config``: ``transport`` is "inprocess" or "zenoh" for rowsim's agents (a SUMO baseline
-    ignores it and reports "sumo"). Raises what the run raises (``RunFailed``, ``SumoMissing``, …)."""
+    ignores it and reports "sumo"); over Zenoh, ``router`` is "clock" (the clock process hosts the
+    run's router) or "process" (a router process of its own, as compose runs it): the same results.
+    Raises what the run raises (``RunFailed``, ``SumoMissing``, …)."""
+    if router not in ROUTERS:
+        raise ValueError(f"router must be one of {', '.join(ROUTERS)}, got {router!r}")
     t0 = time.monotonic()
     if REGISTRY[config.strategy].engine == "sumo":
         from .sumo import baseline
@@ -53,7 +62,7 @@ def play(
     else:
         from .launcher import run_distributed
 
-        result = run_distributed(config, keep_trace=keep_trace, progress=progress)
+        result = run_distributed(config, keep_trace=keep_trace, progress=progress, clock_router=router == "clock")
     summary = build_summary(result, wall_s=time.monotonic() - t0, transport=transport)
 
     def write(out: Path, trace: bool = True) -> None:

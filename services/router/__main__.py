@@ -13,20 +13,17 @@ import argparse
 import os
 import signal
 import sys
-import tempfile
 import threading
-from pathlib import Path
 
-from shared.bus.access import Access, AccessError, from_compose_env, write_private
-from shared.bus.zenoh_bus import zenoh_config
+from shared.bus.access import Access, AccessError, from_compose_env
+from shared.bus.zenoh_bus import router_config
 
 
 def main(listen: list[str], access: Access, stop: threading.Event) -> None:
     import zenoh
 
-    with tempfile.TemporaryDirectory(prefix="rowsim-router-") as private:  # 0700
-        dictionary = write_private(Path(private) / "users", access.dictionary())
-        router = zenoh.open(zenoh_config("router", listen=listen, dictionary_file=str(dictionary), acl=access.acl()))
+    with router_config(listen, access) as config:
+        router = zenoh.open(config)
     # Zenoh has read the dictionary by now (measured: sessions still authenticate once it is gone),
     # so no password is left on disk, whatever ends this process
     with router:

@@ -16,11 +16,15 @@ from __future__ import annotations
 
 import json
 import queue
+import tempfile
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
 
 import zenoh
 
-from shared.bus.access import PASSWORD_VAR, USER_VAR, Credentials
+from shared.bus.access import PASSWORD_VAR, USER_VAR, Access, Credentials, write_private
 from shared.bus.port import Delivery, Liveliness, Sample
 
 
@@ -65,6 +69,17 @@ def zenoh_config(
     if acl is not None:
         cfg.insert_json5("access_control", json.dumps(acl))
     return cfg
+
+
+@contextmanager
+def router_config(listen: list[str], access: Access) -> Iterator[zenoh.Config]:
+    """The configuration of a router session listening on ``listen`` for the users of ``access``,
+    enforcing their access control. Open the session inside the block: the password dictionary it
+    reads lives in a private directory (0700) that is gone once the block is left (measured:
+    sessions still authenticate once the file is gone)."""
+    with tempfile.TemporaryDirectory(prefix="rowsim-router-") as private:  # 0700
+        dictionary = write_private(Path(private) / "users", access.dictionary())
+        yield zenoh_config("router", listen=listen, dictionary_file=str(dictionary), acl=access.acl())
 
 
 class ZenohBus:

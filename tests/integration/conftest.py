@@ -1,8 +1,9 @@
 import dataclasses
+import sys
 
 import pytest
 
-from rowsim.launcher import free_port, shared_access, start_router, stop_processes
+from rowsim.launcher import free_port, service_env, shared_access, start_listening, start_router, stop_processes
 from shared.bus.access import Access
 
 
@@ -34,3 +35,23 @@ def open_router(router_access):
         yield endpoint
     finally:
         stop_processes([proc], timeout_s=10)
+
+
+@pytest.fixture
+def clock_router(router_access):
+    """A clock hosting the router (``services.clock --listen``, as ``rowsim run --transport zenoh``
+    starts it), admitting the users of ``router_access``, for a run of its own that no agent process
+    joins (its keys are not the tests'); yields its endpoint."""
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    cmd = [sys.executable, "-m", "services.clock", "--run-id", "nobody-joins", "--hosts", "1", "--listen", endpoint]
+    proc = start_listening(cmd, endpoint, "the clock", service_env(), False, router_access)
+    try:
+        yield endpoint
+    finally:
+        stop_processes([proc], timeout_s=10)
+
+
+@pytest.fixture(params=["router", "clock_router"])
+def any_router(request):
+    """The endpoint of each kind of router in turn: a router process, and a clock hosting one."""
+    return request.getfixturevalue(request.param)

@@ -1,5 +1,6 @@
 """The authenticated bus over real Zenoh on 127.0.0.1 (issue 17): the router admits only the
-users of its access file, and its access control drops what a user may not publish.
+users of its access file, and its access control drops what a user may not publish — a router
+process and a clock hosting the router alike.
 
 A dropped put is shown without a sleep where the order of one session's messages allows: a
 session's messages reach the router, and the router's reach one subscriber, in the order sent;
@@ -60,26 +61,26 @@ def routed(publisher: ZenohBus, watcher: ZenohBus, key: str) -> None:
         assert d.topic == key, f"only {key} was published, got {d.topic}"
 
 
-def test_no_credentials_cannot_connect(router):
+def test_no_credentials_cannot_connect(any_router):
     with pytest.raises(BusUnreachable, match="refused this session's credentials"):
-        session(router, None, timeout_ms=2000)
+        session(any_router, None, timeout_ms=2000)
 
 
-def test_wrong_password_and_unknown_user_cannot_connect(router, router_access: Access):
+def test_wrong_password_and_unknown_user_cannot_connect(any_router, router_access: Access):
     real = router_access.credentials("clock")
     with pytest.raises(BusUnreachable):
-        session(router, Credentials("clock", real.password + "x"), timeout_ms=2000)
+        session(any_router, Credentials("clock", real.password + "x"), timeout_ms=2000)
     with pytest.raises(BusUnreachable):
-        session(router, Credentials("mallory", real.password), timeout_ms=2000)
-    session(router, real).close()  # the control: the right password connects
+        session(any_router, Credentials("mallory", real.password), timeout_ms=2000)
+    session(any_router, real).close()  # the control: the right password connects
 
 
-def test_an_agent_cannot_publish_a_tick_or_another_agents_keys(router, router_access: Access):
+def test_an_agent_cannot_publish_a_tick_or_another_agents_keys(any_router, router_access: Access):
     t = Topics(RUN)
     with (
-        session(router, router_access.credentials("recorder")) as watcher,
-        session(router, router_access.credentials("agent-0")) as agent,
-        session(router, router_access.credentials("clock")) as clock,
+        session(any_router, router_access.credentials("recorder")) as watcher,
+        session(any_router, router_access.credentials("agent-0")) as agent,
+        session(any_router, router_access.credentials("clock")) as clock,
     ):
         watcher.subscribe(t.root)
         watcher.watch_alive(t.alive)
@@ -101,13 +102,13 @@ def test_an_agent_cannot_publish_a_tick_or_another_agents_keys(router, router_ac
         assert samples_until(watcher, t.tick) == [t.tick]
 
 
-def test_the_metrics_and_recorder_users_cannot_publish(router, router_access: Access):
+def test_the_metrics_and_recorder_users_cannot_publish(any_router, router_access: Access):
     t = Topics(RUN)
     with (
-        session(router, router_access.credentials("agent-0")) as watcher,
-        session(router, router_access.credentials("metrics")) as metrics,
-        session(router, router_access.credentials("recorder")) as recorder,
-        session(router, router_access.credentials("clock")) as clock,
+        session(any_router, router_access.credentials("agent-0")) as watcher,
+        session(any_router, router_access.credentials("metrics")) as metrics,
+        session(any_router, router_access.credentials("recorder")) as recorder,
+        session(any_router, router_access.credentials("clock")) as clock,
     ):
         watcher.subscribe(t.root)
         routed(clock, watcher, t.info)
@@ -132,19 +133,30 @@ def forged_ticks(router: str, credentials: Credentials, run_id: str, stop: threa
     return sent
 
 
-@pytest.mark.parametrize("strategy", ["rwa"])
-def test_a_rogue_agent_publishing_ticks_changes_nothing(router, router_access: Access, strategy):
-    cfg = RunConfig(strategy=strategy, rate_veh_per_lane_h=600, duration_s=20, seed=5, max_drain_s=30, agents=2)
+@pytest.mark.parametrize("layout", ["router process", "the clock hosts the router"])
+def test_a_rogue_agent_publishing_ticks_changes_nothing(router_access: Access, layout):
+    cfg = RunConfig(strategy="rwa", rate_veh_per_lane_h=600, duration_s=20, seed=5, max_drain_s=30, agents=2)
     ref = build_summary(run_inprocess(cfg), wall_s=0.0, transport="inprocess")
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    routers = [] if layout != "router process" else [start_router(endpoint, access=router_access)]
     stop = threading.Event()
     sent: list[int] = []
-    rogue = threading.Thread(
-        target=lambda: sent.append(forged_ticks(router, router_access.credentials("agent-0"), "rogue", stop))
+    rogue = threading.Thread(  # its session retries until the router listens
+        target=lambda: sent.append(forged_ticks(endpoint, router_access.credentials("agent-0"), "rogue", stop))
     )
     rogue.start()
     try:
-        rec = run_distributed(cfg, router_endpoint=router, run_id="rogue", access=router_access, stall_timeout_s=60)
+        if routers:
+            rec = run_distributed(
+                cfg, router_endpoint=endpoint, run_id="rogue", access=router_access, stall_timeout_s=60
+            )
+        else:
+            rec = run_distributed(
+                cfg, port=port, clock_router=True, run_id="rogue", access=router_access, stall_timeout_s=60
+            )
     finally:
+        stop_processes(routers)
         stop.set()
         rogue.join(timeout=10)
     assert sent and sent[0] > 10, "the rogue did not publish during the run"

@@ -14,8 +14,11 @@ from shared.results.outputs import build_summary, write_outputs
 pytestmark = pytest.mark.integration
 
 
-def run_to(tmp_path, name, cfg, transport):
-    rec = (run_distributed if transport == "zenoh" else run_inprocess)(cfg, keep_trace=True)
+def run_to(tmp_path, name, cfg, transport, clock_router=False):
+    if transport == "zenoh":
+        rec = run_distributed(cfg, keep_trace=True, clock_router=clock_router)
+    else:
+        rec = run_inprocess(cfg, keep_trace=True)
     out = tmp_path / name
     summary = build_summary(rec, wall_s=0.0, transport=transport)
     write_outputs(out, rec, summary)
@@ -30,6 +33,8 @@ def test_identical_across_agent_processes_and_transports(tmp_path, strategy, rat
         "inprocess-3": run_to(tmp_path, "i3", RunConfig(**{**base.__dict__, "agents": 3}), "inprocess"),
         "zenoh-1": run_to(tmp_path, "z1", RunConfig(**{**base.__dict__, "agents": 1}), "zenoh"),
         "zenoh-3": run_to(tmp_path, "z3", RunConfig(**{**base.__dict__, "agents": 3}), "zenoh"),
+        # the clock hosting the router, as `rowsim run` has it
+        "zenoh-2-clock": run_to(tmp_path, "z2c", RunConfig(**{**base.__dict__, "agents": 2}), "zenoh", True),
     }
     ref_dir, ref_summary = runs["inprocess-1"]
     assert ref_summary["generated"] > 40 and ref_summary["throughput"] > 10  # a run with traffic in it

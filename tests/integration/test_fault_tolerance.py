@@ -40,8 +40,8 @@ def assert_same(run, ref):
     assert summary["checks"]["ok"], summary["checks"]
 
 
-@pytest.mark.parametrize("strategy, rate", [("rwa", 600), ("rss", 500)])
-def test_sigkill_of_one_of_three_agent_processes(tmp_path, strategy, rate):
+@pytest.mark.parametrize("strategy, rate, clock_router", [("rwa", 600, False), ("rss", 500, False), ("rwa", 600, True)])
+def test_sigkill_of_one_of_three_agent_processes(tmp_path, strategy, rate, clock_router):
     cfg = RunConfig(strategy=strategy, rate_veh_per_lane_h=rate, duration_s=60, seed=11, max_drain_s=30, agents=3)
     ref = outputs(tmp_path, "ref", run_inprocess(cfg, keep_trace=True), "inprocess")
     if strategy == "rwa":
@@ -53,7 +53,7 @@ def test_sigkill_of_one_of_three_agent_processes(tmp_path, strategy, rate):
             os.kill(agents["agent-1"].pid, signal.SIGKILL)
             killed.append(rec.last_tick)
 
-    rec = run_distributed(cfg, keep_trace=True, watch=watch, stall_timeout_s=120)
+    rec = run_distributed(cfg, keep_trace=True, watch=watch, stall_timeout_s=120, clock_router=clock_router)
     assert killed and rec.end.last_tick > killed[0] + 10, "the kill did not happen mid-run"
     assert rec.failed_hosts == ("agent-1",)
     assert_same(outputs(tmp_path, "killed", rec, "zenoh"), ref)

@@ -126,16 +126,22 @@ def start(*args: str, cwd: Path) -> subprocess.Popen:
         )
 
 
-@pytest.mark.parametrize("sig", SIGNALS, ids=lambda s: s.name)
-def test_a_signal_to_rowsim_run_stops_the_router_clock_agents_and_manager(tmp_path, sig):
+@pytest.mark.parametrize(
+    "sig, router",
+    [*((s, "clock") for s in SIGNALS), (signal.SIGTERM, "process")],
+    ids=lambda x: x.name if isinstance(x, signal.Signals) else x,
+)
+def test_a_signal_to_rowsim_run_stops_the_router_clock_agents_and_manager(tmp_path, sig, router):
     proc = start(
         "run", "--strategy", "aim", "--rate", "400", "--duration", "3000", "--agents", "2",
-        "--out", str(tmp_path / "run"), "--no-db", cwd=tmp_path,
+        "--router", router, "--out", str(tmp_path / "run"), "--no-db", cwd=tmp_path,
     )  # fmt: skip
-    wait_for_tree(
-        proc,
-        {"services.router": 1, "services.clock": 1, "services.vehicle_agent": 2, "services.intersection_manager": 1},
+    # the router: the clock's own (its --listen) by default, else a process of its own
+    routers = {"services.router": 1} if router == "process" else {"--listen": 1}
+    t = wait_for_tree(
+        proc, {**routers, "services.clock": 1, "services.vehicle_agent": 2, "services.intersection_manager": 1}
     )
+    assert sum("services.router" in cmd for cmd in t.values()) == (router == "process")
     wait_for_log(proc, tmp_path, re.compile(r"t = +[1-9][0-9.]* s \(demand\)"))  # ticking: mid-run
     err = stop_and_check(proc, tmp_path, sig, 128 + sig)
     assert f"stopped by {signal.Signals(sig).name}" in err
