@@ -52,6 +52,7 @@ from shared.strategies.base import MANAGER_ID
 
 log = logging.getLogger("rowsim.recorder")
 _vehicle_id: Final = itemgetter(0)  # a VehicleRecord's vehicle_id, read by index (a C call)
+_new_tuple: Final = tuple.__new__  # a NamedTuple from its fields' tuple, without its Python-level __new__
 
 
 def packb(obj: object) -> bytes:
@@ -281,7 +282,7 @@ class Recorder:
         self.v2x[msg.kind].add(size, len(msg.receivers))
         self._channel_msgs[k].append((msg, size))
         if self.keep_v2x:
-            self.v2x_log.append(V2XRow(k, msg.kind, msg.sender, msg.receivers, size))
+            self.v2x_log.append(_new_tuple(V2XRow, (k, msg.kind, msg.sender, msg.receivers, size)))  # V2XRow(...)
         self._close_v2x(k)
 
     def _close_v2x(self, k: int) -> None:
@@ -381,7 +382,10 @@ class Recorder:
         self.safety.check(tick.t_s, records)
         self.on_road = len(records)
         if self.keep_trace:
+            t_s = tick.t_s
             self.trace.extend(
-                TraceRow(tick.t_s, r.vehicle_id, r.lane_in, r.movement, r.s_m, r.speed_mps, r.accel_mps2)
-                for r in records
-            )
+                [
+                    _new_tuple(TraceRow, (t_s, r.vehicle_id, r.lane_in, r.movement, r.s_m, r.speed_mps, r.accel_mps2))
+                    for r in records
+                ]
+            )  # TraceRow(...), without its Python-level __new__

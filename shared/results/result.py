@@ -43,8 +43,9 @@ class Count:
         return d
 
 
-@dataclass
-class TraceRow:
+class TraceRow(NamedTuple):
+    """One vehicle's state at one tick, as the recorder kept it (a replay's and trace.csv's row)."""
+
     t_s: float
     vehicle_id: int
     lane_in: int
