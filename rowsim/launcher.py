@@ -129,7 +129,7 @@ def run_distributed(
     ``fence_after_s`` how long a process declared failed may linger before it is killed.
     ``clock_router``: the clock process hosts the run's router (``services.clock --listen``)
     instead of a router process of its own: each tick's two trips take one link each, not two
-    (docs/benchmarks.md, "The clock hosts the router"); the same messages, users and access
+    (docs/architecture.md, "Processes"); the same messages, users and access
     control, so the same results. Not with ``router_endpoint``.
     """
     config.validate()
