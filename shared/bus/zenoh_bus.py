@@ -96,9 +96,12 @@ class ZenohBus:
         try:
             self.session = zenoh.open(config)
         except zenoh.ZError as exc:
+            why = str(exc).split(" at ")[0]
+            if json.loads(config.get_json("mode")) == "router":  # the clock hosting the run's router
+                raise BusUnreachable(f"could not listen as the run's Zenoh router — {why}") from None
             raise BusUnreachable(
                 f"could not connect to the Zenoh router: it is not there, or it refused this session's "
-                f"credentials ({USER_VAR}, {PASSWORD_VAR}) — {str(exc).split(' at ')[0]}"
+                f"credentials ({USER_VAR}, {PASSWORD_VAR}) — {why}"
             ) from None
         #: the router this session opened with (client mode); losing it ends the session's run
         self._routers = set(map(str, self.session.info.routers_zid()))

@@ -9,13 +9,22 @@ so a forbidden put followed by an allowed one from the same session would have a
 
 from __future__ import annotations
 
+import sys
 import threading
 
 import pytest
 from same_run import comparable
 
 from rowsim.inprocess import run_inprocess
-from rowsim.launcher import RunFailed, free_port, run_distributed, start_router, stop_processes
+from rowsim.launcher import (
+    RunFailed,
+    free_port,
+    run_distributed,
+    service_env,
+    start_listening,
+    start_router,
+    stop_processes,
+)
 from shared.bus import Liveliness, Sample
 from shared.bus.access import Access, Credentials
 from shared.bus.zenoh_bus import BusUnreachable, ZenohBus, zenoh_config
@@ -184,3 +193,13 @@ def test_a_router_restart_mid_run_fails_the_run_at_once_saying_why(router_access
     finally:
         stop_processes(routers)
     assert restarted
+
+
+def test_a_clock_that_cannot_listen_fails_the_run_saying_so(router, router_access: Access, capfd):
+    """The clock hosting the router on an endpoint that is taken (here by a router process): the
+    run fails before it starts, the launcher naming the clock and the endpoint, the clock the cause."""
+    cmd = [sys.executable, "-m", "services.clock", "--run-id", "taken", "--hosts", "1", "--listen", router]
+    with pytest.raises(RunFailed, match=r"the clock did not start on tcp/127\.0\.0\.1:\d+ \(exit code 1\)"):
+        start_listening(cmd, router, "the clock", service_env(), False, router_access)
+    err = capfd.readouterr().err
+    assert "could not listen as the run's Zenoh router" in err and "Address already in use" in err, err
