@@ -30,6 +30,7 @@ COMPILED = [
     "shared/model/kinematics.py",
     "shared/model/geometry.py",
     "shared/model/perception.py",
+    "shared/strategies/step.py",
     "shared/strategies/driving.py",
     "shared/strategies/rss/strategy.py",
     "shared/strategies/rwa/areas.py",

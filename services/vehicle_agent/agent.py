@@ -24,12 +24,12 @@ from shared.protocol.bodies import Body, decode_body
 from shared.protocol.fields import MessageError
 from shared.protocol.messages import V2X
 from shared.protocol.statecodec import StateError, to_wire
-from shared.strategies import Decision, Ego, Strategy
+from shared.strategies import Strategy
 from shared.strategies.base import Message
+from shared.strategies.step import Decision, Ego
 
 log = logging.getLogger("rowsim.vehicle_agent")
 #: a NamedTuple from a tuple of its fields, without the class's generated __new__ (hot paths)
-_new_tuple: Final = tuple.__new__
 
 #: Layout of :meth:`VehicleAgent.state`; bump when a field is added or changes meaning.
 AGENT_STATE_VERSION = 1
@@ -245,7 +245,7 @@ class VehicleAgent:
         path = self.path
         dt = p.dt_s
         v_lim = path.speed_limit_mps
-        ego = _new_tuple(Ego, (self.vehicle_id, path, self.s, self.v, t_start, tick))  # Ego(...), cheaper
+        ego = Ego(self.vehicle_id, path, self.s, self.v, t_start, tick)
         if inbox:
             messages, drops = self.read(inbox, cache)
             decision = self.decide(ego, view, messages, drops)

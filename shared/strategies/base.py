@@ -8,24 +8,13 @@ from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
-from shared.model.geometry import Path
 from shared.model.perception import Perception
-from shared.protocol.bodies import RETRANSMISSION_SUFFIX, Body
+from shared.protocol.bodies import Body
+from shared.strategies.step import Decision, Ego, Outgoing
 
 #: The vehicle id an intersection manager sends and receives V2X messages under (no vehicle has a
 #: negative id): a strategy with a manager (``StrategySpec.manager``) addresses it by this id.
 MANAGER_ID = -1
-
-
-class Ego(NamedTuple):
-    """A vehicle's knowledge of itself at the start of a tick."""
-
-    vehicle_id: int
-    path: Path
-    s_m: float
-    speed_mps: float
-    t_s: float  # start of the tick
-    tick: int
 
 
 class Message(NamedTuple):
@@ -42,32 +31,6 @@ class Message(NamedTuple):
     @property
     def kind(self) -> str:
         return self.body.kind
-
-
-class Outgoing(NamedTuple):
-    """A V2X transmission a strategy asks for; the agent stamps sender, tick and sequence and
-    encodes the body (``body.to_wire()``). ``retransmission``: it repeats an earlier message (sent
-    and counted under the body's kind with ``.retx``: :data:`~shared.protocol.bodies.RETRANSMISSION_SUFFIX`)."""
-
-    receivers: tuple[int, ...]
-    body: Body
-    retransmission: bool = False
-
-    @property
-    def kind(self) -> str:
-        """The kind on the wire."""
-        return self.body.kind + RETRANSMISSION_SUFFIX if self.retransmission else self.body.kind
-
-
-class Decision(NamedTuple):
-    accel_mps2: float
-    messages: tuple[Outgoing, ...] = ()
-    #: handed back to the strategy at the next tick; it goes into the agent's checkpoints, so it
-    #: must be built from plain values and types registered with shared.protocol.statecodec.register;
-    #: never changed in place (a changed memory is a new object: the checkpoint re-packs it by identity)
-    memory: Any = None
-    note: str = ""  # recorded on the vehicle's junction-entry event (e.g. a tie-break)
-    tick_note: str = ""  # counted for this tick (a TICK_NOTE event; e.g. ZSR's "off_profile")
 
 
 class Strategy(Protocol):

@@ -24,7 +24,7 @@ from shared.model.conflicts import Conflict
 from shared.model.geometry import Path, World
 from shared.model.params import ModelParams
 from shared.model.perception import Perception, Sensed
-from shared.strategies.base import Ego
+from shared.strategies.step import Ego
 
 #: a front this close past its stop line (m) still counts as before it
 LINE_TOL_M: Final = 1e-9

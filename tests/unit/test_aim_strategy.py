@@ -117,11 +117,11 @@ def test_decide_settles_a_pending_request_by_its_answer(world):
     (out,) = d.messages
     assert isinstance(out.body, AimRequest) and d.memory.phase == PENDING and d.memory.sent_tick == 100
     mem = d.memory
-    later = ego._replace(s_m=mem.expect_s_m, speed_mps=mem.expect_speed_mps, tick=102, t_s=10.1)
+    later = ego.replace(s_m=mem.expect_s_m, speed_mps=mem.expect_speed_mps, tick=102, t_s=10.1)
     confirm = Message(MANAGER_ID, 0, AimConfirm(mem.arrival_s, mem.arrival_speed_mps))
     assert strategy.decide(later, view, [confirm], mem, None).memory.phase == RESERVED
     # the same confirmation found in another state (car following bound meanwhile): cancelled
-    moved = later._replace(s_m=later.s_m - 0.5)
+    moved = later.replace(s_m=later.s_m - 0.5)
     d = strategy.decide(moved, view, [confirm], mem, None)
     assert d.memory.phase == IDLE and [m.body for m in d.messages] == [AimDone("cancel")]
     # no answer at all: rejected, and a cancel frees whatever a lost confirmation booked

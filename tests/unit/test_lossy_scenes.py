@@ -218,7 +218,7 @@ def test_aim_a_cancel_is_not_overtaken_by_the_next_request():
         ego = Ego(0, path, 150.0, 10.0, 9.9, 100)
         mem = strategy.decide(ego, view, [], None, None).memory
         settle = 100 + 2 + 2 * delay
-        later = ego._replace(s_m=mem.expect_s_m, speed_mps=mem.expect_speed_mps, tick=settle, t_s=(settle - 1) * DT)
+        later = ego.replace(s_m=mem.expect_s_m, speed_mps=mem.expect_speed_mps, tick=settle, t_s=(settle - 1) * DT)
         d = strategy.decide(later, view, [], mem, None)  # no answer: cancelled
         assert [m.body for m in d.messages] == [AimDone("cancel")]
         assert d.memory.next_request_tick >= settle + 1 + delay

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any, Final, NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -42,7 +42,7 @@ from shared.model.conflicts import Conflict, conflict_table
 from shared.model.geometry import INBOUND_LANES, MOVEMENTS, World
 from shared.model.perception import Perception
 from shared.protocol.statecodec import register
-from shared.strategies.base import Decision, Ego, Message, Outgoing
+from shared.strategies.base import Message, Outgoing
 from shared.strategies.driving import (
     before_line,
     cannot_stop_before,
@@ -57,6 +57,7 @@ from shared.strategies.mcts.params import MctsParams
 from shared.strategies.mcts.schedule import Problem, Vehicle, exact_order, follow_order
 from shared.strategies.mcts.search import search
 from shared.strategies.mcts.subzones import Crossing
+from shared.strategies.step import Decision, Ego
 
 # message kinds, as counted (the bodies are in .bodies)
 STATE_SHARE = StateShare.kind
@@ -70,7 +71,6 @@ PLANNER_EXIT_GUARD_M = 5.0
 #: The exact solver gives up (and the tree search plans) beyond this many partial orders.
 EXACT_MAX_LABELS = 20_000
 #: a NamedTuple from its fields' tuple, without its Python-level __new__ (every vehicle, every tick)
-_new_tuple: Final = tuple.__new__
 
 
 class Plan(NamedTuple):
@@ -272,7 +272,7 @@ class MctsStrategy:
             if self._plan_missing(ego, plan, joined) and before_line(ego):  # no current plan: wait at the line
                 accel = min(accel, stop_line_accel(ego, self.world))
         memory = self._memory(mem, plan, pending, own, part, joined, collected, absent)
-        return _new_tuple(Decision, (accel, tuple(out), memory, "", ""))  # Decision(accel, ..., memory), cheaper
+        return Decision(accel, tuple(out), memory)
 
     @staticmethod
     def _memory(

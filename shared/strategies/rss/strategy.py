@@ -13,15 +13,14 @@ where that suffices and harder only when it must.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any, Final
+from typing import Any
 
 from shared.model.geometry import World
 from shared.model.perception import LaneHead, Perception
-from shared.strategies.base import Decision, Ego, Message
+from shared.strategies.base import Message
 from shared.strategies.driving import before_line, follow_accel, stop_line_accel
 from shared.strategies.rss.params import RssParams
-
-_new_tuple: Final = tuple.__new__  # a NamedTuple from its fields' tuple, without its Python-level __new__
+from shared.strategies.step import Decision, Ego
 
 
 def at_line(head: LaneHead, window_m: float) -> bool:
@@ -84,4 +83,4 @@ class RssStrategy:
                 accel = min(accel, stop_line_accel(ego, self.world))
             elif tie:
                 note = "lane_order_tie"
-        return _new_tuple(Decision, (accel, (), None, note, ""))  # Decision(...), without its Python-level __new__
+        return Decision(accel, (), None, note)

@@ -62,7 +62,7 @@ from shared.model.perception import Perception
 from shared.protocol.bodies import Body
 from shared.protocol.fields import MessageError
 from shared.protocol.statecodec import register
-from shared.strategies.base import Decision, Ego, Message, Outgoing
+from shared.strategies.base import Message, Outgoing
 from shared.strategies.driving import (
     before_line,
     cannot_stop_before,
@@ -91,6 +91,7 @@ from shared.strategies.rwa.bodies import (
 )
 from shared.strategies.rwa.params import RwaParams
 from shared.strategies.rwa.platoon import OwnPlatoon, close_followers, members_of, tail_m
+from shared.strategies.step import Decision, Ego
 
 _new_tuple: Final = tuple.__new__  # a NamedTuple from its fields' tuple, without its Python-level __new__
 
@@ -272,7 +273,7 @@ class RwaStrategy:
                 # as it is, so only the acceleration is computed (most vehicles, most ticks:
                 # the queues; the result is the same to the bit — reference runs)
                 accel = _accel(_Work(k, ego, view, {}, {}, set()), is_head, False, _NONE)
-                return _new_tuple(Decision, (accel, (), mem, "", ""))  # Decision(...), without its Python-level __new__
+                return Decision(accel, (), mem)
         t = _Work(k, ego, view, dict(mem.intents), dict(mem.relations), set(mem.asked))
         t.overrides, t.expected = dict(mem.overrides), dict(mem.expected)
         t.platoons, t.own = dict(mem.platoons), mem.own
@@ -292,7 +293,7 @@ class RwaStrategy:
         overdue = _overdue(t, waits, mem.overdue)
         accel = _accel(t, is_head, resolved, overdue)  # 6. acceleration
         memory_out = _memory_out(mem, t, waits, overdue)
-        return _new_tuple(Decision, (accel, tuple(t.out), memory_out, note, ""))  # Decision(...)
+        return Decision(accel, tuple(t.out), memory_out, note)
 
     def _hear(self, t: _Work, m: Message, rng: np.random.Generator) -> None:
         """Take one message in; :class:`MessageError` for one that cannot be part of a pair.
