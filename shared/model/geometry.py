@@ -48,6 +48,12 @@ class Path:
     * ``junction_length`` — arc length of the piece inside the junction;
     * ``s_exit`` — where the centreline leaves the junction onto the outbound lane;
     * ``length`` — from spawn to exit point.
+
+    A :class:`World` adds the facts it derives from all the paths: ``junction_span`` (its
+    :meth:`World.junction_occupancy`) and ``divergence_from`` (by the movement of a vehicle of
+    the same lane ahead: :meth:`World.divergence` of this path behind it); until then they are
+    empty. They are read in every vehicle-tick's car following, where two dictionary lookups
+    each would cost more than the rest of the read.
     """
 
     __slots__ = (
@@ -68,6 +74,8 @@ class Path:
         "_cos",
         "_sin",
         "_turn",
+        "junction_span",
+        "divergence_from",
     )
 
     def __init__(self, lane_in: int, movement: str, params: ModelParams):
@@ -95,6 +103,9 @@ class Path:
         c, sn = _ROT[k]
         self._cos, self._sin = float(c), float(sn)  # the branch's quarter turns: exactly 0, 1 or -1
         self._turn = k * 0.5 * math.pi  # rad
+        #: set by the World the path belongs to (see the class docstring), m
+        self.junction_span: tuple[float, float] = (0.0, 0.0)
+        self.divergence_from: dict[str, float] = {}
 
     def __repr__(self) -> str:
         return f"Path({self.lane_in}, {self.movement!r})"
@@ -355,6 +366,9 @@ class World:
             lane: {behind: {ahead: self.divergence(lane, ahead, behind) for ahead in MOVEMENTS} for behind in MOVEMENTS}
             for lane in INBOUND_LANES
         }
+        for (lane, mv), path in self.paths.items():  # the same facts on each path (see Path)
+            path.junction_span = self.lane_occupancy[lane][mv]
+            path.divergence_from = self.lane_divergence[lane][mv]
 
     def path(self, lane_in: int, movement: str) -> Path:
         return self.paths[(lane_in, movement)]

@@ -83,7 +83,7 @@ class Perception:
         heads: dict[int, LaneHead] = {}
         ahead: dict[int, tuple[float, int, float, float | None, float]] = {}
         cz_start = p.spawn_distance_m - p.control_zone_radius_m
-        lane_paths, lane_occupancy, length = world.lane_paths, world.lane_occupancy, self.length
+        lane_paths, length = world.lane_paths, self.length
         for r in sorted(records, key=_vehicle_id):
             vid, lane, mv, s, v, _, stopped = r
             path = lane_paths[lane][mv]
@@ -92,7 +92,7 @@ class Perception:
                 by_lane[lane].append((s, v, vid, mv))
             if s >= path.s_exit:  # front on the outbound lane
                 outbound.setdefault(path.lane_out, []).append((path.outbound_coordinate(s), v, vid))
-            lo, hi = lane_occupancy[lane][mv]  # world.junction_occupancy(lane, mv)
+            lo, hi = path.junction_span  # world.junction_occupancy(lane, mv)
             inside = lo + 1e-9 < s < hi
             if inside:
                 occupants.append(vid)
@@ -159,11 +159,15 @@ class Perception:
         front is on this path's outbound lane, measured along that lane. A sensor sees both from
         positions and headings alone.
         """
-        world = self.world
-        path = world.lane_paths[lane_in][movement]
+        return self.leader_on(self.world.lane_paths[lane_in][movement], s)
+
+    def leader_on(self, path: Path, s: float) -> tuple[float, float, int] | None:
+        """:meth:`leader` on ``path`` (a path of this perception's world), found without looking
+        the path up."""
+        lane_in = path.lane_in
         best = None
         lst = self._by_lane[lane_in]
-        divergence = world.lane_divergence[lane_in][movement]  # World.divergence(lane_in, ahead, movement)
+        divergence = path.divergence_from  # World.divergence(lane_in, ahead, path.movement)
         for i in range(_first_beyond(self._lane_fronts[lane_in], s), len(lst)):  # _ahead, inline
             s_a, v_a, vid, mv_a = lst[i]
             if s_a < divergence[mv_a]:

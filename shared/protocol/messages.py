@@ -135,11 +135,15 @@ RELAY_CODE = 9
 _OPTIONAL: dict[type[Message], int] = {RunInfo: 1}
 _MOVEMENTS: Final = MOVEMENTS
 _LANES: Final = INBOUND_LANES
-#: the same as sets: a record's lane and movement are looked up by hash, not compared one by one
+#: the movements as a set: a record's movement looked up by hash, not compared one by one
 _MOVEMENT_SET: Final = frozenset(MOVEMENTS)
-_LANE_SET: Final = frozenset(INBOUND_LANES)
 _new_tuple: Final = tuple.__new__
-_INT64_MAX: Final = f.INT64_MAX
+#: the largest vehicle id a record's fast path takes: an unboxed int of mypyc's, so that the bound
+#: is a machine comparison (a larger id, up to int64's largest, takes the checked path)
+_FAST_ID_MAX: Final = 1 << 61
+#: whether each number up to the largest inbound lane is one: a record's lane checked by an
+#: index, not by a hash
+_IS_INBOUND: Final = tuple([n in INBOUND_LANES for n in range(max(INBOUND_LANES) + 1)])
 
 
 def encode(msg: Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover) -> bytes:
@@ -156,9 +160,10 @@ def _record(r) -> VehicleRecord:
         vid, lane, mv, s, v, a, st = r
         if (
             type(vid) is int
-            and vid <= _INT64_MAX
+            and vid <= _FAST_ID_MAX
             and type(lane) is int
-            and lane in _LANE_SET
+            and 0 <= lane < len(_IS_INBOUND)
+            and _IS_INBOUND[lane]
             and type(mv) is str
             and mv in _MOVEMENT_SET
             and type(s) is float

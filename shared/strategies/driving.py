@@ -43,7 +43,7 @@ def before_line(ego: Ego) -> bool:
 def follow_accel(ego: Ego, view: Perception, p: ModelParams) -> float:
     """Largest acceleration (at most a_max) that keeps eq. 1 behind the leader the sensors see."""
     accel = p.accel_max_mps2
-    leader = view.leader(ego.path.lane_in, ego.path.movement, ego.s_m)
+    leader = view.leader_on(ego.path, ego.s_m)
     if leader is not None:
         accel = min(accel, kin.accel_to_follow(ego.s_m, ego.speed_mps, leader[0], leader[1], p))
     return accel

@@ -83,6 +83,28 @@ def test_malformed_payloads_raise_clear_errors(payload, reason):
         decode(payload)
 
 
+@pytest.mark.parametrize("vid", [0, 7, (1 << 61) - 1, 1 << 61, (1 << 61) + 1, (1 << 63) - 1, -5])
+def test_a_record_decodes_the_same_either_side_of_the_fast_paths_id_bound(vid):
+    """Ids up to 2**61 take the record's fast path, larger ones (up to int64's largest) the checked
+    one: both give the same VehicleRecord."""
+    raw = msgpack.packb([SCHEMA_VERSION, 2, 1, "h", [[vid, 3, "S", 1.5, 2.0, 0.0, None]], [], 0])
+    (r,) = decode(raw).records
+    assert r == VehicleRecord(vid, 3, "S", 1.5, 2.0, 0.0, None) and type(r) is VehicleRecord
+
+
+@pytest.mark.parametrize("lane", [-1, 0, 2, 4, 8, 9, 1 << 40, True, 3.0])
+def test_a_record_on_a_lane_that_is_not_inbound_is_refused(lane):
+    raw = msgpack.packb([SCHEMA_VERSION, 2, 1, "h", [[1, lane, "S", 1.5, 2.0, 0.0, None]], [], 0])
+    with pytest.raises(MessageError, match="bad lane"):
+        decode(raw)
+
+
+def test_a_record_id_beyond_int64_is_refused():
+    raw = msgpack.packb([SCHEMA_VERSION, 2, 1, "h", [[1 << 63, 3, "S", 1.5, 2.0, 0.0, None]], [], 0])
+    with pytest.raises(MessageError, match="vehicle_id"):
+        decode(raw)
+
+
 def test_integer_fields_where_floats_are_expected_are_accepted():
     raw = msgpack.packb([SCHEMA_VERSION, 2, 1, "h", [[1, 3, "S", 1, 2, 0, None]], [], 0])
     assert decode(raw).records[0].s_m == 1.0
