@@ -72,11 +72,12 @@ class Perception:
         self.world = world
         self.length = p.vehicle_length_m
         self.junction_half = p.junction_half_m
-        #: each vehicle's Sensed fields, in vehicle id order; ``records`` builds the Sensed from
-        #: them the first time it is read (RSS never reads it: a NamedTuple per vehicle saved)
-        self._sensed: list[tuple[int, int, float, float, float | None, bool, bool]] = []
+        #: the ground truth, in vehicle id order (never exposed); ``records`` (the Sensed) and the
+        #: paths ``leaving`` reads are derived from it the first time they are read (RSS reads
+        #: neither: a tuple and a dictionary entry per vehicle-tick saved)
+        self._truth: list[VehicleRecord] = sorted(records, key=_vehicle_id)
         self._records: dict[int, Sensed] | None = None
-        self._paths: dict[int, Path] = {}  # the ground truth's, to place bodies (never exposed)
+        self._paths: dict[int, Path] | None = None  # the ground truth's, to place bodies
         by_lane: dict[int, list[tuple[float, float, int, str]]] = {lane: [] for lane in INBOUND_LANES}
         outbound: dict[int, list[tuple[float, float, int]]] = {}
         occupants: list[int] = []
@@ -84,19 +85,15 @@ class Perception:
         ahead: dict[int, tuple[float, int, float, float | None, float]] = {}
         cz_start = p.spawn_distance_m - p.control_zone_radius_m
         lane_paths, length = world.lane_paths, self.length
-        for r in sorted(records, key=_vehicle_id):
-            vid, lane, mv, s, v, _, stopped = r
+        for vid, lane, mv, s, v, _, stopped in self._truth:
             path = lane_paths[lane][mv]
-            self._paths[vid] = path
             if s < path.s_exit + length:  # not yet wholly on its outbound lane
                 by_lane[lane].append((s, v, vid, mv))
             if s >= path.s_exit:  # front on the outbound lane
                 outbound.setdefault(path.lane_out, []).append((path.outbound_coordinate(s), v, vid))
             lo, hi = path.junction_span  # world.junction_occupancy(lane, mv)
-            inside = lo + 1e-9 < s < hi
-            if inside:
+            if lo + 1e-9 < s < hi:  # its body in the junction (as ``records`` tells)
                 occupants.append(vid)
-            self._sensed.append((vid, lane, s, v, stopped, s > path.s_entry + 1e-9, inside))
             if s <= path.s_entry + 1e-9:
                 head = ahead.get(lane)  # (distance, id, speed, stopped, s) of the lane's head so far
                 if head is None or s > path.s_entry - head[0]:
@@ -125,13 +122,24 @@ class Perception:
         """Every vehicle on the road as the sensors see it, by vehicle id (in id order)."""
         records = self._records
         if records is None:
-            records = self._records = {f[0]: _new_tuple(Sensed, f) for f in self._sensed}  # Sensed(*f)
+            records = {}
+            lane_paths = self.world.lane_paths
+            for vid, lane, mv, s, v, _, stopped in self._truth:
+                path = lane_paths[lane][mv]
+                lo, hi = path.junction_span
+                past, inside = s > path.s_entry + 1e-9, lo + 1e-9 < s < hi
+                records[vid] = _new_tuple(Sensed, (vid, lane, s, v, stopped, past, inside))  # Sensed(...)
+            self._records = records
         return records
 
     def leaving(self, vehicle_id: int, within_m: float) -> bool:
         """Whether vehicle ``vehicle_id``'s front is within ``within_m`` of its exit from the model
         (its position on its outbound road tells)."""
-        return self.records[vehicle_id].s_m >= self._paths[vehicle_id].length - within_m
+        paths = self._paths
+        if paths is None:
+            lane_paths = self.world.lane_paths
+            paths = self._paths = {r[0]: lane_paths[r[1]][r[2]] for r in self._truth}
+        return self.records[vehicle_id].s_m >= paths[vehicle_id].length - within_m
 
     def _ahead(self, lane_in: int, s: float) -> Iterator[tuple[float, float, int, str]]:
         """The vehicles of inbound lane ``lane_in`` with fronts beyond ``s``, nearest first (an
