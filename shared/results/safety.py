@@ -50,7 +50,7 @@ def _join(on_lane: dict[int, list[tuple[float, int, int]]], lane: int, entry: tu
         lst.append(entry)
 
 
-#: fewer points than this are tested pair by pair: cheaper than sorting them for the sweep
+#: fewer points than this are tested pair by pair: cheaper than sorting them for the sweeps
 ALL_PAIRS_BELOW: Final = 24
 
 
@@ -58,13 +58,17 @@ def close_pairs(xs: list[float], ys: list[float], reach: float) -> list[tuple[in
     """Index pairs (i, j), i < j, in row-major order, of the points closer than ``reach`` (m):
     those with ``(x_i - x_j)² + (y_i - y_j)² < reach²``, computed with exactly these operations
     (the distance matrix's pairs, without the matrix; a difference's square is the same float
-    whichever way it is taken, since ``a - b`` is exactly ``-(b - a)``).
+    whichever way it is taken, since ``a - b`` is exactly ``-(b - a)``, and a sum the same in
+    either order). Coordinates are finite, about the junction's centre.
 
-    Farther than ``reach`` in x, the squared distance cannot be below ``reach²``, whatever the
-    rounding (squaring and adding are monotonic): such pairs are passed over. Below
-    :data:`ALL_PAIRS_BELOW` points, every other pair is tested, in row-major order. Otherwise a
-    sweep in the order of x: a point is compared with the points after it whose x is within
-    ``reach``.
+    Farther than ``reach`` in x or in y, the squared distance cannot be below ``reach²``, whatever
+    the rounding (squaring and adding are monotonic): such pairs are passed over. Below
+    :data:`ALL_PAIRS_BELOW` points, every other pair is tested, in row-major order. Otherwise the
+    points of the north and south arms (farther from the centre in y than in x) are swept along y,
+    those of the east and west arms along x — along its arm a lane's queue is spread, where a
+    single sweep along x compared every pair of a north–south road's vehicles, which share their
+    x — and each east–west point is tested against the north–south points within ``reach`` of it
+    in x.
     """
     n = len(xs)
     r2 = reach * reach
@@ -74,25 +78,65 @@ def close_pairs(xs: list[float], ys: list[float], reach: float) -> list[tuple[in
             xi, yi = xs[i], ys[i]
             for j in range(i + 1, n):
                 dx = xi - xs[j]
-                if -reach < dx < reach:  # farther in x, as in the sweep: not closer
+                if -reach < dx < reach:  # farther in x, as in the sweeps: not closer
                     dy = yi - ys[j]
                     if dx * dx + dy * dy < r2:
                         pairs.append((i, j))
         return pairs
-    order = sorted(range(n), key=xs.__getitem__)
-    for a in range(n):
-        i = order[a]
-        xi, yi = xs[i], ys[i]
-        for b in range(a + 1, n):
-            j = order[b]
-            dx = xi - xs[j]
-            if -dx >= reach:
-                break
-            dy = yi - ys[j]
-            if dx * dx + dy * dy < r2:
-                pairs.append((i, j) if i < j else (j, i))
+    north_south: list[int] = []
+    east_west: list[int] = []
+    for i in range(n):
+        (north_south if abs(xs[i]) < abs(ys[i]) else east_west).append(i)
+    _sweep(ys, xs, north_south, reach, r2, pairs)
+    _sweep(xs, ys, east_west, reach, r2, pairs)
+    if north_south and east_west:
+        by_x = sorted(north_south, key=xs.__getitem__)
+        fronts = [xs[i] for i in by_x]
+        m = len(by_x)
+        for j in east_west:
+            xj, yj = xs[j], ys[j]
+            # from the first north-south point past xj - 2 reach: those before are farther than
+            # the reach in x by a margin no rounding of x_i - x_j can bridge
+            lo, hi = 0, m
+            start = xj - 2 * reach
+            while lo < hi:
+                mid = (lo + hi) // 2
+                if fronts[mid] <= start:
+                    lo = mid + 1
+                else:
+                    hi = mid
+            for b in range(lo, m):
+                dx = fronts[b] - xj  # x_i - x_j, non-decreasing along by_x
+                if dx >= reach:
+                    break
+                if dx > -reach:
+                    i = by_x[b]
+                    dy = ys[i] - yj
+                    if dx * dx + dy * dy < r2:
+                        pairs.append((i, j) if i < j else (j, i))
     pairs.sort()
     return pairs
+
+
+def _sweep(
+    along: list[float], across: list[float], points: list[int], reach: float, r2: float, out: list[tuple[int, int]]
+) -> None:
+    """Append to ``out`` the pairs (i, j), i < j, of ``points`` closer than ``reach``: each point
+    compared with those after it, in the order of ``along``, that are within ``reach`` in it."""
+    order = sorted(points, key=along.__getitem__)
+    keys = [along[i] for i in order]
+    m = len(order)
+    for a in range(m):
+        i = order[a]
+        ai, ci = keys[a], across[i]
+        for b in range(a + 1, m):
+            d = ai - keys[b]
+            if -d >= reach:
+                break
+            j = order[b]
+            e = ci - across[j]
+            if d * d + e * e < r2:
+                out.append((i, j) if i < j else (j, i))
 
 
 @mypyc_attr(allow_interpreted_subclasses=True)  # compiled (setup.py): rowsim.sumo's checker extends it

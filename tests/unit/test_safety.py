@@ -92,20 +92,28 @@ def _close_pairs_by_matrix(xs, ys, reach):
 
 
 def test_close_pairs_are_the_distance_matrix_pairs():
-    """On random scenes — a lane of queued cars at one x, exact duplicates, points exactly the
-    reach apart — both the all-pairs test (few points) and the sweep (many) find the matrix's
-    pairs, in its order."""
+    """On random scenes — a lane of queued cars at one x, queues on the four arms and cars in the
+    junction, exact duplicates, points exactly the reach apart — both the all-pairs test (few
+    points) and the sweeps (many) find the matrix's pairs, in its order."""
     rng = np.random.default_rng(7)
     reach = float(np.hypot(3.5, 1.8))
     sizes = set()
-    for trial in range(300):
-        n = int(rng.integers(0, 60))
+    for trial in range(600):
+        n = int(rng.integers(0, 70))
         sizes.add(n < ALL_PAIRS_BELOW)
         xs = rng.uniform(-30, 30, n).tolist()
         ys = rng.uniform(-30, 30, n).tolist()
         if trial % 3 == 0 and n:  # a lane: one x, a queue of cars a little less to a little more than the reach apart
             xs = [1.5] * n
             ys = np.cumsum(rng.uniform(reach - 0.5, reach + 1.0, n)).tolist()
+        if trial % 4 == 1 and n:  # queues on the four arms, and a few in the junction: both sweeps and between
+            arm = rng.integers(0, 5, n)
+            along = rng.choice([-1.0, 1.0], n) * np.cumsum(rng.uniform(reach - 1.0, reach + 1.0, n)) % 80.0
+            lane = rng.choice([-1.75, 1.75], n)
+            xs = np.where(arm == 0, lane, np.where(arm == 1, along, rng.uniform(-8, 8, n))).tolist()
+            ys = np.where(arm == 0, along, np.where(arm == 1, lane, rng.uniform(-8, 8, n))).tolist()
+            if n > 3:  # on the diagonal |x| = |y|, where the arms meet
+                xs[3], ys[3] = ys[2], ys[2]
         if trial % 5 == 0 and n > 2:  # a duplicate, and a point exactly the reach away in x
             xs[1], ys[1] = xs[0], ys[0]
             xs[2], ys[2] = xs[0] + reach, ys[0]
