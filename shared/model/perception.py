@@ -42,16 +42,57 @@ def _first_beyond(fronts: list[float], s: float) -> int:
     return lo
 
 
-class Sensed(NamedTuple):
-    """One vehicle as the sensors see it at the start of a tick: no intention."""
+class Sensed:
+    """One vehicle as the sensors see it at the start of a tick: no intention.
 
-    vehicle_id: int
-    lane_in: int  # the inbound lane it came from (its place on the road tells)
-    s_m: float  # front-bumper arc length along the road it is on
-    speed_mps: float
-    stopped_since_s: float | None  # standing still since (anywhere), None if moving
-    past_line: bool  # its front has crossed its stop line (by more than 1 nm)
-    in_junction: bool  # its body overlaps the junction square
+    A plain class compiled by mypyc, not a NamedTuple: a strategy that reads the perception's
+    records has one built per vehicle-tick, in about a tenth of a NamedTuple's instructions.
+    Immutable by convention; ``==`` compares every field.
+    """
+
+    __slots__ = ("vehicle_id", "lane_in", "s_m", "speed_mps", "stopped_since_s", "past_line", "in_junction")
+
+    def __init__(
+        self,
+        vehicle_id: int,
+        lane_in: int,
+        s_m: float,
+        speed_mps: float,
+        stopped_since_s: float | None,
+        past_line: bool,
+        in_junction: bool,
+    ) -> None:
+        self.vehicle_id = vehicle_id
+        self.lane_in = lane_in  # the inbound lane it came from (its place on the road tells)
+        self.s_m = s_m  # front-bumper arc length along the road it is on
+        self.speed_mps = speed_mps
+        self.stopped_since_s = stopped_since_s  # standing still since (anywhere), None if moving
+        self.past_line = past_line  # its front has crossed its stop line (by more than 1 nm)
+        self.in_junction = in_junction  # its body overlaps the junction square
+
+    def _fields(self) -> tuple[int, int, float, float, float | None, bool, bool]:
+        return (
+            self.vehicle_id,
+            self.lane_in,
+            self.s_m,
+            self.speed_mps,
+            self.stopped_since_s,
+            self.past_line,
+            self.in_junction,
+        )
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Sensed) and self._fields() == other._fields()
+
+    def __hash__(self) -> int:
+        return hash(self._fields())
+
+    def __repr__(self) -> str:
+        return (
+            f"Sensed(vehicle_id={self.vehicle_id!r}, lane_in={self.lane_in!r}, s_m={self.s_m!r}, "
+            f"speed_mps={self.speed_mps!r}, stopped_since_s={self.stopped_since_s!r}, "
+            f"past_line={self.past_line!r}, in_junction={self.in_junction!r})"
+        )
 
 
 class LaneHead(NamedTuple):
@@ -128,7 +169,7 @@ class Perception:
                 path = lane_paths[lane][mv]
                 lo, hi = path.junction_span
                 past, inside = s > path.s_entry + 1e-9, lo + 1e-9 < s < hi
-                records[vid] = _new_tuple(Sensed, (vid, lane, s, v, stopped, past, inside))  # Sensed(...)
+                records[vid] = Sensed(vid, lane, s, v, stopped, past, inside)
             self._records = records
         return records
 

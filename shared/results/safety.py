@@ -90,32 +90,46 @@ def close_pairs(xs: list[float], ys: list[float], reach: float) -> list[tuple[in
     _sweep(ys, xs, north_south, reach, r2, pairs)
     _sweep(xs, ys, east_west, reach, r2, pairs)
     if north_south and east_west:
-        by_x = sorted(north_south, key=xs.__getitem__)
-        fronts = [xs[i] for i in by_x]
-        m = len(by_x)
-        for j in east_west:
-            xj, yj = xs[j], ys[j]
-            # from the first north-south point past xj - 2 reach: those before are farther than
-            # the reach in x by a margin no rounding of x_i - x_j can bridge
-            lo, hi = 0, m
-            start = xj - 2 * reach
-            while lo < hi:
-                mid = (lo + hi) // 2
-                if fronts[mid] <= start:
-                    lo = mid + 1
-                else:
-                    hi = mid
-            for b in range(lo, m):
-                dx = fronts[b] - xj  # x_i - x_j, non-decreasing along by_x
-                if dx >= reach:
-                    break
-                if dx > -reach:
-                    i = by_x[b]
-                    dy = ys[i] - yj
-                    if dx * dx + dy * dy < r2:
-                        pairs.append((i, j) if i < j else (j, i))
+        _between(xs, ys, north_south, east_west, reach, r2, pairs)
     pairs.sort()
     return pairs
+
+
+def _between(
+    xs: list[float],
+    ys: list[float],
+    north_south: list[int],
+    east_west: list[int],
+    reach: float,
+    r2: float,
+    out: list[tuple[int, int]],
+) -> None:
+    """Append to ``out`` the pairs (i, j), i < j, of a north-south and an east-west point closer
+    than ``reach``: each east-west point against the north-south points within ``reach`` in x."""
+    by_x = sorted(north_south, key=xs.__getitem__)
+    fronts = [xs[i] for i in by_x]
+    m = len(by_x)
+    for j in east_west:
+        xj, yj = xs[j], ys[j]
+        # from the first north-south point past xj - 2 reach: those before are farther than the
+        # reach in x by a margin no rounding of x_i - x_j can bridge
+        lo, hi = 0, m
+        start = xj - 2 * reach
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if fronts[mid] <= start:
+                lo = mid + 1
+            else:
+                hi = mid
+        for b in range(lo, m):
+            dx = fronts[b] - xj  # x_i - x_j, non-decreasing along by_x
+            if dx >= reach:
+                break
+            if dx > -reach:
+                i = by_x[b]
+                dy = ys[i] - yj
+                if dx * dx + dy * dy < r2:
+                    out.append((i, j) if i < j else (j, i))
 
 
 def _sweep(
