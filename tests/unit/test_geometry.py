@@ -231,3 +231,17 @@ def test_world_lane_tables_are_its_paths_and_facts():
             assert world.lane_occupancy[lane][mv] == world.junction_occupancy(lane, mv)
             for ahead in MOVEMENTS:
                 assert world.lane_divergence[lane][mv][ahead] == world.divergence(lane, ahead, mv)
+
+
+def test_a_worlds_paths_carry_its_facts():
+    """Each path of a World holds its junction span and its divergences from the vehicles ahead
+    (read by car following without a lookup), as the World's methods give them; a path built on
+    its own has none yet."""
+    from shared.model.geometry import Path, World
+
+    world = World(ModelParams())
+    for (lane, mv), path in world.paths.items():
+        assert path.junction_span == world.junction_occupancy(lane, mv)
+        assert path.divergence_from == {ahead: world.divergence(lane, ahead, mv) for ahead in MOVEMENTS}
+    alone = Path(1, "S", ModelParams())
+    assert alone.divergence_from == {} and alone.junction_span == (0.0, 0.0)

@@ -1,0 +1,35 @@
+"""Ego, Decision and Sensed: plain classes compiled by mypyc (not NamedTuples) that keep the
+NamedTuples' behaviour the rest of the code relies on: fields by name, equality of every field,
+defaults, and a changed copy of an Ego."""
+
+from shared.model.geometry import World
+from shared.model.params import ModelParams
+from shared.model.perception import Perception, Sensed
+from shared.model.records import VehicleRecord
+from shared.strategies import Decision, Ego
+
+WORLD = World(ModelParams())
+
+
+def test_ego_fields_equality_and_a_changed_copy():
+    path = WORLD.path(1, "S")
+    ego = Ego(4, path, 120.0, 9.5, 10.0, 101)
+    assert (ego.vehicle_id, ego.path, ego.s_m, ego.speed_mps, ego.t_s, ego.tick) == (4, path, 120.0, 9.5, 10.0, 101)
+    assert ego == Ego(4, path, 120.0, 9.5, 10.0, 101) and ego != Ego(4, path, 120.0, 9.5, 10.0, 102)
+    later = ego.replace(s_m=121.0, tick=102)
+    assert later == Ego(4, path, 121.0, 9.5, 10.0, 102) and ego.s_m == 120.0  # the original unchanged
+    assert "s_m=120.0" in repr(ego)
+
+
+def test_decision_defaults_and_equality():
+    d = Decision(-1.5)
+    assert (d.accel_mps2, d.messages, d.memory, d.note, d.tick_note) == (-1.5, (), None, "", "")
+    assert d == Decision(accel_mps2=-1.5) and d != Decision(-1.5, note="lane_order_tie")
+    assert Decision(0).accel_mps2 == 0.0 and isinstance(Decision(0).accel_mps2, float)
+
+
+def test_sensed_records_are_what_the_sensors_see():
+    view = Perception([VehicleRecord(2, 3, "L", 10.0, 5.0, 0.0, None)], WORLD)
+    (r,) = view.records.values()
+    assert r == Sensed(2, 3, 10.0, 5.0, None, False, False) and r.s_m == 10.0 and not r.past_line
+    assert r != Sensed(2, 3, 10.0, 5.0, None, False, True)
