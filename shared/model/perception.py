@@ -42,6 +42,15 @@ def _first_beyond(fronts: list[float], s: float) -> int:
     return lo
 
 
+def in_id_order(records: list[VehicleRecord]) -> bool:
+    """Whether ``records`` are in increasing vehicle id order already (one agent process's frame
+    is): a pass over the ids, cheaper than sorting them by a key that is called for each."""
+    for i in range(1, len(records)):
+        if records[i - 1][0] >= records[i][0]:
+            return False
+    return True
+
+
 class Sensed:
     """One vehicle as the sensors see it at the start of a tick: no intention.
 
@@ -116,7 +125,9 @@ class Perception:
         #: the ground truth, in vehicle id order (never exposed); ``records`` (the Sensed) and the
         #: paths ``leaving`` reads are derived from it the first time they are read (RSS reads
         #: neither: a tuple and a dictionary entry per vehicle-tick saved)
-        self._truth: list[VehicleRecord] = sorted(records, key=_vehicle_id)
+        self._truth: list[VehicleRecord] = list(records)
+        if not in_id_order(self._truth):
+            self._truth.sort(key=_vehicle_id)
         self._records: dict[int, Sensed] | None = None
         self._paths: dict[int, Path] | None = None  # the ground truth's, to place bodies
         by_lane: dict[int, list[tuple[float, float, int, str]]] = {lane: [] for lane in INBOUND_LANES}

@@ -36,6 +36,7 @@ import msgpack
 from shared.bus import Delivery, Liveliness
 from shared.config import RunConfig
 from shared.model.geometry import World
+from shared.model.perception import in_id_order
 from shared.model.records import TICK_NOTE, V2X_DROPPED, VehicleRecord
 from shared.protocol.acceptance import WATCHER_FUTURE_TICKS, Acceptance
 from shared.protocol.messages import V2X, End, Frame, RunInfo, Takeover, Tick, decode_or_log
@@ -376,7 +377,8 @@ class Recorder:
                     row.note = ev.detail
                     if ev.detail:
                         self.notes[ev.detail] += 1
-        records.sort(key=_vehicle_id)
+        if not in_id_order(records):  # one agent process's frame is
+            records.sort(key=_vehicle_id)
         self._channel_start[tick.tick] = records
         self._close_v2x(tick.tick)
         self.safety.check(tick.t_s, records)

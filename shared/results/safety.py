@@ -163,7 +163,7 @@ class SafetyChecker:
     violations: list[Violation] = field(default_factory=list)
     counts: dict[str, int] = field(default_factory=lambda: defaultdict(int))
     ticks_checked: int = 0
-    _prev: dict[int, tuple[float, float]] = field(default_factory=dict)
+    _prev: dict[int, VehicleRecord] = field(default_factory=dict)  # each vehicle's record of the tick before
     # the parameters every tick reads, as native fields (ModelParams' are looked up by name)
     #: two half-diagonals (m): bodies whose centres are this far apart or more cannot touch
     _reach: float = field(init=False, default=0.0)
@@ -203,7 +203,7 @@ class SafetyChecker:
         the bounds of every vehicle, then the overlaps, then the gaps, one after the other."""
         self.ticks_checked += 1
         prev = self._prev
-        now: dict[int, tuple[float, float]] = {}
+        now: dict[int, VehicleRecord] = {}
         lane_paths, dt = self.world.lane_paths, self._dt
         acc_lo, acc_hi = self._accel_lo, self._accel_hi
         many = len(records) > 1
@@ -214,21 +214,22 @@ class SafetyChecker:
         #: per lane (inbound and outbound lanes have distinct numbers), in the order first met:
         #: (front along the lane (m), id, inbound lane) of the vehicles wholly on it
         on_lane: dict[int, list[tuple[float, int, int]]] = {}
-        for vid, lane, mv, s, v, _, _ in records:  # a VehicleRecord's fields, unpacked once
+        for r in records:
+            vid, lane, mv, s, v, _, _ = r  # a VehicleRecord's fields, unpacked once
             path = lane_paths[lane][mv]
             v_lim = path.speed_limit_mps
             if not (-TOL <= v <= v_lim + TOL):
                 self._flag(t_s, "speed", (vid,), f"speed {v:.4f} m/s outside [0, {v_lim}]")
             before = prev.get(vid)
             if before is not None:
-                s0, v0 = before
+                s0, v0 = before[3], before[4]  # its s_m and speed_mps a tick before
                 acc = (v - v0) / dt
                 if not (acc_lo <= acc <= acc_hi):
                     self._flag(t_s, "accel", (vid,), f"acceleration {acc:.4f} m/s² outside bounds")
                 ds = s - s0
                 if ds < -TOL or ds > (v0 + v) / 2 * dt + TOL:
                     self._flag(t_s, "motion", (vid,), f"moved {ds:.4f} m at speeds {v0:.4f} → {v:.4f}")
-            now[vid] = (s, v)
+            now[vid] = r  # (the record itself: no tuple of its s and v to build)
             if many:
                 x, y, h = path.pose_at(s - half)  # the body's centre, from the geometry alone
                 xs.append(x)

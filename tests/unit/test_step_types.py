@@ -4,7 +4,7 @@ defaults, and a changed copy of an Ego."""
 
 from shared.model.geometry import World
 from shared.model.params import ModelParams
-from shared.model.perception import Perception, Sensed
+from shared.model.perception import Perception, Sensed, in_id_order
 from shared.model.records import VehicleRecord
 from shared.strategies import Decision, Ego
 
@@ -33,3 +33,14 @@ def test_sensed_records_are_what_the_sensors_see():
     (r,) = view.records.values()
     assert r == Sensed(2, 3, 10.0, 5.0, None, False, False) and r.s_m == 10.0 and not r.past_line
     assert r != Sensed(2, 3, 10.0, 5.0, None, False, True)
+
+
+def test_records_in_any_order_give_the_same_perception():
+    """A frame's records come in id order (in_id_order skips the sort); records of several frames,
+    in any order, are sorted: the perception is the same either way."""
+    recs = [VehicleRecord(vid, 1 + 2 * (vid % 4), "S", 20.0 + 7 * vid, 5.0, 0.0, None) for vid in range(6)]
+    assert in_id_order(recs) and not in_id_order(recs[::-1]) and in_id_order([]) and in_id_order(recs[:1])
+    assert not in_id_order([recs[0], recs[0]])  # a repeated id is not an order: sorted (stably)
+    ordered, shuffled = Perception(recs, WORLD), Perception([recs[3], recs[0], *recs[4:], *recs[1:3]], WORLD)
+    assert list(ordered.records.items()) == list(shuffled.records.items())
+    assert ordered.lane_heads == shuffled.lane_heads
