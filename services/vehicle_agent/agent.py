@@ -29,7 +29,6 @@ from shared.strategies.base import Message
 from shared.strategies.step import Decision, Ego
 
 log = logging.getLogger("rowsim.vehicle_agent")
-#: a NamedTuple from a tuple of its fields, without the class's generated __new__ (hot paths)
 
 #: Layout of :meth:`VehicleAgent.state`; bump when a field is added or changes meaning.
 AGENT_STATE_VERSION = 1

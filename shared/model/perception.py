@@ -42,6 +42,13 @@ def _first_beyond(fronts: list[float], s: float) -> int:
     return lo
 
 
+def _body_in_junction(path: Path, s: float) -> bool:
+    """Whether the body of a vehicle on ``path`` with its front at ``s`` (m) overlaps the
+    junction square (by more than 1 nm at its entry)."""
+    lo, hi = path.junction_span  # world.junction_occupancy(lane, mv)
+    return lo + 1e-9 < s < hi
+
+
 def in_id_order(records: list[VehicleRecord]) -> bool:
     """Whether ``records`` are in increasing vehicle id order already (one agent process's frame
     is): a pass over the ids, cheaper than sorting them by a key that is called for each."""
@@ -143,8 +150,7 @@ class Perception:
                 by_lane[lane].append((s, v, vid, mv))
             if s >= path.s_exit:  # front on the outbound lane
                 outbound.setdefault(path.lane_out, []).append((path.outbound_coordinate(s), v, vid))
-            lo, hi = path.junction_span  # world.junction_occupancy(lane, mv)
-            if lo + 1e-9 < s < hi:  # its body in the junction (as ``records`` tells)
+            if _body_in_junction(path, s):
                 occupants.append(vid)
             if s <= path.s_entry + 1e-9:
                 head = ahead.get(lane)  # (distance, id, speed, stopped, s) of the lane's head so far
@@ -178,9 +184,8 @@ class Perception:
             lane_paths = self.world.lane_paths
             for vid, lane, mv, s, v, _, stopped in self._truth:
                 path = lane_paths[lane][mv]
-                lo, hi = path.junction_span
-                past, inside = s > path.s_entry + 1e-9, lo + 1e-9 < s < hi
-                records[vid] = Sensed(vid, lane, s, v, stopped, past, inside)
+                past = s > path.s_entry + 1e-9
+                records[vid] = Sensed(vid, lane, s, v, stopped, past, _body_in_junction(path, s))
             self._records = records
         return records
 

@@ -70,7 +70,6 @@ PLAN_LATENCY_TICKS = 2
 PLANNER_EXIT_GUARD_M = 5.0
 #: The exact solver gives up (and the tree search plans) beyond this many partial orders.
 EXACT_MAX_LABELS = 20_000
-#: a NamedTuple from its fields' tuple, without its Python-level __new__ (every vehicle, every tick)
 
 
 class Plan(NamedTuple):
