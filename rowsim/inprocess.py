@@ -38,6 +38,7 @@ def run_inprocess(
     tap: Callable[[Delivery], None] | None = None,
     nodes: Sequence[Callable[[MemoryBus], Callable[[Delivery], None]]] = (),
     manager: Callable[[MemoryBus], ManagerNode] | None = None,
+    memo: DecodeMemo | None = None,
 ) -> RunResult:
     """Play a run with ``config.agents`` agent hosts, all in this process; what it produced.
 
@@ -47,11 +48,13 @@ def run_inprocess(
     each of ``nodes`` is given a bus endpoint of its own on the run's network, subscribes with it
     and returns its handler (tests use one to inject forged messages). A strategy with an
     intersection manager (``StrategySpec.manager``) gets a :class:`ManagerNode` on a bus of its own;
-    ``manager`` builds it instead (tests: a manager that loses replies, or fails).
+    ``manager`` builds it instead (tests: a manager that loses replies, or fails). ``memo``: the
+    run's :class:`DecodeMemo` (tests: one that verifies what it keeps).
     """
     config.validate()
     net = MemoryNetwork()
-    memo = DecodeMemo()  # every node is handed the same bytes: each payload decoded once
+    if memo is None:
+        memo = DecodeMemo()  # every node is handed the same bytes: each payload decoded once
     rec_bus = net.bus()
     rec = Recorder(config, run_id, keep_trace=keep_trace)
     rec.decode = memo.decode_or_log
@@ -60,6 +63,7 @@ def run_inprocess(
     # nothing can fail alone in one process: no checkpoints (tests of takeovers build their own)
     clock = ClockCore(config, clock_bus, run_id, expect_hosts=config.agents, arrivals=arrivals, checkpoints=False)
     clock.decode = memo.decode_or_log
+    clock.encode = memo.encode  # what a node publishes, the memo knows decoded: no one decodes it
     clock.start()
 
     unwrap = PartReader(rec.topics, Violations(log), log, (V2X, FRAME), parts=False)  # the tap's own: counts nothing
@@ -77,12 +81,14 @@ def run_inprocess(
         bus = net.bus()
         host = AgentHost(config, bus, run_id, hid, checkpoints=False)
         host.decode = memo.decode_or_log
+        host.encode = memo.encode
         host.start()
         handlers[bus] = host.handle
     if REGISTRY[config.strategy].manager is not None:
         bus = net.bus()
         node = manager(bus) if manager is not None else ManagerNode(config, bus, run_id, checkpoints=False)
         node.decode = memo.decode_or_log
+        node.encode = memo.encode
         node.start()
         handlers[bus] = node.handle
     for make in nodes:

@@ -112,6 +112,7 @@ class ClockCore:
             raise ValueError(f"host_timeout_s must be > 0, got {host_timeout_s}")
         self.config = config
         self.decode = decode_or_log  # payload -> message (an in-process run shares a DecodeMemo's)
+        self.encode = encode  # message -> payload (an in-process run's DecodeMemo keeps what it decodes to)
         self.bus = bus
         self.topics = Topics(run_id)
         self.expect_hosts = expect_hosts
@@ -213,7 +214,7 @@ class ClockCore:
                 self.members = agents
                 self.bus.publish(
                     self.topics.info,
-                    encode(RunInfo(json.dumps(self.config.to_dict()), self.expect_hosts, secrets.token_hex(8))),
+                    self.encode(RunInfo(json.dumps(self.config.to_dict()), self.expect_hosts, secrets.token_hex(8))),
                 )
                 self._send_tick(1, [], 0)
         elif not d.alive and not self.done and (host in self.members or host == self.manager):
@@ -284,7 +285,7 @@ class ClockCore:
             self.takeovers += 1
             log.warning("tick %d: %s takes over the part of %s", k, adopter, part)
             self.accept.adopt(k, part, adopter)
-            self.bus.publish(self.topics.takeover, encode(Takeover(k, part, host, adopter, self.base.get(part, ()))))
+            self.bus.publish(self.topics.takeover, self.encode(Takeover(k, part, host, adopter, self.base.get(part, ()))))
 
     def _arm(self, part: str) -> None:
         if self.host_timeout_s is not None:
@@ -308,7 +309,7 @@ class ClockCore:
         if k >= cfg.n_demand_ticks and ((not records and self.queues.empty) or k >= cfg.n_max_ticks):
             drained = not records and self.queues.empty
             self.done = True
-            end = encode(End(k, drained, tuple(self.queues.queued_ids())))
+            end = self.encode(End(k, drained, tuple(self.queues.queued_ids())))
             self.bus.publish(self.topics.end, encode_relay(self.topics, end, self.relay))
             self.relay = []
             return
@@ -332,7 +333,7 @@ class ClockCore:
         self.frames, self.ckpts, self.deadline = {}, {}, {}
         for h in hosts:
             self._arm(h)
-        payload = encode(self.tick)
+        payload = self.encode(self.tick)
         self.accept.sent_tick(self.tick, payload)
         self.bus.publish(self.topics.tick, encode_relay(self.topics, payload, self.relay))  # shared.protocol.parts
         self.relay = []

@@ -61,6 +61,7 @@ class ManagerNode:
             raise ValueError(f"strategy {config.strategy!r} has no intersection manager")
         self.config = config
         self.decode = decode_or_log  # payload -> message (an in-process run shares a DecodeMemo's)
+        self.encode = encode  # message -> payload (an in-process run's DecodeMemo keeps what it decodes to)
         self.bus = bus
         self.topics = Topics(run_id)
         self.checkpoints = checkpoints
@@ -189,10 +190,10 @@ class ManagerNode:
             if self.silent_to.intersection(out.receivers):
                 continue
             m = V2X(out.kind, k, MANAGER_ID, out.receivers, seq, out.body.to_wire())
-            part.append((t.v2x_of(MANAGER_HOST, m.kind, MANAGER_ID), encode(m)))
+            part.append((t.v2x_of(MANAGER_HOST, m.kind, MANAGER_ID), self.encode(m)))
             seq += 1
-        part.append((t.frame(MANAGER_HOST), encode(Frame(k, MANAGER_HOST, (), tuple(events), seq))))
+        part.append((t.frame(MANAGER_HOST), self.encode(Frame(k, MANAGER_HOST, (), tuple(events), seq))))
         if self.checkpoints:
             ckpt = Checkpoint(k, MANAGER_HOST, MANAGER_HOST, pack_states(()))
-            part.append((t.checkpoint(MANAGER_HOST), encode(ckpt)))
+            part.append((t.checkpoint(MANAGER_HOST), self.encode(ckpt)))
         self.bus.publish(t.part(MANAGER_HOST), encode_part(t, part))  # one sample (shared.protocol.parts)

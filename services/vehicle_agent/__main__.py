@@ -16,6 +16,7 @@ import sys
 from shared.bus.access import Credentials
 from shared.bus.zenoh_bus import ZenohBus, zenoh_config
 from shared.config import RunConfig
+from shared.protocol.messages import DecodeMemo
 from shared.runtime.cli_args import common_arguments, log_level, resolve_common, setup_logging
 from shared.runtime.loop import Stopped, serve, stop_on_signals
 from shared.runtime.readiness import wait_for_endpoint
@@ -25,7 +26,11 @@ from .host import AgentHost
 
 def main(config: RunConfig, connect: str, run_id: str, host_id: str) -> None:
     with ZenohBus(zenoh_config("client", connect=[connect], credentials=Credentials.from_env())) as bus:
-        serve(bus, AgentHost(config, bus, run_id, host_id))
+        host = AgentHost(config, bus, run_id, host_id)
+        # this process hears its own frame and V2X messages back: what they decode to is known
+        memo = DecodeMemo()
+        host.decode, host.encode = memo.decode_or_log, memo.encode
+        serve(bus, host)
 
 
 if __name__ == "__main__":

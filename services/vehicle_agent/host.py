@@ -66,6 +66,7 @@ class AgentHost:
             raise ValueError(f"{MANAGER_HOST!r} is the intersection manager's name, not an agent process's")
         self.config = config
         self.decode = decode_or_log  # payload -> message (an in-process run shares a DecodeMemo's)
+        self.encode = encode  # message -> payload (an in-process run's DecodeMemo keeps what it decodes to)
         self.bus = bus
         self.topics = Topics(run_id)
         self.host_id = host_id
@@ -257,10 +258,10 @@ class AgentHost:
                 records.append(agent.record_fields())
         records.sort(key=itemgetter(0))  # by vehicle id
         t, me = self.topics, self.host_id
-        part = [(t.v2x_of(me, m.kind, m.sender), encode(m)) for m in outbox]
+        part = [(t.v2x_of(me, m.kind, m.sender), self.encode(m)) for m in outbox]
         frame = _new_tuple(Frame, (k, identity, tuple(records), tuple(events), len(outbox)))  # Frame(...), cheaper
-        part.append((t.frame(me), encode(frame)))
+        part.append((t.frame(me), self.encode(frame)))
         if self.checkpoints:
             blob = join_states([agents[vid].packed_state() for vid in sorted(agents)])  # = pack_states of state()
-            part.append((t.checkpoint(me), encode(Checkpoint(k, identity, me, blob))))
+            part.append((t.checkpoint(me), self.encode(Checkpoint(k, identity, me, blob))))
         self.bus.publish(t.part(me), encode_part(t, part))  # one sample (shared.protocol.parts)

@@ -19,9 +19,10 @@ Channels (see ``topics``):
 
 from __future__ import annotations
 
+import math
 from collections import OrderedDict
 from collections.abc import Callable
-from typing import Final, NamedTuple
+from typing import Any, Final, NamedTuple
 
 import msgpack
 
@@ -154,11 +155,12 @@ def encode(msg: Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover) -> b
     return msgpack.packb([SCHEMA_VERSION, code, *msg], use_bin_type=True)
 
 
-def _record(r) -> VehicleRecord:
-    # fast path for what agents send: exact types, finite floats (NaN and ±inf fail x - x == 0)
+def _is_plain_record(r: Any) -> bool:
+    """Whether ``r`` is a record as agents send it, valid as it is: a plain 7-tuple of exact types
+    (an id of at most 2⁶¹, an inbound lane, a movement, finite floats: NaN and ±inf fail x - x == 0)."""
     if type(r) is tuple and len(r) == 7:
         vid, lane, mv, s, v, a, st = r
-        if (
+        return (
             type(vid) is int
             and vid <= _FAST_ID_MAX
             and type(lane) is int
@@ -171,8 +173,13 @@ def _record(r) -> VehicleRecord:
             and type(a) is float
             and (s + v + a) - (s + v + a) == 0.0
             and (st is None or (type(st) is float and st - st == 0.0))
-        ):
-            return _new_tuple(VehicleRecord, r)  # what VehicleRecord._make does, without its length check
+        )
+    return False
+
+
+def _record(r) -> VehicleRecord:
+    if _is_plain_record(r):  # the fast path, for what agents send
+        return _new_tuple(VehicleRecord, r)  # what VehicleRecord._make does, without its length check
     f.array(r, "vehicle record", 7)
     vid, lane, mv, s, v, a, stopped = r
     if type(lane) is not int or lane not in _LANES or mv not in _MOVEMENTS:
@@ -326,6 +333,85 @@ _DECODERS: dict[type, Callable[..., Message]] = {
 }
 
 
+class _NotWire(Exception):
+    """A value :func:`_as_wire` cannot tell the decoded form of (its message is then decoded)."""
+
+
+def _as_wire(x: Any) -> Any:
+    """What ``unpackb(packb(x))`` gives with this module's options (arrays as tuples, maps as
+    dicts), built without bytes, for a value already packed once; raises :class:`_NotWire` for
+    anything but exact scalars, tuples and lists (NamedTuples too) and dicts keyed by strings or
+    bytes — a subclass of a scalar (numpy's float64, an enum of strings) packs as its base type, so
+    it is refused rather than guessed at."""
+    t = type(x)
+    if t is float or t is int or t is str or t is bool or x is None or t is bytes:
+        return x
+    if t is tuple:
+        for item in x:
+            ti = type(item)
+            if not (ti is float or ti is int or ti is str or ti is bool or item is None or ti is bytes):
+                break
+        else:
+            return x  # a tuple of scalars decodes to an equal tuple: this one
+        return tuple([_as_wire(item) for item in x])
+    if isinstance(x, (tuple, list)):
+        return tuple([_as_wire(item) for item in x])
+    if t is dict:
+        out = {}
+        for k, v in x.items():
+            if type(k) is not str and type(k) is not bytes:
+                raise _NotWire  # strict_map_key: decoding refuses the map
+            out[k] = _as_wire(v)
+        return out
+    raise _NotWire
+
+
+def as_decoded(msg: Message) -> Message | None:
+    """What ``decode(encode(msg))`` gives, built without packing or unpacking: the same decoder
+    over the fields as msgpack would give them back (:func:`_as_wire`); None where that cannot be
+    told (a field of another type) or where decoding would refuse the message. For a node's own
+    messages in an in-process run (:meth:`DecodeMemo.encode`); tests check it against
+    :func:`decode` on every message of whole runs (``DecodeMemo(verify=True)``)."""
+    decoder = _DECODERS.get(type(msg))
+    if decoder is None:
+        return None
+    try:
+        if isinstance(msg, Frame) and type(msg.records) is tuple:
+            return _known_frame(msg)
+        return decoder(*[_as_wire(x) for x in msg])
+    except (MessageError, _NotWire):
+        return None
+
+
+def _known_frame(m: Frame) -> Frame:
+    """:func:`as_decoded` of a frame, its records taken as they are where they are plain (a tuple
+    of exact types decodes to an equal tuple, which :func:`_record` takes as it is:
+    :func:`_is_plain_record`): every agent process's frame, every tick."""
+    records = []
+    for r in m.records:
+        if not _is_plain_record(r):
+            return _frame(*[_as_wire(x) for x in m])
+        records.append(_new_tuple(VehicleRecord, r))
+    rest = _frame(
+        _as_wire(m.tick), _as_wire(m.host), (), _as_wire(m.events), _as_wire(m.v2x_sent)
+    )  # checked as decoded
+    return _new_tuple(Frame, (rest.tick, rest.host, tuple(records), rest.events, rest.v2x_sent))
+
+
+def same_message(a: Any, b: Any) -> bool:
+    """Whether ``a`` and ``b`` are equal and of the same types all the way down (``==`` takes
+    ``1 == 1.0``, ``0.0 == -0.0`` and a tuple for its NamedTuple; this does not)."""
+    if type(a) is not type(b):
+        return False
+    if isinstance(a, tuple):
+        return len(a) == len(b) and all(same_message(x, y) for x, y in zip(a, b))
+    if isinstance(a, dict):
+        return list(a) == list(b) and all(same_message(a[k], b[k]) for k in a)
+    if isinstance(a, float):
+        return a == b and math.copysign(1.0, a) == math.copysign(1.0, b)
+    return a == b
+
+
 def decode_or_log(payload: bytes, topic: str, log) -> Message | None:
     """:func:`decode`, or None after logging why the payload on ``topic`` is not a message."""
     try:
@@ -345,10 +431,15 @@ class DecodeMemo:
     the in-memory pump). A malformed payload is not kept: each node logs and counts it itself.
     """
 
-    def __init__(self, capacity: int = 8192):
+    def __init__(self, capacity: int = 8192, known: bool = True, verify: bool = False):
+        """``known``: keep what :meth:`encode`'s messages decode to (False: decode them like any
+        other payload; tests compare the two). ``verify``: check every message :meth:`encode` keeps
+        against :func:`decode` of its bytes (tests; raises AssertionError on a difference)."""
         if capacity < 1:
             raise ValueError(f"capacity must be at least 1, got {capacity}")
         self.capacity = capacity
+        self.known = known
+        self.verify = verify
         #: oldest first; an OrderedDict lets the oldest go in O(1), where a dict's first key is
         #: found by skipping the slots its earlier deletions left (measured: 35 k instructions a
         #: time once the memo was full, 3 % of an MCTS run)
@@ -361,7 +452,26 @@ class DecodeMemo:
         if msg is None:
             msg = decode_or_log(payload, topic, log)
             if msg is not None:
-                if len(decoded) >= self.capacity:
-                    decoded.popitem(last=False)  # the oldest
-                decoded[payload] = msg
+                self._keep(payload, msg)
         return msg
+
+    def encode(self, msg: Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover) -> bytes:
+        """:func:`encode`, for a node of this process that publishes ``msg``: what the bytes decode
+        to is known already (:func:`as_decoded`), so the nodes that receive them decode nothing.
+        The bytes are the same, and so is the message every node is handed."""
+        payload = encode(msg)
+        if self.known and payload not in self._decoded:
+            known = as_decoded(msg)
+            if known is not None:
+                if self.verify:
+                    real = decode(payload)
+                    if not same_message(real, known):
+                        raise AssertionError(f"as_decoded gave {known!r}, decoding gives {real!r}")
+                self._keep(payload, known)
+        return payload
+
+    def _keep(self, payload: bytes, msg: Message) -> None:
+        decoded = self._decoded
+        if len(decoded) >= self.capacity:
+            decoded.popitem(last=False)  # the oldest
+        decoded[payload] = msg
