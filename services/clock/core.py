@@ -53,6 +53,7 @@ from shared.protocol.acceptance import Acceptance
 from shared.protocol.messages import (
     ArrivalInfo,
     Checkpoint,
+    Encoder,
     End,
     Frame,
     RunInfo,
@@ -60,7 +61,6 @@ from shared.protocol.messages import (
     Takeover,
     Tick,
     decode_or_log,
-    encode,
 )
 from shared.protocol.parts import PartReader, encode_relay
 from shared.protocol.topics import CKPT, FRAME, MANAGER_HOST, Topics
@@ -112,7 +112,7 @@ class ClockCore:
             raise ValueError(f"host_timeout_s must be > 0, got {host_timeout_s}")
         self.config = config
         self.decode = decode_or_log  # payload -> message (an in-process run shares a DecodeMemo's)
-        self.encode = encode  # message -> payload (an in-process run's DecodeMemo keeps what it decodes to)
+        self.encode = Encoder().encode  # message -> payload (an in-process run's DecodeMemo keeps what it decodes to)
         self.bus = bus
         self.topics = Topics(run_id)
         self.expect_hosts = expect_hosts
@@ -285,7 +285,8 @@ class ClockCore:
             self.takeovers += 1
             log.warning("tick %d: %s takes over the part of %s", k, adopter, part)
             self.accept.adopt(k, part, adopter)
-            self.bus.publish(self.topics.takeover, self.encode(Takeover(k, part, host, adopter, self.base.get(part, ()))))
+            takeover = Takeover(k, part, host, adopter, self.base.get(part, ()))
+            self.bus.publish(self.topics.takeover, self.encode(takeover))
 
     def _arm(self, part: str) -> None:
         if self.host_timeout_s is not None:

@@ -31,7 +31,7 @@ from shared.protocol.acceptance import Acceptance
 from shared.protocol.bodies import decode_body
 from shared.protocol.delivery import Deliveries
 from shared.protocol.fields import MessageError
-from shared.protocol.messages import V2X, Checkpoint, End, Frame, Tick, decode_or_log, encode
+from shared.protocol.messages import V2X, Checkpoint, Encoder, End, Frame, Tick, decode_or_log
 from shared.protocol.messages import Message as WireMessage
 from shared.protocol.parts import PartReader, encode_part
 from shared.protocol.sequence import InSequence
@@ -61,7 +61,7 @@ class ManagerNode:
             raise ValueError(f"strategy {config.strategy!r} has no intersection manager")
         self.config = config
         self.decode = decode_or_log  # payload -> message (an in-process run shares a DecodeMemo's)
-        self.encode = encode  # message -> payload (an in-process run's DecodeMemo keeps what it decodes to)
+        self.encode = Encoder().encode  # message -> payload (an in-process run's DecodeMemo keeps what it decodes to)
         self.bus = bus
         self.topics = Topics(run_id)
         self.checkpoints = checkpoints

@@ -41,7 +41,7 @@ from shared.model.perception import Perception
 from shared.model.records import VehicleEvent
 from shared.protocol.acceptance import Acceptance, Violations
 from shared.protocol.delivery import Deliveries
-from shared.protocol.messages import V2X, Checkpoint, End, Frame, Message, Takeover, Tick, decode_or_log, encode
+from shared.protocol.messages import V2X, Checkpoint, Encoder, End, Frame, Message, Takeover, Tick, decode_or_log
 from shared.protocol.parts import PartReader, encode_part
 from shared.protocol.sequence import InSequence
 from shared.protocol.statecodec import StateError, join_states, unpack_states
@@ -66,7 +66,7 @@ class AgentHost:
             raise ValueError(f"{MANAGER_HOST!r} is the intersection manager's name, not an agent process's")
         self.config = config
         self.decode = decode_or_log  # payload -> message (an in-process run shares a DecodeMemo's)
-        self.encode = encode  # message -> payload (an in-process run's DecodeMemo keeps what it decodes to)
+        self.encode = Encoder().encode  # message -> payload (an in-process run's DecodeMemo keeps what it decodes to)
         self.bus = bus
         self.topics = Topics(run_id)
         self.host_id = host_id

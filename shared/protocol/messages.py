@@ -155,6 +155,21 @@ def encode(msg: Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover) -> b
     return msgpack.packb([SCHEMA_VERSION, code, *msg], use_bin_type=True)
 
 
+class Encoder:
+    """:func:`encode` with a msgpack packer of its own, kept: ``packb`` builds one per call (about
+    2 k instructions, more than packing a small message). For one node, which encodes from one
+    thread; the bytes are the same as :func:`encode`'s."""
+
+    def __init__(self) -> None:
+        self._packer = msgpack.Packer(use_bin_type=True)  # autoreset: each pack returns its bytes
+
+    def encode(self, msg: Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover) -> bytes:
+        code = _CODES.get(type(msg))
+        if code is None:
+            raise MessageError(f"not a message type: {type(msg).__name__}")
+        return self._packer.pack([SCHEMA_VERSION, code, *msg])  # (a failed pack leaves it empty)
+
+
 def _is_plain_record(r: Any) -> bool:
     """Whether ``r`` is a record as agents send it, valid as it is: a plain 7-tuple of exact types
     (an id of at most 2⁶¹, an inbound lane, a movement, finite floats: NaN and ±inf fail x - x == 0)."""
@@ -440,6 +455,7 @@ class DecodeMemo:
         self.capacity = capacity
         self.known = known
         self.verify = verify
+        self._encoder = Encoder()
         #: oldest first; an OrderedDict lets the oldest go in O(1), where a dict's first key is
         #: found by skipping the slots its earlier deletions left (measured: 35 k instructions a
         #: time once the memo was full, 3 % of an MCTS run)
@@ -459,7 +475,7 @@ class DecodeMemo:
         """:func:`encode`, for a node of this process that publishes ``msg``: what the bytes decode
         to is known already (:func:`as_decoded`), so the nodes that receive them decode nothing.
         The bytes are the same, and so is the message every node is handed."""
-        payload = encode(msg)
+        payload = self._encoder.encode(msg)
         if self.known and payload not in self._decoded:
             known = as_decoded(msg)
             if known is not None:

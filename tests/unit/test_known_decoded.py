@@ -14,6 +14,8 @@ from shared.model.records import VehicleEvent, VehicleRecord
 from shared.protocol.messages import (
     V2X,
     DecodeMemo,
+    Encoder,
+    End,
     Frame,
     MessageError,
     RunInfo,
@@ -165,3 +167,14 @@ def test_a_memo_told_not_to_keep_them_decodes_them():
     frame = Frame(4, "agent-0", ((1, 3, "S", 12.5, 9.8, -2.0, None),), (), 0)
     payload = memo.encode(frame)
     assert payload == encode(frame) and len(memo._decoded) == 0
+
+
+def test_an_encoder_gives_the_bytes_of_encode_even_after_a_failed_pack():
+    enc = Encoder()
+    for m in SAMPLES:
+        assert enc.encode(m) == encode(m)
+    with pytest.raises(OverflowError):
+        enc.encode(End(1, False, (2**70,)))  # no int of msgpack's: nothing is left half packed
+    assert [enc.encode(m) for m in SAMPLES] == [encode(m) for m in SAMPLES]
+    with pytest.raises(MessageError, match="not a message type"):
+        enc.encode((1, 2))
