@@ -51,6 +51,7 @@ COMPILED = [
     "shared/protocol/sequence.py",
     "shared/protocol/delivery.py",
     "shared/model/point_queue.py",
+    "shared/bus/memory.py",  # the in-process run's delivery loop
     "services/vehicle_agent/agent.py",
     "services/vehicle_agent/host.py",
     "services/clock/core.py",

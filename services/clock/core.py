@@ -112,7 +112,8 @@ class ClockCore:
             raise ValueError(f"host_timeout_s must be > 0, got {host_timeout_s}")
         self.config = config
         self.decode = decode_or_log  # payload -> message (an in-process run shares a DecodeMemo's)
-        self.encode = Encoder().encode  # message -> payload (an in-process run's DecodeMemo keeps what it decodes to)
+        self.encoder = Encoder()  # its packer kept, for parts and relays
+        self.encode = self.encoder.encode  # message -> payload (in-process: the DecodeMemo keeps it decoded)
         self.bus = bus
         self.topics = Topics(run_id)
         self.expect_hosts = expect_hosts
@@ -311,7 +312,7 @@ class ClockCore:
             drained = not records and self.queues.empty
             self.done = True
             end = self.encode(End(k, drained, tuple(self.queues.queued_ids())))
-            self.bus.publish(self.topics.end, encode_relay(self.topics, end, self.relay))
+            self.bus.publish(self.topics.end, encode_relay(self.topics, end, self.relay, self.encoder))
             self.relay = []
             return
         self._send_tick(k + 1, records, v2x_sent, expect_frames=len(tick.hosts))
@@ -336,5 +337,6 @@ class ClockCore:
             self._arm(h)
         payload = self.encode(self.tick)
         self.accept.sent_tick(self.tick, payload)
-        self.bus.publish(self.topics.tick, encode_relay(self.topics, payload, self.relay))  # shared.protocol.parts
+        relay = encode_relay(self.topics, payload, self.relay, self.encoder)  # shared.protocol.parts
+        self.bus.publish(self.topics.tick, relay)
         self.relay = []

@@ -61,7 +61,8 @@ class ManagerNode:
             raise ValueError(f"strategy {config.strategy!r} has no intersection manager")
         self.config = config
         self.decode = decode_or_log  # payload -> message (an in-process run shares a DecodeMemo's)
-        self.encode = Encoder().encode  # message -> payload (an in-process run's DecodeMemo keeps what it decodes to)
+        self.encoder = Encoder()  # its packer kept, for parts and relays
+        self.encode = self.encoder.encode  # message -> payload (in-process: the DecodeMemo keeps it decoded)
         self.bus = bus
         self.topics = Topics(run_id)
         self.checkpoints = checkpoints
@@ -196,4 +197,4 @@ class ManagerNode:
         if self.checkpoints:
             ckpt = Checkpoint(k, MANAGER_HOST, MANAGER_HOST, pack_states(()))
             part.append((t.checkpoint(MANAGER_HOST), self.encode(ckpt)))
-        self.bus.publish(t.part(MANAGER_HOST), encode_part(t, part))  # one sample (shared.protocol.parts)
+        self.bus.publish(t.part(MANAGER_HOST), encode_part(t, part, self.encoder))  # one sample (shared.protocol.parts)

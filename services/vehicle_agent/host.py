@@ -66,7 +66,8 @@ class AgentHost:
             raise ValueError(f"{MANAGER_HOST!r} is the intersection manager's name, not an agent process's")
         self.config = config
         self.decode = decode_or_log  # payload -> message (an in-process run shares a DecodeMemo's)
-        self.encode = Encoder().encode  # message -> payload (an in-process run's DecodeMemo keeps what it decodes to)
+        self.encoder = Encoder()  # its packer kept, for parts and relays
+        self.encode = self.encoder.encode  # message -> payload (in-process: the DecodeMemo keeps it decoded)
         self.bus = bus
         self.topics = Topics(run_id)
         self.host_id = host_id
@@ -264,4 +265,4 @@ class AgentHost:
         if self.checkpoints:
             blob = join_states([agents[vid].packed_state() for vid in sorted(agents)])  # = pack_states of state()
             part.append((t.checkpoint(me), self.encode(Checkpoint(k, identity, me, blob))))
-        self.bus.publish(t.part(me), encode_part(t, part))  # one sample (shared.protocol.parts)
+        self.bus.publish(t.part(me), encode_part(t, part, self.encoder))  # one sample (shared.protocol.parts)

@@ -10,6 +10,8 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Callable
 
+from mypy_extensions import mypyc_attr
+
 from shared.bus.port import Delivery, Liveliness, Sample
 
 
@@ -63,6 +65,9 @@ class MemoryNetwork:
                 return
 
 
+# compiled (setup.py) as a Python class: its methods stay attributes that tests can wrap (a bus that
+# loses what it publishes)
+@mypyc_attr(native_class=False)
 class MemoryBus:
     def __init__(self, network: MemoryNetwork):
         self.network = network

@@ -202,10 +202,9 @@ class Channel:
         self.chain = GilbertElliott(p.v2x_loss, p.v2x_burst_ticks) if p.v2x_burst_ticks > 0 and p.v2x_loss > 0 else None
         self._links: dict[tuple[int, int], tuple[int, bool]] = {}  # (sender, receiver) -> (tick, bad)
         self._pruned_at = 0
-
-    @property
-    def needs_positions(self) -> bool:
-        return self.params.v2x_range_m > 0 or bool(self.params.v2x_prr_table)
+        #: whether :meth:`send` reads the positions (a range, or a reception ratio by distance); read
+        #: every tick by every node, so set once (the parameters are frozen)
+        self.needs_positions: bool = p.v2x_range_m > 0 or bool(p.v2x_prr_table)
 
     def send(
         self, tick: int, sender: int, kind: str, seq: int, receivers: Sequence[int], where: Mapping[int, XY]

@@ -169,6 +169,10 @@ class Encoder:
             raise MessageError(f"not a message type: {type(msg).__name__}")
         return self._packer.pack([SCHEMA_VERSION, code, *msg])  # (a failed pack leaves it empty)
 
+    def pack(self, obj: object) -> bytes:
+        """``msgpack.packb(obj, use_bin_type=True)``, with the kept packer."""
+        return self._packer.pack(obj)
+
 
 def _is_plain_record(r: Any) -> bool:
     """Whether ``r`` is a record as agents send it, valid as it is: a plain 7-tuple of exact types

@@ -10,7 +10,7 @@ import msgpack
 import pytest
 
 from shared.protocol.acceptance import KEY_MISMATCH, Violations
-from shared.protocol.messages import SCHEMA_VERSION, V2X, Checkpoint, End, Frame, Tick, encode
+from shared.protocol.messages import SCHEMA_VERSION, V2X, Checkpoint, Encoder, End, Frame, Tick, encode
 from shared.protocol.parts import (
     PartReader,
     decode_items,
@@ -154,3 +154,11 @@ def test_a_malformed_relay_is_refused():
     with pytest.raises(Exception, match="control message must be bytes"):
         decode_relay(bad)
     assert reader().expand(T.tick, bad) is None
+
+
+def test_a_nodes_kept_packer_gives_the_same_parts_and_relays():
+    enc = Encoder()
+    items = items_of("agent-0") + items_of("agent-1")
+    for _ in range(2):  # the packer is used again
+        assert encode_part(T, items, enc) == encode_part(T, items) == forged_part(items)
+        assert encode_relay(T, tick_payload(), items, enc) == encode_relay(T, tick_payload(), items)
