@@ -411,9 +411,8 @@ def _known_frame(m: Frame) -> Frame:
         if not _is_plain_record(r):
             return _frame(*[_as_wire(x) for x in m])
         records.append(_new_tuple(VehicleRecord, r))
-    rest = _frame(
-        _as_wire(m.tick), _as_wire(m.host), (), _as_wire(m.events), _as_wire(m.v2x_sent)
-    )  # checked as decoded
+    # the other fields, checked as decoding checks them
+    rest = _frame(_as_wire(m.tick), _as_wire(m.host), (), _as_wire(m.events), _as_wire(m.v2x_sent))
     return _new_tuple(Frame, (rest.tick, rest.host, tuple(records), rest.events, rest.v2x_sent))
 
 
