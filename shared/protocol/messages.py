@@ -147,12 +147,23 @@ _FAST_ID_MAX: Final = 1 << 61
 _IS_INBOUND: Final = tuple([n in INBOUND_LANES for n in range(max(INBOUND_LANES) + 1)])
 
 
-def encode(msg: Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover) -> bytes:
-    """Bytes of a message, as sent on the bus: its fields in order after the version and type code."""
+def packb(obj: object) -> bytes:
+    """``obj`` packed as the bus packs it. A fresh packer each call, so safe from any thread (the
+    metrics service's); a node keeps one of its own (:class:`Encoder`)."""
+    return msgpack.packb(obj, use_bin_type=True)
+
+
+def _envelope_of(msg: Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover) -> list:
+    """What a message is packed as: the version, its type code, its fields in order."""
     code = _CODES.get(type(msg))
     if code is None:
         raise MessageError(f"not a message type: {type(msg).__name__}")
-    return msgpack.packb([SCHEMA_VERSION, code, *msg], use_bin_type=True)
+    return [SCHEMA_VERSION, code, *msg]
+
+
+def encode(msg: Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover) -> bytes:
+    """Bytes of a message, as sent on the bus: its fields in order after the version and type code."""
+    return packb(_envelope_of(msg))
 
 
 class Encoder:
@@ -164,13 +175,10 @@ class Encoder:
         self._packer = msgpack.Packer(use_bin_type=True)  # autoreset: each pack returns its bytes
 
     def encode(self, msg: Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover) -> bytes:
-        code = _CODES.get(type(msg))
-        if code is None:
-            raise MessageError(f"not a message type: {type(msg).__name__}")
-        return self._packer.pack([SCHEMA_VERSION, code, *msg])  # (a failed pack leaves it empty)
+        return self._packer.pack(_envelope_of(msg))  # (a failed pack leaves it empty)
 
     def pack(self, obj: object) -> bytes:
-        """``msgpack.packb(obj, use_bin_type=True)``, with the kept packer."""
+        """:func:`packb`, with the kept packer."""
         return self._packer.pack(obj)
 
 

@@ -38,7 +38,7 @@ import msgpack
 
 from shared.protocol.acceptance import KEY_MISMATCH, Violations
 from shared.protocol.fields import MessageError
-from shared.protocol.messages import PART_CODE, RELAY_CODE, SCHEMA_VERSION, Encoder
+from shared.protocol.messages import PART_CODE, RELAY_CODE, SCHEMA_VERSION, Encoder, packb
 from shared.protocol.topics import CKPT, FRAME, PART, V2X, Topics, parse
 
 #: The channels a part carries messages of; those a relay carries.
@@ -58,14 +58,10 @@ def _relative(topics: Topics, items: Iterable[tuple[str, bytes]]) -> list[tuple[
     return rel
 
 
-def _packb(obj: object) -> bytes:
-    return msgpack.packb(obj, use_bin_type=True)
-
-
 def encode_part(topics: Topics, items: Iterable[tuple[str, bytes]], encoder: Encoder | None = None) -> bytes:
     """The bytes of one part: ``items`` are (full key, encoded message), in the order sent.
     ``encoder``: a node's own, whose packer is kept (the same bytes)."""
-    pack = _packb if encoder is None else encoder.pack
+    pack = packb if encoder is None else encoder.pack
     return pack([SCHEMA_VERSION, PART_CODE, _relative(topics, items)])
 
 
@@ -73,7 +69,7 @@ def encode_relay(
     topics: Topics, control: bytes, items: Iterable[tuple[str, bytes]], encoder: Encoder | None = None
 ) -> bytes:
     """The clock's ``Tick`` or ``End`` (its encoded bytes) with the relayed (full key, message) items."""
-    pack = _packb if encoder is None else encoder.pack
+    pack = packb if encoder is None else encoder.pack
     return pack([SCHEMA_VERSION, RELAY_CODE, control, _relative(topics, items)])
 
 

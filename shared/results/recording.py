@@ -31,15 +31,13 @@ from collections import defaultdict
 from operator import itemgetter
 from typing import Final
 
-import msgpack
-
 from shared.bus import Delivery, Liveliness
 from shared.config import RunConfig
 from shared.model.geometry import World
 from shared.model.perception import in_id_order
 from shared.model.records import TICK_NOTE, V2X_DROPPED, VehicleRecord
 from shared.protocol.acceptance import WATCHER_FUTURE_TICKS, Acceptance
-from shared.protocol.messages import V2X, End, Frame, RunInfo, Takeover, Tick, decode_or_log
+from shared.protocol.messages import V2X, End, Frame, RunInfo, Takeover, Tick, decode_or_log, packb
 from shared.protocol.parts import PartReader
 from shared.protocol.sequence import InSequence
 from shared.protocol.topics import FRAME, Topics
@@ -54,12 +52,6 @@ from shared.strategies.base import MANAGER_ID
 log = logging.getLogger("rowsim.recorder")
 _vehicle_id: Final = itemgetter(0)  # a VehicleRecord's vehicle_id, read by index (a C call)
 _new_tuple: Final = tuple.__new__  # a NamedTuple from its fields' tuple, without its Python-level __new__
-
-
-def packb(obj: object) -> bytes:
-    """``obj`` packed as the bus packs it. A fresh packer each call: a shared one is not safe
-    across the metrics service's threads (no module-level mutable state)."""
-    return msgpack.packb(obj, use_bin_type=True)
 
 
 def _int_size(n: int) -> int:
