@@ -101,10 +101,8 @@ class ChannelStats:
         if tick != self.admitted_through + 1:
             raise RuntimeError(f"channel statistics: tick {tick} after {self.admitted_through}")
         self.admitted_through = tick
-        if not messages:  # a quiet tick (every tick of RSS): nothing sent, nothing heard by anyone
-            self.load_samples += len(start)  # what _load adds: a load of 0 for each vehicle present
-            return
-        needs = self.channel.needs_positions or (self.config.channel.v2x_range_m > 0 and bool(messages))
+        # positions are read only for messages (a quiet tick, every tick of RSS, needs none)
+        needs = bool(messages) and (self.channel.needs_positions or self.config.channel.v2x_range_m > 0)
         where = positions(start, self.world) if needs else {}
         for m, _ in sorted(messages, key=lambda ms: (ms[0].sender, ms[0].seq)):
             c = self.by_kind[m.kind]
