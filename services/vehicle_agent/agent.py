@@ -13,20 +13,24 @@ from __future__ import annotations
 import logging
 from collections.abc import Mapping, MutableMapping, Sequence
 from types import MappingProxyType
-from typing import Any, Final, NamedTuple
+from typing import TYPE_CHECKING, Any, Final, NamedTuple, cast
 
 from shared.model import kinematics as kin
 from shared.model.demand import STREAM_VEHICLE, stream
 from shared.model.geometry import World
 from shared.model.perception import Perception
 from shared.model.records import TICK_NOTE, V2X_DROPPED, VehicleEvent
+from shared.model.watched_stream import WatchedStream
 from shared.protocol.bodies import Body, decode_body
 from shared.protocol.fields import MessageError
-from shared.protocol.messages import V2X
+from shared.protocol.messages import V2X, Encoder
 from shared.protocol.statecodec import StateError, to_wire
 from shared.strategies import Strategy
 from shared.strategies.base import Message
 from shared.strategies.step import Decision, Ego
+
+if TYPE_CHECKING:
+    import numpy as np
 
 log = logging.getLogger("rowsim.vehicle_agent")
 
@@ -79,7 +83,8 @@ class VehicleAgent:
         self.path = world.path(lane_in, movement)
         self.strategy = strategy
         self.bodies = bodies
-        self.rng = stream(seed, STREAM_VEHICLE, vehicle_id)
+        #: its random stream, which notes any use (a checkpoint reads its state only after one)
+        self.rng = WatchedStream(stream(seed, STREAM_VEHICLE, vehicle_id))
         self.s = 0.0
         self.v = speed_mps
         self.a = 0.0
@@ -101,7 +106,7 @@ class VehicleAgent:
         """Everything this agent needs to go on elsewhere, in values :mod:`shared.protocol.statecodec`
         encodes: its kinematic state, its strategy's memory and its random stream's state (a
         list, which msgpack packs natively: a checkpoint costs little per vehicle)."""
-        return [*self._state_head(), self.memory, self.rng.bit_generator.state]
+        return [*self._state_head(), self.memory, self.rng.generator.bit_generator.state]  # read, not a use
 
     def _state_head(self) -> list:
         """:meth:`state` but its last two fields (the memory and the random stream's state)."""
@@ -118,22 +123,33 @@ class VehicleAgent:
             self.stopped_since,
         ]
 
-    def packed_state(self) -> bytes:
+    def packed_state(self, encoder: Encoder | None = None) -> bytes:
         """:meth:`state`'s bytes, exactly as :func:`~shared.protocol.statecodec.to_wire` packs it,
-        from the bytes of its parts: the memory's are packed again only when the strategy handed
-        back another memory object (a strategy never changes one in place: ``Strategy.decide``),
-        the random stream's only when its state changed (most ticks draw nothing). The kinematic
-        fields are packed every time. ``tests/unit/test_packed_state.py`` checks it against
-        ``to_wire(state())`` on every tick of a run of every strategy."""
+        from the bytes of its parts:
+
+        - the memory's are packed again only when the strategy handed back another memory object
+          (a strategy never changes one in place: ``Strategy.decide``);
+        - the random stream's state is read only after a use of the stream
+          (:class:`~shared.model.watched_stream.WatchedStream`: reading it costs about 3 µs, and
+          most ticks draw nothing), and packed again only when it changed;
+        - the kinematic fields are packed every time: plain ints, a str, floats and None, which
+          ``encoder``'s packer (a node's, kept) packs to the same bytes as ``to_wire``.
+
+        ``tests/unit/test_packed_state.py`` checks it against ``to_wire(state())`` on every tick of
+        a run of every strategy."""
         memory = self.memory
         if memory is not self._memory_of:
             self._memory_wire = to_wire(memory)
             self._memory_of = memory
-        rng_state = self.rng.bit_generator.state
-        if rng_state != self._rng_of:
-            self._rng_wire = to_wire(rng_state)
-            self._rng_of = rng_state
-        head = to_wire(self._state_head())
+        rng = self.rng
+        if rng.used:
+            rng.used = False
+            rng_state = rng.generator.bit_generator.state
+            if rng_state != self._rng_of:
+                self._rng_wire = to_wire(rng_state)
+                self._rng_of = rng_state
+        head_fields = self._state_head()
+        head = to_wire(head_fields) if encoder is None else encoder.pack(head_fields)
         # head[0] is the head's fixarray header (fewer than 14 items): the whole state's has two more
         return bytes((head[0] + 2,)) + head[1:] + self._memory_wire + self._rng_wire
 
@@ -183,6 +199,11 @@ class VehicleAgent:
                 messages.append(got)
         return messages, drops
 
+    def _stream(self) -> np.random.Generator:
+        """The random stream as a strategy takes it: the gate that notes its use, typed as the
+        generator it stands for (a strategy uses it only through its attributes)."""
+        return cast("np.random.Generator", self.rng)
+
     def decide(self, ego: Ego, view: Perception, inbox: list[Message], drops: list[Drop]) -> Decision:
         """The strategy's decision; if it raises on this inbox, the messages that make it raise are
         dropped (appended to ``drops``) and it decides on the others.
@@ -192,23 +213,23 @@ class VehicleAgent:
         out. With an empty inbox an exception is the strategy's own bug: it is not caught.
         """
         if not inbox:
-            return self.strategy.decide(ego, view, inbox, self.memory, self.rng)
+            return self.strategy.decide(ego, view, inbox, self.memory, self._stream())
         rng_state = self.rng.bit_generator.state
         try:
-            return self.strategy.decide(ego, view, inbox, self.memory, self.rng)
+            return self.strategy.decide(ego, view, inbox, self.memory, self._stream())
         except Exception:  # any failure on a message is a drop of that message
             pass
         accepted: list[Message] = []
         for m in inbox:
             self.rng.bit_generator.state = rng_state
             try:
-                self.strategy.decide(ego, view, [*accepted, m], self.memory, self.rng)
+                self.strategy.decide(ego, view, [*accepted, m], self.memory, self._stream())
             except Exception as exc:
                 drops.append(Drop(m.kind, m.sender, m.seq, f"{type(exc).__name__}: {exc}"))
             else:
                 accepted.append(m)
         self.rng.bit_generator.state = rng_state
-        return self.strategy.decide(ego, view, accepted, self.memory, self.rng)
+        return self.strategy.decide(ego, view, accepted, self.memory, self._stream())
 
     def _tick_events(
         self, tick: int, drops: Sequence[Drop], decision: Decision, t_start: float, s0: float, s1: float
@@ -250,7 +271,7 @@ class VehicleAgent:
             decision = self.decide(ego, view, messages, drops)
         else:  # what decide does with an empty inbox, without its frame
             drops = []
-            decision = self.strategy.decide(ego, view, [], self.memory, self.rng)
+            decision = self.strategy.decide(ego, view, [], self.memory, self._stream())
         self.memory = decision.memory
         s0, v0 = self.s, self.v
         s1, v1 = kin.tick_update(s0, v0, decision.accel_mps2, v_lim, p)

@@ -263,6 +263,7 @@ class AgentHost:
         frame = _new_tuple(Frame, (k, identity, tuple(records), tuple(events), len(outbox)))  # Frame(...), cheaper
         part.append((t.frame(me), self.encode(frame)))
         if self.checkpoints:
-            blob = join_states([agents[vid].packed_state() for vid in sorted(agents)])  # = pack_states of state()
+            encoder = self.encoder  # the agents pack their kinematic fields with its packer
+            blob = join_states([agents[vid].packed_state(encoder) for vid in sorted(agents)])  # = pack_states(state())
             part.append((t.checkpoint(me), self.encode(Checkpoint(k, identity, me, blob))))
         self.bus.publish(t.part(me), encode_part(t, part, self.encoder))  # one sample (shared.protocol.parts)

@@ -19,6 +19,7 @@ from services.intersection_manager.core import ManagerNode
 from services.vehicle_agent.host import AgentHost
 from shared.bus import Delivery, MemoryBus, MemoryNetwork
 from shared.config import RunConfig
+from shared.protocol.messages import Encoder
 from shared.protocol.statecodec import join_states, pack_states, to_wire, unpack_states
 from shared.results.recording import Recorder
 from shared.strategies import REGISTRY
@@ -71,16 +72,29 @@ def _run_checking(cfg: RunConfig, check: Callable[[AgentHost], None]) -> Recorde
     return rec
 
 
+#: the strategies that draw from a vehicle's random stream (RWA to answer a request, MCTS to plan)
+DRAWING = {"rwa", "mcts"}
+#: RWA answers few requests: seed 1 is a 40 s run in which one is answered (a draw); seed 3 has none
+SEED = {"rwa": 1}
+
+
 @pytest.mark.parametrize("strategy", AGENT_STRATEGIES)
 def test_packed_state_is_the_state_packed_afresh_on_every_tick_of_every_strategy(strategy):
-    cfg = RunConfig(strategy=strategy, rate_veh_per_lane_h=800, duration_s=40, seed=3, agents=2, max_drain_s=0)
-    seen = {"agent_ticks": 0}
+    seed = SEED.get(strategy, 3)
+    cfg = RunConfig(strategy=strategy, rate_veh_per_lane_h=800, duration_s=40, seed=seed, agents=2, max_drain_s=0)
+    seen = {"agent_ticks": 0, "draws": 0}
+    last_rng: dict[int, bytes] = {}
+    encoder = Encoder()
 
     def check(host: AgentHost) -> None:
         for vid in sorted(host.agents):
             agent = host.agents[vid]
-            fresh = to_wire(agent.state())
-            assert agent.packed_state() == fresh, f"{strategy}: vehicle {vid}"
+            fresh = to_wire(agent.state())  # reads the stream's state without a use of it
+            assert agent.packed_state(encoder) == fresh, f"{strategy}: vehicle {vid}"
+            assert agent.packed_state() == fresh  # the head packed by the codec: the same bytes
+            rng = to_wire(agent.rng.generator.bit_generator.state)
+            seen["draws"] += vid in last_rng and last_rng[vid] != rng
+            last_rng[vid] = rng
             seen["agent_ticks"] += 1
         blob = join_states([host.agents[v].packed_state() for v in sorted(host.agents)])
         assert blob == pack_states(host.agents[v].state() for v in sorted(host.agents))
@@ -88,6 +102,9 @@ def test_packed_state_is_the_state_packed_afresh_on_every_tick_of_every_strategy
     rec = _run_checking(cfg, check)
     assert rec.result().safe
     assert seen["agent_ticks"] > 1000  # the check ran on a real run, not on an empty one
+    # where the strategy draws, the run has draws for the stream's gate to see (a draw the gate
+    # missed would leave packed_state's stream bytes stale: test_a_draw_past_the_gate_is_caught)
+    assert (seen["draws"] > 0) == (strategy in DRAWING), seen
 
 
 def test_a_new_memory_object_and_a_draw_are_both_seen():
@@ -109,3 +126,49 @@ def test_a_new_memory_object_and_a_draw_are_both_seen():
     assert agent.packed_state() == to_wire(agent.state())
     agent.s, agent.v = 12.5, 3.25
     assert agent.packed_state() == to_wire(agent.state())
+
+
+def _agent(strategy: str = "rss"):
+    from services.vehicle_agent.agent import VehicleAgent
+    from shared.model.geometry import World
+    from shared.strategies import make_strategy
+
+    cfg = RunConfig(strategy=strategy)
+    world = World(cfg.model)
+    return VehicleAgent(7, 1, "S", 0.0, 10.0, world, make_strategy(strategy, world, cfg.params), seed=1)
+
+
+@pytest.mark.parametrize(
+    "use",
+    [
+        lambda rng: rng.random(),  # RWA's draw
+        lambda rng: rng.bit_generator.random_raw(),  # MCTS draws from the bit generator
+        lambda rng: rng.integers(0, 10, dtype="uint32"),  # a buffered half word (has_uint32)
+        lambda rng: setattr(rng.bit_generator, "state", _other_state()),  # a state put back
+    ],
+    ids=["random", "bit_generator", "uint32", "state_set"],
+)
+def test_each_use_of_the_stream_is_seen_and_a_read_clears_it(use):
+    agent = _agent()
+    agent.packed_state()
+    assert agent.rng.used is False  # read: nothing since
+    assert agent.packed_state() == to_wire(agent.state())
+    assert agent.rng.used is False  # state() reads the stream's state, which is not a use
+    use(agent.rng)
+    assert agent.rng.used is True
+    assert agent.packed_state() == to_wire(agent.state())
+    assert agent.rng.used is False
+
+
+def _other_state() -> dict:
+    from shared.model.demand import stream
+
+    return stream(99, 1).bit_generator.state
+
+
+def test_a_draw_past_the_gate_is_caught():
+    # what the run test above would see if a strategy drew unseen: stale stream bytes
+    agent = _agent()
+    agent.packed_state()
+    agent.rng.generator.random()  # the bare generator: no use noted
+    assert agent.packed_state() != to_wire(agent.state())
