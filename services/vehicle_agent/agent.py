@@ -36,6 +36,11 @@ log = logging.getLogger("rowsim.vehicle_agent")
 
 #: Layout of :meth:`VehicleAgent.state`; bump when a field is added or changes meaning.
 AGENT_STATE_VERSION = 1
+#: the msgpack fixarray headers of :meth:`VehicleAgent._state_head` (9 items) and of the whole
+#: state (those and the memory and the random stream's state): a constant, where ``bytes((n,))``
+#: would cost a call of the type per vehicle-tick
+_HEAD_ARRAY: Final = 0x90 | 9
+_STATE_ARRAY: Final = bytes((0x90 | 11,))
 #: what a fresh agent's memory bytes are cached for: no memory is ever this object
 _NOT_PACKED: Final = object()
 NO_BODIES: Mapping[str, type[Body]] = MappingProxyType({})
@@ -150,8 +155,10 @@ class VehicleAgent:
                 self._rng_of = rng_state
         head_fields = self._state_head()
         head = to_wire(head_fields) if encoder is None else encoder.pack(head_fields)
-        # head[0] is the head's fixarray header (fewer than 14 items): the whole state's has two more
-        return bytes((head[0] + 2,)) + head[1:] + self._memory_wire + self._rng_wire
+        # the head packs as a fixarray of its items; the whole state is that array with two more
+        if head[0] != _HEAD_ARRAY:
+            raise AssertionError(f"a state head of another length: {head[:1]!r}")
+        return _STATE_ARRAY + head[1:] + self._memory_wire + self._rng_wire
 
     @classmethod
     def from_state(
