@@ -81,6 +81,8 @@ _LOGGED_PER_KIND = 10  # violations logged in full per kind; then one in every 1
 #: tick (``frame/<P>``, ``tick``, a vehicle's ``v2x/<P>/<kind>/<id>``); past this many distinct
 #: ones (vehicles come and go; or a flood of forged keys) the memo starts again, never larger.
 KEY_MEMO = 4096
+#: the most ticks :meth:`Acceptance.forget_before` forgets one by one, by key; beyond, it scans
+_FORGET_BY_KEY = 64
 
 
 class Violations:
@@ -146,7 +148,7 @@ class Acceptance:
         self._ticks: dict[int, tuple[Tick, bytes]] = {}
         self._adopters: dict[int, dict[str, set[str]]] = defaultdict(lambda: defaultdict(set))  # t -> part -> P
         self._frames: dict[int, dict[str, tuple[Frame, bytes]]] = defaultdict(dict)
-        self._senders: dict[tuple[int, str], frozenset[int]] = {}  # (tick, part) -> vehicle ids of its frame
+        self._senders: dict[int, dict[str, frozenset[int]]] = {}  # tick -> part -> vehicle ids of its frame
         self._v2x: dict[int, dict[tuple[int, int], bytes]] = defaultdict(dict)
         self._held: dict[int, _Held] = defaultdict(_Held)
         self._closed: set[int] = set()
@@ -208,8 +210,10 @@ class Acceptance:
         self._tick(tick, payload)
 
     def adopt(self, tick: int, part: str, adopter: str) -> None:
-        """A takeover: ``adopter`` may publish ``part`` of ``tick`` (the clock calls it for its own)."""
-        self._adopters[tick][part].add(adopter)
+        """A takeover: ``adopter`` may publish ``part`` of ``tick`` (the clock calls it for its own).
+        Of a tick already forgotten it changes nothing: what arrives for that tick is ignored."""
+        if tick >= self.floor:
+            self._adopters[tick][part].add(adopter)
 
     def _tick(self, msg: Tick, payload: bytes) -> list[tuple[Message, bytes]]:
         k = msg.tick
@@ -293,9 +297,10 @@ class Acceptance:
             f = frames.get(part)
             if f is None:
                 continue
-            ids = self._senders.get((t - 1, part))
+            of_tick = self._senders.setdefault(t - 1, {})
+            ids = of_tick.get(part)
             if ids is None:
-                ids = self._senders[(t - 1, part)] = frozenset(r.vehicle_id for r in f[0].records)
+                ids = of_tick[part] = frozenset(r.vehicle_id for r in f[0].records)
             if sender in ids:
                 return True
         return False
@@ -366,28 +371,40 @@ class Acceptance:
 
     def close(self, t: int) -> None:
         """The node has used tick ``t``: a frame or V2X message of it accepted later is a violation
-        (more than its frames reported); what is held of it is judged when it is forgotten."""
-        self._closed.add(t)
+        (more than its frames reported); what is held of it is judged when it is forgotten. A tick
+        already forgotten is closed already: what arrives for it is ignored."""
+        if t >= self.floor:
+            self._closed.add(t)
 
     def forget_before(self, t: int) -> None:
         """Drop what is kept of the ticks before ``t``: what is still held of them was never
-        accepted (a violation each); later copies are ignored."""
-        if t <= self.floor:
+        accepted (a violation each); later copies are ignored.
+
+        Nothing is ever kept of a tick below the floor (what arrives for one is ignored first, and
+        :meth:`adopt` and :meth:`close` skip one), so what is kept of the ticks before ``t`` is
+        that of the ticks from the floor on: the tick or two since the last call, as a node calls
+        it once a tick, looked up by key (a scan of every table built a list and a set a tick)."""
+        floor = self.floor
+        if t <= floor:
             return
-        for k in sorted([k for k in self._held if k < t]):  # a list, not a generator: compiled, cheaper
-            held = self._held.pop(k)
-            self._n_held -= len(held.frames) + len(held.v2x)
-            for publisher, f, _ in held.frames:
-                self._final(publisher, f)
-            for publisher, m, _ in held.v2x:
-                self._final(publisher, m)
-        _forget(self._ticks, t)
-        _forget(self._adopters, t)
-        _forget(self._frames, t)
-        _forget(self._v2x, t)
-        if any(key[0] < t for key in self._senders):
-            self._senders = {key: ids for key, ids in self._senders.items() if key[0] >= t}
-        if any(k < t for k in self._closed):
+        if self._held:
+            for k in sorted([k for k in self._held if k < t]):  # a list, not a generator: compiled, cheaper
+                held = self._held.pop(k)
+                self._n_held -= len(held.frames) + len(held.v2x)
+                for publisher, f, _ in held.frames:
+                    self._final(publisher, f)
+                for publisher, m, _ in held.v2x:
+                    self._final(publisher, m)
+        tables: tuple[dict, ...] = (self._ticks, self._adopters, self._frames, self._v2x, self._senders)
+        if t - floor <= _FORGET_BY_KEY:
+            for k in range(floor, t):
+                for table in tables:
+                    if k in table:
+                        del table[k]
+                self._closed.discard(k)
+        else:  # a long stretch at once: a scan of what is kept
+            for table in tables:
+                _forget(table, t)
             self._closed = {k for k in self._closed if k >= t}
         self.floor = t
 

@@ -210,3 +210,41 @@ def test_keys_are_judged_the_same_past_the_key_memo(monkeypatch):
         assert feed(a, *forged) == []
     assert dict(a.violations.by_kind) == {"key_mismatch": 2 * len(vids)}
     assert len(a._keys) <= 4
+
+
+def _kept_ticks(a: Acceptance) -> set[int]:
+    """Every tick any table of ``a`` keeps something of."""
+    tables = (a._ticks, a._adopters, a._frames, a._v2x, a._senders, a._held)
+    return {k for table in tables for k in table} | a._closed
+
+
+@pytest.mark.parametrize("step", [1, 2, 64, 65, 500], ids=lambda s: f"step{s}")
+def test_forgetting_keeps_nothing_of_the_ticks_before_and_everything_after(step):
+    # forget_before looks kept ticks up by key over short stretches and scans over long ones
+    # (_FORGET_BY_KEY = 64): both leave exactly the ticks from the new floor on
+    a = fresh()
+    last = 0
+    for k in range(1, 600):
+        feed(a, tick(k), frame(k, "agent-0", [7]), frame(k, "agent-1", [8]), v2x(k, 7, "agent-0", seq=k))
+        feed(a, frame(k + 1, "agent-0", [7], publisher="agent-1"))  # held: not its part (yet)
+        a.adopt(k + 1, "agent-1", "agent-0")
+        a.close(k - 1)
+        if k % step == 0:
+            a.forget_before(k - 1)
+            last = a.floor
+            assert last == max(1, k - 1)
+            assert min(_kept_ticks(a)) == last  # nothing before the floor, the floor's own kept
+            assert k in a._ticks and k in a._frames and k + 1 in a._adopters and k + 1 in a._held
+            assert k in a._v2x or k == 1  # (a V2X message of tick 1 has no frame of tick 0 to be sent by)
+    assert a.floor == last > 400
+    assert a.violations.total > 0  # the held frames of forgotten ticks were judged, never accepted
+
+
+def test_a_takeover_or_a_close_of_a_forgotten_tick_keeps_nothing():
+    a = fresh()
+    feed(a, tick(1), tick(2), tick(3))
+    a.forget_before(3)
+    a.adopt(1, "agent-0", "agent-1")
+    a.close(2)
+    feed(a, (T.takeover, Takeover(2, "agent-0", "agent-0", "agent-1", ())))
+    assert min(_kept_ticks(a)) >= 3
