@@ -380,10 +380,12 @@ class Acceptance:
         """Drop what is kept of the ticks before ``t``: what is still held of them was never
         accepted (a violation each); later copies are ignored.
 
-        Nothing is ever kept of a tick below the floor (what arrives for one is ignored first, and
-        :meth:`adopt` and :meth:`close` skip one), so what is kept of the ticks before ``t`` is
-        that of the ticks from the floor on: the tick or two since the last call, as a node calls
-        it once a tick, looked up by key (a scan of every table built a list and a set a tick)."""
+        Nothing is ever kept of a tick below the floor: a frame or V2X message of one is ignored
+        first, a Tick is kept only as the one after the last (and every node forgets only ticks it
+        has had), and :meth:`adopt` and :meth:`close` skip one. So what is kept of the ticks before
+        ``t`` is that of the ticks from the floor on: the tick or two since the last call, as a
+        node calls it once a tick, looked up by key (a scan of every table built a list and a set
+        a tick)."""
         floor = self.floor
         if t <= floor:
             return
