@@ -163,7 +163,7 @@ def test_each_use_of_the_stream_is_seen_and_a_read_clears_it(use):
 def _other_state() -> dict:
     from shared.model.demand import stream
 
-    return stream(99, 1).bit_generator.state
+    return dict(stream(99, 1).bit_generator.state)
 
 
 def test_a_draw_past_the_gate_is_caught():
