@@ -107,15 +107,20 @@ def test_packed_state_is_the_state_packed_afresh_on_every_tick_of_every_strategy
     assert (seen["draws"] > 0) == (strategy in DRAWING), seen
 
 
-def test_a_new_memory_object_and_a_draw_are_both_seen():
-    # the two caches' misses: the bytes follow a memory handed back anew and a drawn random stream
+def _agent():
+    """One RSS vehicle agent, fresh."""
     from services.vehicle_agent.agent import VehicleAgent
     from shared.model.geometry import World
     from shared.strategies import make_strategy
 
     cfg = RunConfig(strategy="rss")
     world = World(cfg.model)
-    agent = VehicleAgent(7, 1, "S", 0.0, 10.0, world, make_strategy("rss", world, cfg.params), seed=1)
+    return VehicleAgent(7, 1, "S", 0.0, 10.0, world, make_strategy("rss", world, cfg.params), seed=1)
+
+
+def test_a_new_memory_object_and_a_draw_are_both_seen():
+    # the two caches' misses: the bytes follow a memory handed back anew and a drawn random stream
+    agent = _agent()
     first = agent.packed_state()
     assert first == to_wire(agent.state())
     agent.memory = ("a", 1)
@@ -126,16 +131,6 @@ def test_a_new_memory_object_and_a_draw_are_both_seen():
     assert agent.packed_state() == to_wire(agent.state())
     agent.s, agent.v = 12.5, 3.25
     assert agent.packed_state() == to_wire(agent.state())
-
-
-def _agent(strategy: str = "rss"):
-    from services.vehicle_agent.agent import VehicleAgent
-    from shared.model.geometry import World
-    from shared.strategies import make_strategy
-
-    cfg = RunConfig(strategy=strategy)
-    world = World(cfg.model)
-    return VehicleAgent(7, 1, "S", 0.0, 10.0, world, make_strategy(strategy, world, cfg.params), seed=1)
 
 
 @pytest.mark.parametrize(
