@@ -30,6 +30,7 @@ COMPILED = [
     "shared/model/kinematics.py",
     "shared/model/geometry.py",
     "shared/model/perception.py",
+    "shared/model/records.py",  # VehicleRecord: built per vehicle-tick by every process that decodes a frame
     "shared/strategies/step.py",
     "shared/strategies/driving.py",
     "shared/strategies/rss/strategy.py",

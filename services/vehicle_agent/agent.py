@@ -19,7 +19,7 @@ from shared.model import kinematics as kin
 from shared.model.demand import STREAM_VEHICLE, stream
 from shared.model.geometry import World
 from shared.model.perception import Perception
-from shared.model.records import TICK_NOTE, V2X_DROPPED, VehicleEvent
+from shared.model.records import TICK_NOTE, V2X_DROPPED, RecordFields, VehicleEvent
 from shared.model.watched_stream import WatchedStream
 from shared.protocol.bodies import Body, decode_body
 from shared.protocol.fields import MessageError
@@ -57,10 +57,6 @@ class Drop(NamedTuple):
     reason: str
 
 
-#: A :class:`~shared.model.records.VehicleRecord`'s fields as a plain tuple, in its order: what a
-#: frame carries (msgpack packs a plain tuple faster than a NamedTuple, and building the NamedTuple
-#: would cost about 1 k instructions more per vehicle-tick); ``VehicleRecord(*fields)`` reads it.
-RecordFields = tuple[int, int, str, float, float, float, float | None]
 #: What :meth:`VehicleAgent.step` returns: ``(record, events, outbox)`` — the vehicle's record after
 #: the tick as :data:`RecordFields` (None once it has left the model), its events in the tick, the
 #: V2X messages it sent; a plain tuple too.

@@ -38,7 +38,7 @@ from shared.bus import Bus, Delivery
 from shared.config import RunConfig
 from shared.model.geometry import World
 from shared.model.perception import Perception
-from shared.model.records import VehicleEvent
+from shared.model.records import RecordFields, VehicleEvent
 from shared.protocol.acceptance import Acceptance, Violations
 from shared.protocol.delivery import Deliveries
 from shared.protocol.messages import V2X, Checkpoint, Encoder, End, Frame, Message, Takeover, Tick, decode_or_log
@@ -50,7 +50,7 @@ from shared.protocol.topics import V2X as V2X_CHANNEL
 from shared.strategies import REGISTRY, make_strategy
 from shared.strategies.base import MANAGER_ID
 
-from .agent import DecodeCache, RecordFields, VehicleAgent
+from .agent import DecodeCache, VehicleAgent
 
 log = logging.getLogger("rowsim.vehicle_agent")
 _new_tuple: Final = tuple.__new__  # a NamedTuple from its fields' tuple, without its Python-level __new__
@@ -227,7 +227,7 @@ class AgentHost:
             lambda: (r for h in listed_before if h in start for r in start[h].records),
         )
         inboxes = self.deliveries.due(k)
-        records: list[RecordFields] = []  # plain tuples (a frame packs them as VehicleRecords)
+        records: list[RecordFields] = []  # plain tuples (what a frame is packed from; decoding makes VehicleRecords)
         events: list[VehicleEvent] = []
         outbox: list[V2X] = []
         decoded: DecodeCache = {}  # each message's body decoded once, whoever receives it

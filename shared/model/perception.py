@@ -18,14 +18,54 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
 from itertools import islice
-from operator import itemgetter
 from typing import Final, NamedTuple
 
 from shared.model.geometry import INBOUND_LANES, Path, World
 from shared.model.records import VehicleRecord
 
-_vehicle_id: Final = itemgetter(0)  # a VehicleRecord's vehicle_id
 _new_tuple: Final = tuple.__new__  # a NamedTuple from its fields' tuple, without its Python-level __new__
+
+
+def by_id(records: list[VehicleRecord]) -> list[VehicleRecord]:
+    """``sorted(records, key=vehicle_id)``, stable, for records that come as a few runs in id order
+    (one per agent process's frame): the runs are merged pairwise, comparing ids natively, where a
+    sort calls its key once per record. Returns ``records`` itself when it is in order already."""
+    runs: list[list[VehicleRecord]] = []
+    start = 0
+    for i in range(1, len(records)):
+        if records[i].vehicle_id < records[i - 1].vehicle_id:
+            runs.append(records[start:i])
+            start = i
+    if not runs:
+        return records
+    runs.append(records[start:])
+    while len(runs) > 1:
+        merged: list[list[VehicleRecord]] = []
+        for k in range(0, len(runs) - 1, 2):
+            merged.append(_merge(runs[k], runs[k + 1]))
+        if len(runs) % 2:
+            merged.append(runs[-1])
+        runs = merged
+    return runs[0]
+
+
+def _merge(a: list[VehicleRecord], b: list[VehicleRecord]) -> list[VehicleRecord]:
+    """Two lists in id order as one, ``a``'s record first on a tie (a stable sort's order)."""
+    out: list[VehicleRecord] = []
+    i = j = 0
+    na, nb = len(a), len(b)
+    while i < na and j < nb:
+        if b[j].vehicle_id < a[i].vehicle_id:
+            out.append(b[j])
+            j += 1
+        else:
+            out.append(a[i])
+            i += 1
+    if i < na:
+        out.extend(a[i:])
+    if j < nb:
+        out.extend(b[j:])
+    return out
 
 
 def _first_beyond(fronts: list[float], s: float) -> int:
@@ -47,15 +87,6 @@ def _body_in_junction(path: Path, s: float) -> bool:
     junction square (by more than 1 nm at its entry)."""
     lo, hi = path.junction_span  # world.junction_occupancy(lane, mv)
     return lo + 1e-9 < s < hi
-
-
-def in_id_order(records: list[VehicleRecord]) -> bool:
-    """Whether ``records`` are in increasing vehicle id order already (one agent process's frame
-    is): a pass over the ids, cheaper than sorting them by a key that is called for each."""
-    for i in range(1, len(records)):
-        if records[i - 1][0] >= records[i][0]:
-            return False
-    return True
 
 
 class Sensed:
@@ -132,9 +163,7 @@ class Perception:
         #: the ground truth, in vehicle id order (never exposed); ``records`` (the Sensed) and the
         #: paths ``leaving`` reads are derived from it the first time they are read (RSS reads
         #: neither: a tuple and a dictionary entry per vehicle-tick saved)
-        self._truth: list[VehicleRecord] = list(records)
-        if not in_id_order(self._truth):
-            self._truth.sort(key=_vehicle_id)
+        self._truth: list[VehicleRecord] = by_id(list(records))
         self._records: dict[int, Sensed] | None = None
         self._paths: dict[int, Path] | None = None  # the ground truth's, to place bodies
         by_lane: dict[int, list[tuple[float, float, int, str]]] = {lane: [] for lane in INBOUND_LANES}
@@ -144,7 +173,8 @@ class Perception:
         ahead: dict[int, tuple[float, int, float, float | None, float]] = {}
         cz_start = p.spawn_distance_m - p.control_zone_radius_m
         lane_paths, length = world.lane_paths, self.length
-        for vid, lane, mv, s, v, _, stopped in self._truth:
+        for r in self._truth:
+            vid, lane, mv, s, v, stopped = r.vehicle_id, r.lane_in, r.movement, r.s_m, r.speed_mps, r.stopped_since_s
             path = lane_paths[lane][mv]
             if s < path.s_exit + length:  # not yet wholly on its outbound lane
                 by_lane[lane].append((s, v, vid, mv))
@@ -182,10 +212,11 @@ class Perception:
         if records is None:
             records = {}
             lane_paths = self.world.lane_paths
-            for vid, lane, mv, s, v, _, stopped in self._truth:
-                path = lane_paths[lane][mv]
+            for r in self._truth:
+                vid, lane, s = r.vehicle_id, r.lane_in, r.s_m
+                path = lane_paths[lane][r.movement]
                 past = s > path.s_entry + 1e-9
-                records[vid] = Sensed(vid, lane, s, v, stopped, past, _body_in_junction(path, s))
+                records[vid] = Sensed(vid, lane, s, r.speed_mps, r.stopped_since_s, past, _body_in_junction(path, s))
             self._records = records
         return records
 
@@ -195,7 +226,7 @@ class Perception:
         paths = self._paths
         if paths is None:
             lane_paths = self.world.lane_paths
-            paths = self._paths = {r[0]: lane_paths[r[1]][r[2]] for r in self._truth}
+            paths = self._paths = {r.vehicle_id: lane_paths[r.lane_in][r.movement] for r in self._truth}
         return self.records[vehicle_id].s_m >= paths[vehicle_id].length - within_m
 
     def _ahead(self, lane_in: int, s: float) -> Iterator[tuple[float, float, int, str]]:

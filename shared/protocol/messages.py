@@ -27,7 +27,7 @@ from typing import Any, Final, NamedTuple
 import msgpack
 
 from shared.model.geometry import INBOUND_LANES, MOVEMENTS
-from shared.model.records import VehicleEvent, VehicleRecord
+from shared.model.records import VehicleEvent, VehicleRecord, record_fields
 from shared.protocol import fields as f
 from shared.protocol.fields import MessageError
 
@@ -150,7 +150,7 @@ _IS_INBOUND: Final = tuple([n in INBOUND_LANES for n in range(max(INBOUND_LANES)
 def packb(obj: object) -> bytes:
     """``obj`` packed as the bus packs it. A fresh packer each call, so safe from any thread (the
     metrics service's); a node keeps one of its own (:class:`Encoder`)."""
-    return msgpack.packb(obj, use_bin_type=True)
+    return msgpack.packb(obj, use_bin_type=True, default=record_fields)
 
 
 def _envelope_of(msg: Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover) -> list:
@@ -172,7 +172,8 @@ class Encoder:
     thread; the bytes are the same as :func:`encode`'s."""
 
     def __init__(self) -> None:
-        self._packer = msgpack.Packer(use_bin_type=True)  # autoreset: each pack returns its bytes
+        # autoreset: each pack returns its bytes
+        self._packer = msgpack.Packer(use_bin_type=True, default=record_fields)
 
     def encode(self, msg: Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover) -> bytes:
         return self._packer.pack(_envelope_of(msg))  # (a failed pack leaves it empty)
@@ -182,12 +183,14 @@ class Encoder:
         return self._packer.pack(obj)
 
 
-def _is_plain_record(r: Any) -> bool:
-    """Whether ``r`` is a record as agents send it, valid as it is: a plain 7-tuple of exact types
-    (an id of at most 2⁶¹, an inbound lane, a movement, finite floats: NaN and ±inf fail x - x == 0)."""
+def _plain_record(r: Any) -> VehicleRecord | None:
+    """The record ``r`` stands for where it is one as agents send it, valid as it is: a plain
+    7-tuple of exact types (an id of at most 2⁶¹, an inbound lane, a movement, finite floats: NaN
+    and ±inf fail x - x == 0); else None. Checked and built in one pass over the fields, each read
+    once (the record's floats are taken unboxed from the checks)."""
     if type(r) is tuple and len(r) == 7:
         vid, lane, mv, s, v, a, st = r
-        return (
+        if (
             type(vid) is int
             and vid <= _FAST_ID_MAX
             and type(lane) is int
@@ -200,13 +203,15 @@ def _is_plain_record(r: Any) -> bool:
             and type(a) is float
             and (s + v + a) - (s + v + a) == 0.0
             and (st is None or (type(st) is float and st - st == 0.0))
-        )
-    return False
+        ):
+            return VehicleRecord(vid, lane, mv, s, v, a, st)
+    return None
 
 
 def _record(r) -> VehicleRecord:
-    if _is_plain_record(r):  # the fast path, for what agents send
-        return _new_tuple(VehicleRecord, r)  # what VehicleRecord._make does, without its length check
+    fast = _plain_record(r)
+    if fast is not None:  # the fast path, for what agents send: its fields are valid as they are
+        return fast
     f.array(r, "vehicle record", 7)
     vid, lane, mv, s, v, a, stopped = r
     if type(lane) is not int or lane not in _LANES or mv not in _MOVEMENTS:
@@ -383,6 +388,8 @@ def _as_wire(x: Any) -> Any:
         return tuple([_as_wire(item) for item in x])
     if isinstance(x, (tuple, list)):
         return tuple([_as_wire(item) for item in x])
+    if t is VehicleRecord:  # packs as its fields (record_fields)
+        return _as_wire(x.fields())
     if t is dict:
         out = {}
         for k, v in x.items():
@@ -411,14 +418,16 @@ def as_decoded(msg: Message) -> Message | None:
 
 
 def _known_frame(m: Frame) -> Frame:
-    """:func:`as_decoded` of a frame, its records taken as they are where they are plain (a tuple
-    of exact types decodes to an equal tuple, which :func:`_record` takes as it is:
-    :func:`_is_plain_record`): every agent process's frame, every tick."""
+    """:func:`as_decoded` of a frame, its records built straight from their fields where they are
+    plain (a tuple of exact types decodes to an equal tuple, whose fields :func:`_record` takes as
+    they are: :func:`_plain_record`): every agent process's frame, every tick."""
     records = []
-    for r in m.records:
-        if not _is_plain_record(r):
+    sent: Any = m.records  # plain tuples as the host builds them (RecordFields), not yet VehicleRecords
+    for r in sent:
+        record = _plain_record(r)
+        if record is None:
             return _frame(*[_as_wire(x) for x in m])
-        records.append(_new_tuple(VehicleRecord, r))
+        records.append(record)
     # the other fields, checked as decoding checks them
     rest = _frame(_as_wire(m.tick), _as_wire(m.host), (), _as_wire(m.events), _as_wire(m.v2x_sent))
     return _new_tuple(Frame, (rest.tick, rest.host, tuple(records), rest.events, rest.v2x_sent))
@@ -435,6 +444,8 @@ def same_message(a: Any, b: Any) -> bool:
         return list(a) == list(b) and all(same_message(a[k], b[k]) for k in a)
     if isinstance(a, float):
         return a == b and math.copysign(1.0, a) == math.copysign(1.0, b)
+    if isinstance(a, VehicleRecord):
+        return same_message(a.fields(), b.fields())
     return a == b
 
 

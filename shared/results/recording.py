@@ -28,13 +28,12 @@ from __future__ import annotations
 import dataclasses
 import logging
 from collections import defaultdict
-from operator import itemgetter
 from typing import Final
 
 from shared.bus import Delivery, Liveliness
 from shared.config import RunConfig
 from shared.model.geometry import World
-from shared.model.perception import in_id_order
+from shared.model.perception import by_id
 from shared.model.records import TICK_NOTE, V2X_DROPPED, VehicleRecord
 from shared.protocol.acceptance import WATCHER_FUTURE_TICKS, Acceptance
 from shared.protocol.messages import V2X, End, Frame, RunInfo, Takeover, Tick, decode_or_log, packb
@@ -50,7 +49,6 @@ from shared.strategies import REGISTRY
 from shared.strategies.base import MANAGER_ID
 
 log = logging.getLogger("rowsim.recorder")
-_vehicle_id: Final = itemgetter(0)  # a VehicleRecord's vehicle_id, read by index (a C call)
 _new_tuple: Final = tuple.__new__  # a NamedTuple from its fields' tuple, without its Python-level __new__
 
 
@@ -86,11 +84,22 @@ def packed_size(x: object) -> int:
     return len(packb(x))
 
 
+def _record_size(r: VehicleRecord) -> int:
+    """``len(packb(r))`` of a record (bytes): its fields as an array, counted one by one (floats are
+    float 64, ints in their smallest format)."""
+    st = r.stopped_since_s
+    return 1 + _int_size(r.vehicle_id) + _int_size(r.lane_in) + _str_size(r.movement) + 27 + (1 if st is None else 9)
+
+
 def packed_items_size(items: tuple) -> int:
     """Bytes the items take packed one by one (``sum(len(packb(x)) for x in items)``); a vehicle
-    record of the types agents send is counted field by field."""
+    record (a decoded :class:`VehicleRecord`, or its fields as agents send them) of the types agents
+    send is counted field by field."""
     total = 0
     for r in items:
+        if isinstance(r, VehicleRecord):
+            total += _record_size(r)
+            continue
         if isinstance(r, tuple) and len(r) == 7:
             vid, lane, mv, s, v, a, stopped = r
             if (
@@ -369,8 +378,7 @@ class Recorder:
                     row.note = ev.detail
                     if ev.detail:
                         self.notes[ev.detail] += 1
-        if not in_id_order(records):  # one agent process's frame is
-            records.sort(key=_vehicle_id)
+        records = by_id(records)  # one agent process's frame is in id order already
         self._channel_start[tick.tick] = records
         self._close_v2x(tick.tick)
         self.safety.check(tick.t_s, records)

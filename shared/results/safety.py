@@ -215,14 +215,14 @@ class SafetyChecker:
         #: (front along the lane (m), id, inbound lane) of the vehicles wholly on it
         on_lane: dict[int, list[tuple[float, int, int]]] = {}
         for r in records:
-            vid, lane, mv, s, v, _, _ = r  # a VehicleRecord's fields, unpacked once
+            vid, lane, mv, s, v = r.vehicle_id, r.lane_in, r.movement, r.s_m, r.speed_mps
             path = lane_paths[lane][mv]
             v_lim = path.speed_limit_mps
             if not (-TOL <= v <= v_lim + TOL):
                 self._flag(t_s, "speed", (vid,), f"speed {v:.4f} m/s outside [0, {v_lim}]")
             before = prev.get(vid)
             if before is not None:
-                s0, v0 = before[3], before[4]  # its s_m and speed_mps a tick before
+                s0, v0 = before.s_m, before.speed_mps  # a tick before
                 acc = (v - v0) / dt
                 if not (acc_lo <= acc <= acc_hi):
                     self._flag(t_s, "accel", (vid,), f"acceleration {acc:.4f} m/s² outside bounds")

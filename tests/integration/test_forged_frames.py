@@ -115,7 +115,7 @@ def overlapping_copy(f: Forger, tick: Tick) -> None:
     frames = f.last_frames(tick.tick)
     mine, other = frames["agent-1"].records, frames["agent-0"].records
     assert mine and other, "nobody on the road to copy"
-    twin = VehicleRecord(mine[0].vehicle_id + 1_000, *other[0][1:])
+    twin = VehicleRecord(mine[0].vehicle_id + 1_000, *other[0].fields()[1:])  # a new id, the other's state
     f.publish(f.topics.frame("agent-1"), Frame(tick.tick, "agent-1", (*mine, twin), (), 0))
 
 

@@ -78,7 +78,7 @@ def test_a_field_of_another_type_is_never_kept_as_it_is(record):
     frame = Frame(4, "agent-0", (record,), (), 0)
     known, real = as_decoded(frame), decode(encode(frame))
     assert known is None or same_message(known, real)
-    assert all(type(x) in (int, float, str, type(None)) for x in real.records[0])
+    assert all(type(x) in (int, float, str, type(None)) for x in real.records[0].fields())
 
 
 @pytest.mark.parametrize(

@@ -2,9 +2,11 @@
 NamedTuples' behaviour the rest of the code relies on: fields by name, equality of every field,
 defaults, and a changed copy of an Ego."""
 
+import random
+
 from shared.model.geometry import World
 from shared.model.params import ModelParams
-from shared.model.perception import Perception, Sensed, in_id_order
+from shared.model.perception import Perception, Sensed, by_id
 from shared.model.records import VehicleRecord
 from shared.strategies import Decision, Ego
 
@@ -36,11 +38,26 @@ def test_sensed_records_are_what_the_sensors_see():
 
 
 def test_records_in_any_order_give_the_same_perception():
-    """A frame's records come in id order (in_id_order skips the sort); records of several frames,
-    in any order, are sorted: the perception is the same either way."""
+    """A frame's records come in id order (by_id hands them back as they are); records of several
+    frames, in any order, are sorted: the perception is the same either way."""
     recs = [VehicleRecord(vid, 1 + 2 * (vid % 4), "S", 20.0 + 7 * vid, 5.0, 0.0, None) for vid in range(6)]
-    assert in_id_order(recs) and not in_id_order(recs[::-1]) and in_id_order([]) and in_id_order(recs[:1])
-    assert not in_id_order([recs[0], recs[0]])  # a repeated id is not an order: sorted (stably)
+    assert by_id(recs) is recs and by_id(recs[::-1]) == recs and by_id([]) == [] and by_id(recs[:1]) == recs[:1]
     ordered, shuffled = Perception(recs, WORLD), Perception([recs[3], recs[0], *recs[4:], *recs[1:3]], WORLD)
     assert list(ordered.records.items()) == list(shuffled.records.items())
     assert ordered.lane_heads == shuffled.lane_heads
+
+
+def test_by_id_is_a_stable_sort_by_vehicle_id():
+    """Merging the runs gives what sorted() gives, ties (a repeated id) in their first order, for
+    runs as frames bring them (each in id order) and for any order at all."""
+    rng = random.Random(4)
+    for case in range(300):
+        n = rng.randrange(0, 40)
+        ids = [rng.randrange(0, 25) for _ in range(n)]
+        if case % 2:  # a few frames' runs, each in id order, one after the other
+            cuts = sorted(rng.sample(range(n + 1), min(n + 1, rng.randrange(1, 5))))
+            ids = [i for a, b in zip([0, *cuts], [*cuts, n]) for i in sorted(ids[a:b])]
+        recs = [VehicleRecord(vid, 3, "S", float(k), 0.0, 0.0, None) for k, vid in enumerate(ids)]  # s_m: first order
+        assert [(r.vehicle_id, r.s_m) for r in by_id(recs)] == [
+            (r.vehicle_id, r.s_m) for r in sorted(recs, key=lambda r: r.vehicle_id)
+        ], ids
