@@ -186,8 +186,7 @@ class Encoder:
 def _plain_record(r: Any) -> VehicleRecord | None:
     """The record ``r`` stands for where it is one as agents send it, valid as it is: a plain
     7-tuple of exact types (an id of at most 2⁶¹, an inbound lane, a movement, finite floats: NaN
-    and ±inf fail x - x == 0); else None. Checked and built in one pass over the fields, each read
-    once (the record's floats are taken unboxed from the checks)."""
+    and ±inf fail x - x == 0); else None. Checked and built in one pass, each field read once."""
     if type(r) is tuple and len(r) == 7:
         vid, lane, mv, s, v, a, st = r
         if (

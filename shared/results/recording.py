@@ -92,28 +92,11 @@ def _record_size(r: VehicleRecord) -> int:
 
 
 def packed_items_size(items: tuple) -> int:
-    """Bytes the items take packed one by one (``sum(len(packb(x)) for x in items)``); a vehicle
-    record (a decoded :class:`VehicleRecord`, or its fields as agents send them) of the types agents
-    send is counted field by field."""
+    """Bytes the items take packed one by one (``sum(len(packb(x)) for x in items)``); a decoded
+    frame's :class:`VehicleRecord` is counted field by field (:func:`_record_size`)."""
     total = 0
     for r in items:
-        if isinstance(r, VehicleRecord):
-            total += _record_size(r)
-            continue
-        if isinstance(r, tuple) and len(r) == 7:
-            vid, lane, mv, s, v, a, stopped = r
-            if (
-                type(vid) is int
-                and type(lane) is int
-                and type(mv) is str
-                and type(s) is float
-                and type(v) is float
-                and type(a) is float
-                and (stopped is None or type(stopped) is float)
-            ):
-                total += 28 + _int_size(vid) + _int_size(lane) + _str_size(mv) + (1 if stopped is None else 9)
-                continue
-        total += packed_size(r)
+        total += _record_size(r) if isinstance(r, VehicleRecord) else packed_size(r)
     return total
 
 

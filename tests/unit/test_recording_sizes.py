@@ -29,13 +29,15 @@ def test_packed_items_size_is_the_sum_of_each_items_packing(n: int) -> None:
             rng.choice([0, 1, 2, 3]),
             "LSR"[i % 3] if i % 7 else rng.choice(EDGE_STRS[:6]),
             rng.random() * 300,
-            rng.random() * 14 if i % 11 else 3,  # an int where a float is wanted: packed as an int
+            rng.random() * 14 if i % 11 else 3,  # an int where a float is wanted: held, and packed, as a float
             -1.5,
             None if i % 2 else 2.0,
         )
         for i in range(n)
     )
     assert packed_items_size(items) == sum(len(packb(r)) for r in items)
+    fields = tuple(r.fields() for r in items)  # the same records as plain tuples, as agents send them
+    assert packed_items_size(fields) == packed_items_size(items)
 
 
 def test_a_long_tuple_and_other_types_are_packed() -> None:
