@@ -111,6 +111,9 @@ class ClockCore:
         if host_timeout_s is not None and not host_timeout_s > 0:
             raise ValueError(f"host_timeout_s must be > 0, got {host_timeout_s}")
         self.config = config
+        #: the last tick of demand, and of the run at most: read every tick (RunConfig is frozen)
+        self.n_demand_ticks = config.n_demand_ticks
+        self.n_max_ticks = config.n_max_ticks
         self.decode = decode_or_log  # payload -> message (an in-process run shares a DecodeMemo's)
         self.encoder = Encoder()  # its packer kept, for parts and relays
         self.encode = self.encoder.encode  # message -> payload (in-process: the DecodeMemo keeps it decoded)
@@ -304,11 +307,10 @@ class ClockCore:
             for h in tick.hosts:
                 base.setdefault(self.holder[h], []).append(self.ckpts[h].agents)
             self.base = {h: tuple(b) for h, b in base.items()}
-        cfg = self.config
         k = tick.tick
         self.accept.close(k)
         self.accept.forget_before(k)
-        if k >= cfg.n_demand_ticks and ((not records and self.queues.empty) or k >= cfg.n_max_ticks):
+        if k >= self.n_demand_ticks and ((not records and self.queues.empty) or k >= self.n_max_ticks):
             drained = not records and self.queues.empty
             self.done = True
             end = self.encode(End(k, drained, tuple(self.queues.queued_ids())))

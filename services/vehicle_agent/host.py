@@ -242,6 +242,7 @@ class AgentHost:
                 del agents[vid]
             else:
                 records.append(record)
+        stepped = len(records)  # these are in id order: the agents were stepped so
         for sp in tick.spawns:
             if sp.host == identity:
                 agent = VehicleAgent(
@@ -257,7 +258,8 @@ class AgentHost:
                 )
                 agents[sp.vehicle_id] = agent
                 records.append(agent.record_fields())
-        records.sort(key=itemgetter(0))  # by vehicle id
+        if len(records) > stepped:  # a vehicle spawned: in id order with the others
+            records.sort(key=itemgetter(0))
         t, me = self.topics, self.host_id
         part = [(t.v2x_of(me, m.kind, m.sender), self.encode(m)) for m in outbox]
         frame = _new_tuple(Frame, (k, identity, tuple(records), tuple(events), len(outbox)))  # Frame(...), cheaper

@@ -246,7 +246,10 @@ class Acceptance:
         return publisher == part or publisher in self._adopters.get(t, {}).get(part, ())
 
     def _offer_frame(self, publisher: str, m: Frame, payload: bytes) -> list[tuple[Message, bytes]]:
-        if self._early_or_late(FRAME, m.tick, f"a frame of {m.host} from {publisher}"):
+        t = m.tick
+        if (t < self.floor or t > self.last_tick + self.future_ticks) and self._early_or_late(
+            FRAME, t, f"a frame of {m.host} from {publisher}"
+        ):  # (the description is built only for a frame out of the window)
             return []
         return self._frame(publisher, m, payload)
 
@@ -275,7 +278,10 @@ class Acceptance:
 
     # --- V2X messages -------------------------------------------------------------------------
     def _offer_v2x(self, publisher: str, m: V2X, payload: bytes) -> list[tuple[Message, bytes]]:
-        if self._early_or_late(V2X_CHANNEL, m.tick, f"a {m.kind} message of {m.sender} from {publisher}"):
+        t = m.tick
+        if (t < self.floor or t > self.last_tick + self.future_ticks) and self._early_or_late(
+            V2X_CHANNEL, t, f"a {m.kind} message of {m.sender} from {publisher}"
+        ):
             return []
         return self._v2x_msg(publisher, m, payload)
 

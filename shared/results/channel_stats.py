@@ -101,6 +101,9 @@ class ChannelStats:
         if tick != self.admitted_through + 1:
             raise RuntimeError(f"channel statistics: tick {tick} after {self.admitted_through}")
         self.admitted_through = tick
+        if not messages:  # a quiet tick (every tick of RSS, most of the others): what _load counts of it
+            self.load_samples += len(start)  # each hears 0 bytes (the peak stays what it was, >= 0)
+            return
         # positions are read only for messages (a quiet tick, every tick of RSS, needs none)
         needs = bool(messages) and (self.channel.needs_positions or self.config.channel.v2x_range_m > 0)
         where = positions(start, self.world) if needs else {}

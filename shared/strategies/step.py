@@ -92,7 +92,8 @@ class Decision:
         note: str = "",
         tick_note: str = "",
     ) -> None:
-        self.accel_mps2 = accel_mps2  # m/s², held over the tick
+        # float(): an int given for a float is held as one, compiled or not (as mypyc holds it)
+        self.accel_mps2 = float(accel_mps2)  # m/s², held over the tick
         self.messages = messages  # the V2X transmissions to make during the tick
         #: handed back to the strategy at the next tick; it goes into the agent's checkpoints, so it
         #: must be built from plain values and types registered with shared.protocol.statecodec.register;

@@ -59,3 +59,43 @@ def test_vehicles_outside_the_control_zone_take_no_part(world):
     view = Perception([far], world)
     assert not view.lane_heads[5].in_control_zone
     assert priority_vehicle(view, ORDER) == (None, False)
+
+
+def test_priority_vehicle_is_the_first_of_the_heads_sorted_by_priority_key(world):
+    """The one-pass search gives what sorting the control zone's heads by ``priority_key`` gives,
+    ties included, on random scenes built to have exact ties (shared distances and stop times)."""
+    import random
+
+    from shared.strategies.rss.strategy import priority_key
+
+    rng = random.Random(16)
+    line = world.path(3, "S").s_entry  # m: every inbound path reaches its line at the same s
+    ties = 0
+    for _ in range(400):
+        records = []
+        for vid, lane in enumerate(ORDER, start=1):
+            if rng.random() < 0.25:
+                continue
+            s = line - rng.choice([0.1, 0.3, 2.0, 5.0, 40.0, 150.0, rng.uniform(0.0, 150.0)])
+            speed = rng.choice([0.0, 0.0, 3.0, 12.0])
+            since = rng.choice([None, 4.0, 6.0]) if speed == 0.0 else None
+            records.append(R(vid, lane, rng.choice("SLR"), s, speed, 0.0, since))
+        view = Perception(records, world)
+        for window in (0.5, 0.2):
+            heads = sorted(
+                (h for h in view.lane_heads.values() if h.in_control_zone),
+                key=lambda h: priority_key(h, ORDER, window),
+            )
+            expected = (
+                (
+                    heads[0].vehicle_id,
+                    len(heads) > 1
+                    and priority_key(heads[0], ORDER, window)[:3] == priority_key(heads[1], ORDER, window)[:3],
+                )
+                if heads
+                else (None, False)
+            )
+            got = priority_vehicle(view, ORDER, window)
+            assert got == expected
+            ties += got[1]
+    assert ties > 20  # the scenes do have exact ties

@@ -200,3 +200,37 @@ def test_negotiation_request_granted_or_refused(rwa, world):
     assert outcome[False] == pytest.approx(2.0)  # refused: A keeps the right of way and drives on
     # granted: A must now be able to wait for B, 17 m out at 10 m/s: it brakes, at least comfortably
     assert -6.0 <= outcome[True] <= -2.0
+
+
+def test_quiet_acceleration_is_the_full_rules_of_a_vehicle_holding_nothing(world):
+    """``_quiet_accel`` (the path of a vehicle holding no pair) gives, to the bit, what ``_accel``
+    gives for the same vehicle with an empty working state and nothing settled, head or not: on
+    random scenes of queues, vehicles at their lines, committed ones and ones inside the junction."""
+    import random
+    import struct
+
+    from shared.strategies.rwa.strategy import _NONE, _accel, _quiet_accel, _Work
+
+    rng = random.Random(7)
+    k = RwaStrategy(world, RwaParams()).figures
+    line = world.path(1, "S").s_entry
+    lanes = [1, 3, 5, 7]
+    held = 0
+    for _ in range(300):
+        records, vid = [], 0
+        for lane in lanes:
+            s = line + rng.uniform(-3.0, 12.0)
+            for _ in range(rng.randrange(0, 4)):
+                vid += 1
+                speed = rng.choice([0.0, rng.uniform(0.0, 14.0)])
+                records.append(R(vid, lane, rng.choice("SLR"), s, speed, 0.0, 1.0 if speed == 0.0 else None))
+                s -= rng.uniform(5.5, 40.0)
+        view = Perception(records, world)
+        for r in records:
+            ego = Ego(r.vehicle_id, world.path(r.lane_in, r.movement), r.s_m, r.speed_mps, 10.0, 100)
+            quiet = _quiet_accel(k, ego, view)
+            for is_head in (True, False):
+                full = _accel(_Work(k, ego, view, {}, {}, set()), is_head, False, _NONE)
+                assert struct.pack("<d", quiet) == struct.pack("<d", full)
+            held += quiet < k.accel_max
+    assert held > 100  # the scenes do make vehicles brake or hold at their lines

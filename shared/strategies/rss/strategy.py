@@ -39,18 +39,47 @@ def priority_key(head: LaneHead, lane_order: tuple[int, ...], window_m: float) -
     )
 
 
+def _before(c: int, st: int, x: float, o: int, c2: int, st2: int, x2: float, o2: int) -> bool:
+    """``(c, st, x, o) < (c2, st2, x2, o2)``, compared natively (no tuple is built)."""
+    if c != c2:
+        return c < c2
+    if st != st2:
+        return st < st2
+    if x != x2:
+        return x < x2
+    return o < o2
+
+
 def priority_vehicle(view: Perception, lane_order: tuple[int, ...], window_m: float = 0.5) -> tuple[int | None, bool]:
-    """The lane head with priority, and whether the fixed lane order decided it."""
-    heads = sorted(
-        (h for h in view.lane_heads.values() if h.in_control_zone), key=lambda h: priority_key(h, lane_order, window_m)
-    )
-    if not heads:
+    """The lane head with priority, and whether the fixed lane order decided it.
+
+    The first of the control zone's lane heads sorted by :func:`priority_key`, and whether the
+    second's key equals it but for the lane order: found in one pass over the (at most four) heads,
+    comparing the keys' parts natively instead of building a tuple per head and sorting
+    (``test_rss.py`` checks it against the sort). A lane has one head, so no two keys are equal.
+    """
+    best: LaneHead | None = None
+    b_c, b_st, b_x, b_o = 0, 0, 0.0, 0  # best's key
+    second = False  # a second head was seen
+    s_c, s_st, s_x = 0, 0, 0.0  # the second best's key, but for the lane order
+    for h in view.lane_heads.values():
+        if not h.in_control_zone:
+            continue
+        stopped = h.stopped_since_s is not None and h.distance_m <= window_m  # at_line
+        c = 0 if h.committed else 1
+        st = 0 if stopped else 1
+        since = h.stopped_since_s
+        x = since if stopped and since is not None else h.distance_m
+        o = lane_order.index(h.lane_in)
+        if best is None or _before(c, st, x, o, b_c, b_st, b_x, b_o):
+            if best is not None:
+                second, s_c, s_st, s_x = True, b_c, b_st, b_x
+            best, b_c, b_st, b_x, b_o = h, c, st, x, o
+        elif not second or _before(c, st, x, 0, s_c, s_st, s_x, 0):
+            second, s_c, s_st, s_x = True, c, st, x
+    if best is None:
         return None, False
-    tie = (
-        len(heads) > 1
-        and priority_key(heads[0], lane_order, window_m)[:3] == priority_key(heads[1], lane_order, window_m)[:3]
-    )
-    return heads[0].vehicle_id, tie
+    return best.vehicle_id, second and b_c == s_c and b_st == s_st and b_x == s_x
 
 
 class RssStrategy:

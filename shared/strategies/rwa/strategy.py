@@ -235,14 +235,14 @@ class RwaStrategy:
         Among standing heads the winner goes first over the others; a moving vehicle is never
         asked to yield by this, so the rule is safe whatever the relations were.
         """
-        p = self.model
+        p, wait_s = self.model, self.figures.deadlock_wait_s
         standing = [
             h
             for h in view.lane_heads.values()
-            if h.in_control_zone
-            and h.stopped_since_s is not None
-            and t_s - h.stopped_since_s >= self.params.deadlock_wait_s
+            if h.in_control_zone and h.stopped_since_s is not None and t_s - h.stopped_since_s >= wait_s
         ]
+        if len(standing) < 2:  # (most heads, most ticks: no head is asked whether it is blocked)
+            return None, _NONE
         # a head standing right behind a standing vehicle of its own lane could not move if it won
         free = [
             h
@@ -254,8 +254,8 @@ class RwaStrategy:
                 p.stopped_speed_mps,
             )
         ]
-        if len(standing) < 2 or not free:
-            return None, frozenset()
+        if not free:
+            return None, _NONE
         order = p.lane_order
         w = min(free, key=lambda h: (h.stopped_since_s, order.index(h.lane_in)))
         return w.vehicle_id, frozenset(h.vehicle_id for h in standing)
@@ -272,8 +272,7 @@ class RwaStrategy:
                 # nobody to talk to, nothing held or awaited: every step below would leave all
                 # as it is, so only the acceleration is computed (most vehicles, most ticks:
                 # the queues; the result is the same to the bit — reference runs)
-                accel = _accel(_Work(k, ego, view, {}, {}, set()), is_head, False, _NONE)
-                return Decision(accel, (), mem)
+                return Decision(_quiet_accel(k, ego, view), (), mem)
         t = _Work(k, ego, view, dict(mem.intents), dict(mem.relations), set(mem.asked))
         t.overrides, t.expected = dict(mem.overrides), dict(mem.expected)
         t.platoons, t.own = dict(mem.platoons), mem.own
@@ -640,12 +639,21 @@ def _forget_and_release(t: _Work) -> None:
             relations[x] = replace(rel, cleared=True)
     for x in gone:
         del relations[x]
-    for x in [x for x in t.intents if x not in view.records]:
-        del t.intents[x]
-    if t.asked:  # = asked & records, without a set of every record
-        t.asked = {x for x in t.asked if x in view.records}
-    if t.platoons:
-        t.platoons = {x: m for x, m in t.platoons.items() if x in view.records}
+    # what is gone is forgotten; containers that hold nothing gone are kept (most ticks: none built)
+    records = view.records
+    for x in t.intents:
+        if x not in records:
+            for y in [y for y in t.intents if y not in records]:
+                del t.intents[y]
+            break
+    for x in t.asked:
+        if x not in records:  # = asked & records, without a set of every record
+            t.asked = {y for y in t.asked if y in records}
+            break
+    for x in t.platoons:
+        if x not in records:
+            t.platoons = {y: m for y, m in t.platoons.items() if y in records}
+            break
 
 
 def _time_outs(t: _Work, before: dict[int, tuple[str, int]]) -> dict[int, tuple[str, int]]:
@@ -657,9 +665,12 @@ def _time_outs(t: _Work, before: dict[int, tuple[str, int]]) -> dict[int, tuple[
     tick, view = t.ego.tick, t.view
     waits: dict[int, tuple[str, int]] = {}
     partners = set(t.intents)  # | relations | asked | unheard, by compiled set operations
-    partners.update(t.relations)
-    partners.update(t.asked)
-    partners.update(_unheard(t))
+    if t.relations:  # (each update of a set by an empty one is a call)
+        partners.update(t.relations)
+    if t.asked:
+        partners.update(t.asked)
+    if t.k.platoons_on:
+        partners.update(_unheard(t))
     for x in sorted(partners):
         rel, r = t.relations.get(x), view.records.get(x)
         if r is None:
@@ -760,6 +771,17 @@ def _accel(t: _Work, is_head: bool, resolved: bool, overdue: frozenset[int]) -> 
     return accel
 
 
+def _quiet_accel(k: _Figures, ego: Ego, view: Perception) -> float:
+    """:func:`_accel` of a vehicle that holds no pair, has nothing overdue and is not settled
+    (``resolved`` False), by the same operations in the same order, without a :class:`_Work`
+    (most vehicles, most ticks: the queues). Not settled, a vehicle able to stop before its line
+    holds there; ``test_rwa_accel.py`` checks it against ``_accel``."""
+    accel = follow_accel(ego, view, k.model)
+    if before_line(ego) and not cannot_stop_before(ego.s_m, ego.speed_mps, ego.path.s_entry, k.model):
+        accel = min(accel, stop_line_accel(ego, k.world))
+    return accel
+
+
 def _yield_accel(t: _Work, first: int, movement: str) -> float | None:
     """Largest acceleration keeping this vehicle's image behind ``first``'s (zone) rear."""
     ego, r = t.ego, t.view.records.get(first)
@@ -854,6 +876,7 @@ class _Figures:
         self.accel_max = p.accel_max_mps2
         self.stopped_speed_mps = p.stopped_speed_mps
         self.zone_margin_m = params.zone_margin_m
+        self.deadlock_wait_s = params.deadlock_wait_s  # s
         self.max_streams = params.max_streams
         self.platoons_on = params.platoon_max >= 2
         # the time-outs in ticks; a reply's round trip takes 2 × the channel's delay longer
