@@ -56,6 +56,11 @@ def zenoh_config(
     cfg.insert_json5("scouting/multicast/enabled", "false")
     if listen:
         cfg.insert_json5("listen/endpoints", json.dumps(listen))
+    if mode != "client" and not connect:
+        # a router or peer first spends scouting/delay (500 ms) looking for others before its open
+        # returns; with multicast off and nothing to connect to there are none (measured: open in
+        # 3 ms, not 504 ms — each run over Zenoh starts half a second sooner)
+        cfg.insert_json5("scouting/delay", "0")
     if connect:
         cfg.insert_json5("connect/endpoints", json.dumps(connect))
         # keep retrying while the router starts rather than failing at once
@@ -175,8 +180,10 @@ class ZenohBus:
                     if deadline is not None and time.monotonic() >= deadline:
                         return None
                     continue
-            if isinstance(d, Liveliness) and not d.alive:
+            if isinstance(d, Liveliness) and not d.alive and self._routers:
                 # a token that vanishes with the router may be told before the link is seen down
+                # (a session that is the router has none to lose: at a run's end its clock saw each
+                # agent process leave a settling time after the last, 0.1 s each, for nothing)
                 time.sleep(self.ROUTER_SETTLE_S)
                 if self._router_lost():
                     d = None
