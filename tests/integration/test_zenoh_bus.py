@@ -10,8 +10,9 @@ import textwrap
 
 import pytest
 
+from rowsim.launcher import free_port
 from shared.bus import Liveliness
-from shared.bus.zenoh_bus import ZenohBus, zenoh_config
+from shared.bus.zenoh_bus import ZenohBus, router_config, zenoh_config
 
 pytestmark = pytest.mark.integration
 
@@ -63,3 +64,46 @@ def test_messages_cross_processes_reliably_with_liveliness(router, router_access
         finally:
             if child.poll() is None:
                 child.kill()
+
+
+ALIVE = "rowsim/bus/alive/agent-0"
+
+
+def _token_comes_and_goes(watcher: ZenohBus, endpoint: str, router_access, monkeypatch) -> list[float]:
+    """An agent process's session declares its token and leaves; ``watcher`` sees both. Returns
+    the sleeps ``watcher.receive`` took while telling the token's end (``time.sleep`` recorded)."""
+    watcher.watch_alive("rowsim/bus/alive")
+    creds = router_access.credentials("agent-0")
+    with ZenohBus(zenoh_config("client", connect=[endpoint], credentials=creds)) as agent:
+        agent.declare_alive(ALIVE)
+        assert watcher.receive(timeout_s=20) == Liveliness(ALIVE, alive=True)
+    sleeps: list[float] = []
+    monkeypatch.setattr("shared.bus.zenoh_bus.time.sleep", sleeps.append)
+    assert watcher.receive(timeout_s=20) == Liveliness(ALIVE, alive=False)
+    return sleeps
+
+
+def test_a_client_waits_before_telling_a_vanished_token(router, router_access, monkeypatch):
+    """A client tells a token's end only once the router-loss check has settled: tokens vanish
+    with a lost router too, and may be told before the link is seen down."""
+    creds = router_access.credentials("clock")
+    with ZenohBus(zenoh_config("client", connect=[router], credentials=creds)) as clock:
+        assert _token_comes_and_goes(clock, router, router_access, monkeypatch) == [ZenohBus.ROUTER_SETTLE_S]
+
+
+def test_the_router_tells_a_vanished_token_at_once(router_access, monkeypatch):
+    """A session that is the router (the clock hosting it) has no router to lose: it tells a
+    token's end without the settling wait (at a run's end it waited 0.1 s per agent process)."""
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    with router_config([endpoint], router_access) as config:
+        host = ZenohBus(config)
+    with host:
+        assert _token_comes_and_goes(host, endpoint, router_access, monkeypatch) == []
+
+
+def test_a_router_opens_without_a_scouting_delay():
+    """A router or peer with nothing to connect to does not spend scouting/delay (500 ms by
+    default) scouting for others: multicast is off, so there are none. A client keeps Zenoh's."""
+    assert zenoh_config("router", listen=["tcp/127.0.0.1:7447"]).get_json("scouting/delay") == "0"
+    assert zenoh_config("peer").get_json("scouting/delay") == "0"
+    assert zenoh_config("client", connect=["tcp/127.0.0.1:7447"]).get_json("scouting/delay") == "null"
