@@ -104,8 +104,7 @@ class ChannelStats:
         if not messages:  # a quiet tick (every tick of RSS, most of the others): what _load counts of it
             self.load_samples += len(start)  # each hears 0 bytes (the peak stays what it was, >= 0)
             return
-        # positions are read only for messages (a quiet tick, every tick of RSS, needs none)
-        needs = bool(messages) and (self.channel.needs_positions or self.config.channel.v2x_range_m > 0)
+        needs = self.channel.needs_positions or self.config.channel.v2x_range_m > 0  # read only for messages
         where = positions(start, self.world) if needs else {}
         for m, _ in sorted(messages, key=lambda ms: (ms[0].sender, ms[0].seq)):
             c = self.by_kind[m.kind]
@@ -124,7 +123,7 @@ class ChannelStats:
         if not start:
             return
         n = len(start)
-        if not (self.config.channel.v2x_range_m > 0 and len(messages)):  # everyone hears everything
+        if not self.config.channel.v2x_range_m > 0:  # everyone hears everything (admit: messages there are)
             total = sum(size for _, size in messages)
             self.load_samples += n
             self.load_bytes_sum += n * total

@@ -65,11 +65,11 @@ def priority_vehicle(view: Perception, lane_order: tuple[int, ...], window_m: fl
     for h in view.lane_heads.values():
         if not h.in_control_zone:
             continue
-        stopped = h.stopped_since_s is not None and h.distance_m <= window_m  # at_line
+        since = h.stopped_since_s
+        stopped = since is not None and h.distance_m <= window_m  # at_line(h, window_m)
         c = 0 if h.committed else 1
         st = 0 if stopped else 1
-        since = h.stopped_since_s
-        x = since if stopped and since is not None else h.distance_m
+        x = since if since is not None and stopped else h.distance_m
         o = lane_order.index(h.lane_in)
         if best is None or _before(c, st, x, o, b_c, b_st, b_x, b_o):
             if best is not None:

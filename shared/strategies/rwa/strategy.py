@@ -775,7 +775,7 @@ def _quiet_accel(k: _Figures, ego: Ego, view: Perception) -> float:
     """:func:`_accel` of a vehicle that holds no pair, has nothing overdue and is not settled
     (``resolved`` False), by the same operations in the same order, without a :class:`_Work`
     (most vehicles, most ticks: the queues). Not settled, a vehicle able to stop before its line
-    holds there; ``test_rwa_accel.py`` checks it against ``_accel``."""
+    holds there; ``test_rwa.py`` checks it against ``_accel``."""
     accel = follow_accel(ego, view, k.model)
     if before_line(ego) and not cannot_stop_before(ego.s_m, ego.speed_mps, ego.path.s_entry, k.model):
         accel = min(accel, stop_line_accel(ego, k.world))
