@@ -21,7 +21,12 @@ figure is the median over ``--repeats`` rounds (SUMO-study's over all its runs a
   rowsim's paths and checked by rowsim's safety checker; its figure is the whole call.
 
 The ratios are rowsim's median wall over SUMO-study's binary (``ratio_to_study``) and over
-SUMO-baseline's whole call (``ratio_to_baseline``). Every run plays ``--duration`` seconds of demand
+SUMO-baseline's whole call (``ratio_to_baseline``). Beside them, the work each simulated: the
+vehicle-seconds on the road (``rowsim_vehicle_s``, ``sumo_vehicle_s``: Σ exit − insertion; a
+strategy that holds vehicles in queues simulates more of them than SUMO's all-way stop does on the
+same arrivals) and the wall time per vehicle per 0.1 s step (``rowsim_us_per_vehicle_step``,
+``sumo_us_per_vehicle_step``, and their ratio ``ratio_per_vehicle_step``): the cost of the same
+work, where the wall ratio is the cost of the same demand. Every run plays ``--duration`` seconds of demand
 (seed ``--seed``) and drains at most ``--max-drain`` seconds. SUMO plays its all-way stop on
 exactly the same arrivals. Before the timed runs, each strategy plays once in-process and SUMO
 once, untimed, on 20 s of demand (first-use costs). Needs the sumo extra (``pip install -e '.[sumo]'``).
@@ -38,7 +43,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench_rss import machine  # noqa: E402
-from timing import measure, ratio, spread  # noqa: E402
+from timing import measure, ratio, spread, us_per_vehicle_step, vehicle_seconds  # noqa: E402
 
 from rowsim.play import play  # noqa: E402
 from rowsim.sumo import INSTALL_HINT, run_sumo, sumo_available  # noqa: E402
@@ -65,7 +70,15 @@ def time_rowsim(strategy: str, transport: str, agents: int, rate: float, args: a
     played, wall, cpu = measure(lambda: play(cfg, transport))
     result = played.result
     vehicles = sorted((r.vehicle_id, r.insert_s, r.exit_s, r.enter_junction_s) for r in result.vehicles.values())
-    return {"wall": wall, "cpu": cpu, "safe": bool(result.safe), "vehicles": vehicles, "ticks": result.last_tick}
+    vehicle_s = vehicle_seconds([(r.insert_s, r.exit_s) for r in result.vehicles.values()], result.t_s)
+    return {
+        "wall": wall,
+        "cpu": cpu,
+        "safe": bool(result.safe),
+        "vehicles": vehicles,
+        "ticks": result.last_tick,
+        "vehicle_s": vehicle_s,
+    }
 
 
 def time_sumo(mode: str, rate: float, args: argparse.Namespace) -> dict:
@@ -73,7 +86,8 @@ def time_sumo(mode: str, rate: float, args: argparse.Namespace) -> dict:
     run, wall, cpu = measure(
         lambda: run_sumo(SUMO_MODEL, args.seed, rate, args.duration, args.max_drain, fcd=mode == "baseline")
     )
-    return {"call": wall, "binary": run.sumo_wall_s, "cpu": cpu, "drained": run.drained}
+    vehicle_s = vehicle_seconds([(v.insert_s, v.exit_s) for v in run.vehicles], run.end_s)
+    return {"call": wall, "binary": run.sumo_wall_s, "cpu": cpu, "drained": run.drained, "vehicle_s": vehicle_s}
 
 
 def warm_up(args: argparse.Namespace, modes: list[str]) -> None:
@@ -122,12 +136,18 @@ def rows_of(rate: float, runs: dict) -> tuple[list[dict], dict]:
         if mode in runs:
             sumo[mode] = {key: spread([r[key] for r in runs[mode]]) for key in ("call", "binary", "cpu")}
             sumo[mode]["drained"] = all(r["drained"] for r in runs[mode])
+            sumo[mode]["vehicle_s"] = round(runs[mode][0]["vehicle_s"], 1)  # the same demand, every run
     study = sumo.get("study", {}).get("binary", {}).get("median")
+    study_us = us_per_vehicle_step(study, sumo["study"]["vehicle_s"]) if "study" in sumo else None
+    if "study" in sumo:
+        sumo["study"]["us_per_vehicle_step"] = study_us
     baseline = sumo.get("baseline", {}).get("call", {}).get("median")
     rows = []
     for (strategy, transport, agents), rs in ((v, r) for v, r in runs.items() if isinstance(v, tuple)):
         wall, cpu = spread([r["wall"] for r in rs]), spread([r["cpu"] for r in rs])
         reference = runs.get((strategy, "inprocess", 1), rs)[0]["vehicles"]
+        vehicle_s = rs[0]["vehicle_s"]  # deterministic: the same in every round (same_as_inprocess)
+        us = us_per_vehicle_step(wall["median"], vehicle_s)
         rows.append(
             {
                 "strategy": strategy,
@@ -146,6 +166,11 @@ def rows_of(rate: float, runs: dict) -> tuple[list[dict], dict]:
                 "sumo_baseline_s": baseline,
                 "ratio_to_study": ratio(wall["median"], study),
                 "ratio_to_baseline": ratio(wall["median"], baseline),
+                "rowsim_vehicle_s": round(vehicle_s, 1),
+                "sumo_vehicle_s": sumo.get("study", {}).get("vehicle_s"),
+                "rowsim_us_per_vehicle_step": us,
+                "sumo_us_per_vehicle_step": study_us,
+                "ratio_per_vehicle_step": ratio(us, study_us),
             }
         )
     return rows, sumo
@@ -198,6 +223,19 @@ def print_table(out: dict) -> None:
             f"({f(r['rowsim_cpu_s'])}) | {f(r['sumo_study_s'])} ({f(r['sumo_study_call_s'])}) "
             f"| {f(r['sumo_baseline_s'])} "
             f"| {times(r['ratio_to_study'])} | {times(r['ratio_to_baseline'])} |"
+        )
+    print(
+        "\nThe same work: vehicle-seconds on the road, and wall time per vehicle per 0.1 s step "
+        "(rowsim's median wall, SUMO-study's binary)\n"
+    )
+    print("| strategy | transport | λ | rowsim veh·s | SUMO veh·s | rowsim µs/veh-step | SUMO µs/veh-step | ratio |")
+    print("|---|---|---|---|---|---|---|---|")
+    for r in out["rows"]:
+        name = r["transport"] + (f" ×{r['agents']}" if r["transport"] != "inprocess" else "")
+        print(
+            f"| {r['strategy']} | {name} | {r['rate_veh_per_lane_h']:g} | {f(r['rowsim_vehicle_s'], '.0f')} "
+            f"| {f(r['sumo_vehicle_s'], '.0f')} | {f(r['rowsim_us_per_vehicle_step'])} "
+            f"| {f(r['sumo_us_per_vehicle_step'])} | {times(r['ratio_per_vehicle_step'])} |"
         )
 
 

@@ -4,6 +4,9 @@
 * :func:`ratio` — one median over another (None when the other is not positive);
 * :func:`fit_line` — the least-squares line y = slope·x + intercept;
 * :func:`per_vehicle_us` — the cost of one vehicle in one tick (µs) from ms per tick;
+* :func:`vehicle_seconds` — the time vehicles spent on the road (s), summed: the work a run
+  simulates, whatever simulates it;
+* :func:`us_per_vehicle_step` — wall time over that work: µs per vehicle per step of ``dt`` s;
 * :func:`growth` — per-vehicle cost of one row over another's: how far a cost grows faster
   than linearly with the vehicles (1: exactly linear, below 1: a fixed cost per tick spread
   over more vehicles);
@@ -56,6 +59,25 @@ def fit_line(xs: Sequence[float], ys: Sequence[float]) -> tuple[float, float]:
 def per_vehicle_us(ms_per_tick: float, vehicles_per_tick: float) -> float | None:
     """µs per vehicle-tick: a tick's cost (ms) over the vehicles on the road in it (None if none)."""
     return ms_per_tick * 1000.0 / vehicles_per_tick if vehicles_per_tick > 0 else None
+
+
+def vehicle_seconds(spans: Sequence[tuple[float | None, float | None]], end_s: float) -> float:
+    """Σ (exit − insertion) over ``spans`` of (insertion s, exit s): a vehicle still on the road
+    counts until ``end_s``, one never inserted (None) not at all. Two simulators that play the same
+    demand simulate this much vehicle-time each; a strategy that holds vehicles longer simulates more."""
+    total = 0.0
+    for insert_s, exit_s in spans:
+        if insert_s is not None:
+            total += (end_s if exit_s is None else exit_s) - insert_s
+    return total
+
+
+def us_per_vehicle_step(wall_s: float | None, vehicle_s: float, dt_s: float = 0.1) -> float | None:
+    """µs of wall time per vehicle per step of ``dt_s`` s: ``wall_s`` over ``vehicle_s / dt_s``
+    vehicle-steps (None when there is no wall time or no vehicle-time)."""
+    if wall_s is None or vehicle_s <= 0:
+        return None
+    return round(wall_s * 1e6 * dt_s / vehicle_s, 3)
 
 
 def growth(top_us: float | None, middle_us: float | None) -> float | None:

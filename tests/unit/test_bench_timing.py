@@ -10,7 +10,16 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "bench"))
 
-from timing import fit_line, growth, measure, per_vehicle_us, ratio, spread  # noqa: E402
+from timing import (  # noqa: E402
+    fit_line,
+    growth,
+    measure,
+    per_vehicle_us,
+    ratio,
+    spread,
+    us_per_vehicle_step,
+    vehicle_seconds,
+)
 
 
 def test_spread_is_the_median_and_range_of_the_samples():
@@ -97,3 +106,17 @@ def test_vs_sumo_rows_divide_each_variant_by_both_sumo_figures():
     del runs["baseline"]
     rows, _ = rows_of(400.0, runs)
     assert rows[0]["ratio_to_baseline"] is None and rows[0]["sumo_baseline_s"] is None
+
+
+def test_vehicle_seconds_count_each_vehicle_from_insertion_to_exit_or_the_end():
+    # inserted at 1 s and out at 11 s: 10 s; still on the road at the end (30 s) since 25 s: 5 s;
+    # never inserted: nothing
+    assert vehicle_seconds([(1.0, 11.0), (25.0, None), (None, None)], end_s=30.0) == pytest.approx(15.0)
+    assert vehicle_seconds([], end_s=30.0) == 0.0
+
+
+def test_wall_time_per_vehicle_step():
+    # 2 s of wall over 1000 vehicle-seconds = 10 000 steps of 0.1 s: 200 µs each
+    assert us_per_vehicle_step(2.0, 1000.0) == pytest.approx(200.0)
+    assert us_per_vehicle_step(2.0, 1000.0, dt_s=0.5) == pytest.approx(1000.0)
+    assert us_per_vehicle_step(None, 1000.0) is None and us_per_vehicle_step(2.0, 0.0) is None
