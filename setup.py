@@ -52,6 +52,7 @@ COMPILED = [
     "shared/protocol/sequence.py",
     "shared/protocol/delivery.py",
     "shared/model/point_queue.py",
+    "shared/bus/port.py",  # Sample: one built per sample published (a frozen dataclass: interpreted __init__)
     "shared/bus/memory.py",  # the in-process run's delivery loop
     "services/vehicle_agent/agent.py",
     "services/vehicle_agent/host.py",

@@ -13,7 +13,7 @@ from shared.config import RunConfig
 from shared.model.demand import Arrival
 from shared.protocol.acceptance import Violations
 from shared.protocol.messages import DecodeMemo
-from shared.protocol.parts import PartReader
+from shared.protocol.parts import PartReader, RelayMemo
 from shared.protocol.topics import FRAME, V2X
 from shared.results.recording import Recorder
 from shared.results.result import RunResult
@@ -55,9 +55,11 @@ def run_inprocess(
     net = MemoryNetwork()
     if memo is None:
         memo = DecodeMemo()  # every node is handed the same bytes: each payload decoded once
+    relays = RelayMemo()  # every node that reads the relays gets the same bytes: each expanded once
     rec_bus = net.bus()
     rec = Recorder(config, run_id, keep_trace=keep_trace)
     rec.decode = memo.decode_or_log
+    rec.parts.relays = relays
     rec.subscribe(rec_bus)
     clock_bus = net.bus()
     # nothing can fail alone in one process: no checkpoints (tests of takeovers build their own)
@@ -82,6 +84,7 @@ def run_inprocess(
         host = AgentHost(config, bus, run_id, hid, checkpoints=False)
         host.decode = memo.decode_or_log
         host.encode = memo.encode
+        host.parts.relays = relays
         host.start()
         handlers[bus] = host.handle
     if REGISTRY[config.strategy].manager is not None:
@@ -89,6 +92,7 @@ def run_inprocess(
         node = manager(bus) if manager is not None else ManagerNode(config, bus, run_id, checkpoints=False)
         node.decode = memo.decode_or_log
         node.encode = memo.encode
+        node.parts.relays = relays
         node.start()
         handlers[bus] = node.handle
     for make in nodes:

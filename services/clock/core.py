@@ -74,7 +74,7 @@ _new_tuple: Final = tuple.__new__  # a NamedTuple from its fields' tuple, withou
 #: Wall time (s) an agent process may take over its part of a tick before it is declared failed
 #: (``python -m services.clock --host-timeout-s``). As long as Zenoh's session lease (10 s), after
 #: which the router drops a frozen process anyway and its liveliness token vanishes.
-DEFAULT_HOST_TIMEOUT_S = 10.0
+DEFAULT_HOST_TIMEOUT_S: Final = 10.0
 
 
 def assign_host(vehicle_id: int, hosts: tuple[str, ...]) -> str:

@@ -35,7 +35,7 @@ if TYPE_CHECKING:
 log = logging.getLogger("rowsim.vehicle_agent")
 
 #: Layout of :meth:`VehicleAgent.state`; bump when a field is added or changes meaning.
-AGENT_STATE_VERSION = 1
+AGENT_STATE_VERSION: Final = 1
 #: the msgpack fixarray headers of :meth:`VehicleAgent._state_head` (9 items) and of the whole
 #: state (those and the memory and the random stream's state): a constant, where ``bytes((n,))``
 #: would cost a call of the type per vehicle-tick
@@ -43,7 +43,7 @@ _HEAD_ARRAY: Final = 0x90 | 9
 _STATE_ARRAY: Final = bytes((0x90 | 11,))
 #: what a fresh agent's memory bytes are cached for: no memory is ever this object
 _NOT_PACKED: Final = object()
-NO_BODIES: Mapping[str, type[Body]] = MappingProxyType({})
+NO_BODIES: Final[Mapping[str, type[Body]]] = MappingProxyType({})
 
 #: what a host may share between its agents in one tick: each message decoded once, by
 #: (tick sent, sender, seq) — a delaying channel puts messages of several ticks in one inbox

@@ -7,26 +7,55 @@ of agent processes is delivered through the same inbox, as a delivery of its own
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import ClassVar, Literal, Protocol, TypeAlias
+from typing import ClassVar, Literal, Protocol, TypeAlias, final
 
 
-@dataclass(frozen=True)
+@final
 class Sample:
-    """A payload published on ``topic``."""
+    """A payload published on ``topic``.
 
-    topic: str
-    payload: bytes
+    A plain class compiled by mypyc (setup.py), not a dataclass: one is built for every sample
+    published, and a dataclass's generated ``__init__`` stays interpreted even compiled (a frozen
+    one's, about 3 k instructions). Immutable by convention; ``==`` compares both fields.
+    """
+
+    __slots__ = ("topic", "payload")
     kind: ClassVar[Literal["sample"]] = "sample"
 
+    def __init__(self, topic: str, payload: bytes) -> None:
+        self.topic = topic
+        self.payload = payload
 
-@dataclass(frozen=True)
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Sample) and self.topic == other.topic and self.payload == other.payload
+
+    def __hash__(self) -> int:
+        return hash((self.topic, self.payload))
+
+    def __repr__(self) -> str:
+        return f"Sample(topic={self.topic!r}, payload={self.payload!r})"
+
+
+@final
 class Liveliness:
-    """A liveliness token under ``topic`` appeared (``alive``) or vanished (not ``alive``)."""
+    """A liveliness token under ``topic`` appeared (``alive``) or vanished (not ``alive``).
+    A plain compiled class, as :class:`Sample` is."""
 
-    topic: str
-    alive: bool
+    __slots__ = ("topic", "alive")
     kind: ClassVar[Literal["liveliness"]] = "liveliness"
+
+    def __init__(self, topic: str, alive: bool) -> None:
+        self.topic = topic
+        self.alive = alive
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Liveliness) and self.topic == other.topic and self.alive == other.alive
+
+    def __hash__(self) -> int:
+        return hash((self.topic, self.alive))
+
+    def __repr__(self) -> str:
+        return f"Liveliness(topic={self.topic!r}, alive={self.alive!r})"
 
 
 #: What a node receives. Tell the two apart by type (``isinstance``, ``match``) or by ``kind``

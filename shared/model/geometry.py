@@ -18,14 +18,14 @@ import numpy as np
 from shared.model.params import ModelParams
 from shared.model.table_cache import cached
 
-MOVEMENTS = ("S", "L", "R")  # straight, left, right
-INBOUND_LANES = (1, 3, 5, 7)  # from N, E, S, W (SPEC §1)
-OUTBOUND_LANES = (2, 4, 6, 8)  # to N, E, S, W (the SUMO network names its edges by them)
+MOVEMENTS: Final = ("S", "L", "R")  # straight, left, right
+INBOUND_LANES: Final = (1, 3, 5, 7)  # from N, E, S, W (SPEC §1)
+OUTBOUND_LANES: Final = (2, 4, 6, 8)  # to N, E, S, W (the SUMO network names its edges by them)
 
 # Branches counter-clockwise from the south: index k is the south branch rotated by k·90°.
 _BRANCH_OF_INBOUND: Final = {5: 0, 3: 1, 1: 2, 7: 3}
-_OUTBOUND_OF_BRANCH = {0: 6, 1: 4, 2: 2, 3: 8}
-_EXIT_BRANCH_OFFSET = {"S": 2, "L": 3, "R": 1}
+_OUTBOUND_OF_BRANCH: Final = {0: 6, 1: 4, 2: 2, 3: 8}
+_EXIT_BRANCH_OFFSET: Final = {"S": 2, "L": 3, "R": 1}
 
 
 def outbound_lane(lane_in: int, movement: str) -> int:
@@ -472,7 +472,7 @@ def overlapping_samples(
 
 
 #: candidate pairs a search for the first overlap tests at a time
-_SEARCH_CHUNK = 512
+_SEARCH_CHUNK: Final = 512
 
 
 def _first_hit(

@@ -20,10 +20,13 @@ from collections.abc import Iterable, Iterator
 from itertools import islice
 from typing import Final, NamedTuple
 
-from shared.model.geometry import INBOUND_LANES, Path, World
+from shared.model.geometry import INBOUND_LANES, OUTBOUND_LANES, Path, World
 from shared.model.records import VehicleRecord
 
 _new_tuple: Final = tuple.__new__  # a NamedTuple from its fields' tuple, without its Python-level __new__
+#: lanes are small numbers: the per-lane lists are lists indexed by lane (a compiled index, where a
+#: dictionary's is a hash and a lookup, five of them per leader found)
+_LANE_SLOTS: Final = 1 + max(*INBOUND_LANES, *OUTBOUND_LANES)
 
 
 def by_id(records: list[VehicleRecord]) -> list[VehicleRecord]:
@@ -166,8 +169,8 @@ class Perception:
         self._truth: list[VehicleRecord] = by_id(list(records))
         self._records: dict[int, Sensed] | None = None
         self._paths: dict[int, Path] | None = None  # the ground truth's, to place bodies
-        by_lane: dict[int, list[tuple[float, float, int, str]]] = {lane: [] for lane in INBOUND_LANES}
-        outbound: dict[int, list[tuple[float, float, int]]] = {}
+        by_lane: list[list[tuple[float, float, int, str]]] = [[] for _ in range(_LANE_SLOTS)]  # by inbound lane
+        outbound: list[list[tuple[float, float, int]]] = [[] for _ in range(_LANE_SLOTS)]  # by outbound lane
         occupants: list[int] = []
         heads: dict[int, LaneHead] = {}
         ahead: dict[int, tuple[float, int, float, float | None, float]] = {}
@@ -179,7 +182,7 @@ class Perception:
             if s < path.s_exit + length:  # not yet wholly on its outbound lane
                 by_lane[lane].append((s, v, vid, mv))
             if s >= path.s_exit:  # front on the outbound lane
-                outbound.setdefault(path.lane_out, []).append((path.outbound_coordinate(s), v, vid))
+                outbound[path.lane_out].append((path.outbound_coordinate(s), v, vid))
             if _body_in_junction(path, s):
                 occupants.append(vid)
             if s <= path.s_entry + 1e-9:
@@ -190,18 +193,18 @@ class Perception:
         for lane, (dist, vid, v, stopped, s) in ahead.items():  # the LaneHeads, built once each
             committed = v**2 / two_b > dist + 1e-9
             heads[lane] = _new_tuple(LaneHead, (vid, lane, dist, v, stopped, committed, s >= cz_start))  # LaneHead(...)
-        for inbound in by_lane.values():
+        for inbound in by_lane:
             if len(inbound) > 1:
                 inbound.sort()
-        for leaving in outbound.values():
+        for leaving in outbound:
             if len(leaving) > 1:
                 leaving.sort()
         self._by_lane = by_lane
         self._outbound = outbound
         #: the fronts of each lane's list, in its order: a bisection on floats finds where a front
         #: at s falls exactly as one on the entries' tuples (s, +inf, ...) does, at a fraction of it
-        self._lane_fronts: dict[int, list[float]] = {lane: [e[0] for e in lst] for lane, lst in by_lane.items()}
-        self._outbound_fronts: dict[int, list[float]] = {lane: [e[0] for e in lst] for lane, lst in outbound.items()}
+        self._lane_fronts: list[list[float]] = [[e[0] for e in lst] if lst else [] for lst in by_lane]
+        self._outbound_fronts: list[list[float]] = [[e[0] for e in lst] if lst else [] for lst in outbound]
         self.junction_occupants: tuple[int, ...] = tuple(occupants)
         self.lane_heads: dict[int, LaneHead] = heads
 
@@ -269,7 +272,7 @@ class Perception:
             if s_a < divergence[mv_a]:
                 best = (s_a, v_a, vid)  # its body can still touch my path
                 break
-        out = self._outbound.get(path.lane_out)
+        out = self._outbound[path.lane_out]
         if out:
             jh, s_exit = self.junction_half, path.s_exit
             u = jh + (s - s_exit)  # path.outbound_coordinate(s)

@@ -3,7 +3,7 @@ publish on the sensing channel (``shared.protocol.messages.Frame``) and the reco
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Final, NamedTuple
 
 #: A :class:`VehicleRecord`'s fields as a plain tuple, in its order: what an agent builds for its
 #: frame and what the frame is packed from (msgpack packs a plain tuple natively); decoding turns
@@ -91,8 +91,8 @@ class VehicleEvent(NamedTuple):
 
 #: Event kind: a V2X message this vehicle received and dropped (detail: the message's kind) —
 #: a body that did not decode, a kind its strategy does not know, or one its strategy refused.
-V2X_DROPPED = "v2x_dropped"
+V2X_DROPPED: Final = "v2x_dropped"
 
 #: Event kind: a tick its strategy noted (detail: the note, ``Decision.tick_note``), counted per tick
 #: (e.g. "off_profile": a ZSR vehicle held below its booked profile).
-TICK_NOTE = "tick_note"
+TICK_NOTE: Final = "tick_note"

@@ -35,36 +35,36 @@ from __future__ import annotations
 
 import logging
 from collections import Counter, defaultdict
-from typing import Any
+from typing import Any, Final
 
 from shared.protocol.messages import V2X, Checkpoint, End, Frame, Message, RunInfo, Takeover, Tick
 from shared.protocol.topics import CKPT, END, FRAME, INFO, MANAGER_HOST, TAKEOVER, TICK, Key, Topics, parse
 from shared.protocol.topics import V2X as V2X_CHANNEL
 
 #: The name the control channels' publisher goes by (its Zenoh user, see docs/architecture.md).
-CLOCK = "clock"
+CLOCK: Final = "clock"
 #: Ticks beyond the last ``Tick`` seen from which a frame or V2X message may honestly arrive
 #: early at a process of the lockstep (Zenoh gives no order across publishers, but the clock
 #: cannot get a tick ahead of a process that has not sent its frame: one tick is the most);
 #: anything later is from the future.
-FUTURE_TICKS = 20
+FUTURE_TICKS: Final = 20
 #: The same for a passive watcher (the recorder), which the lockstep does not wait for: over Zenoh
 #: its ``Tick`` messages were seen 21 ticks behind the frames (a 120 s run, 2 busy cores).
-WATCHER_FUTURE_TICKS = 1_000
+WATCHER_FUTURE_TICKS: Final = 1_000
 
-KEY_MISMATCH = "key_mismatch"  # the key's channel, publisher, kind or sender disagree with the payload
-UNAUTHORIZED = "unauthorized"  # a part of X published by a process neither X nor its adopter
-UNHOSTED_SENDER = "unhosted_sender"  # a V2X sender its publisher does not host at that tick
-UNLISTED_FRAME = "unlisted_frame"  # a frame of a part the tick does not list
-CONTRADICTING_FRAME = "contradicting_frame"  # a part's second, different frame of a tick
-CONTRADICTING_V2X = "contradicting_v2x"  # a second, different message of one (tick, sender, seq)
-TICK_OUT_OF_TURN = "tick_out_of_turn"  # a Tick that is not the next one
-CONTRADICTING_TICK = "contradicting_tick"  # a second, different Tick of a number
-FUTURE_TICK = "future_tick"  # a frame or V2X message of a tick far beyond the last Tick
-HELD_OVERFLOW = "held_overflow"  # more messages waiting to be judged than MAX_HELD (a flood)
-LATE = "late"  # a new frame or V2X message of a tick its node has closed (more than was reported)
+KEY_MISMATCH: Final = "key_mismatch"  # the key's channel, publisher, kind or sender disagree with the payload
+UNAUTHORIZED: Final = "unauthorized"  # a part of X published by a process neither X nor its adopter
+UNHOSTED_SENDER: Final = "unhosted_sender"  # a V2X sender its publisher does not host at that tick
+UNLISTED_FRAME: Final = "unlisted_frame"  # a frame of a part the tick does not list
+CONTRADICTING_FRAME: Final = "contradicting_frame"  # a part's second, different frame of a tick
+CONTRADICTING_V2X: Final = "contradicting_v2x"  # a second, different message of one (tick, sender, seq)
+TICK_OUT_OF_TURN: Final = "tick_out_of_turn"  # a Tick that is not the next one
+CONTRADICTING_TICK: Final = "contradicting_tick"  # a second, different Tick of a number
+FUTURE_TICK: Final = "future_tick"  # a frame or V2X message of a tick far beyond the last Tick
+HELD_OVERFLOW: Final = "held_overflow"  # more messages waiting to be judged than MAX_HELD (a flood)
+LATE: Final = "late"  # a new frame or V2X message of a tick its node has closed (more than was reported)
 
-_CHANNEL_TYPES: dict[str, type] = {
+_CHANNEL_TYPES: Final[dict[str, type]] = {
     TICK: Tick,
     INFO: RunInfo,
     END: End,
@@ -76,13 +76,13 @@ _CHANNEL_TYPES: dict[str, type] = {
 #: Messages a node holds at most while they wait to be judged (an honest run holds a few, briefly:
 #: those that arrive before the Tick, frame or Takeover that decides them); beyond, a violation.
 MAX_HELD = 100_000
-_LOGGED_PER_KIND = 10  # violations logged in full per kind; then one in every 1000
+_LOGGED_PER_KIND: Final = 10  # violations logged in full per kind; then one in every 1000
 #: Keys a node keeps read back (:func:`~shared.protocol.topics.parse`): a run's keys recur every
 #: tick (``frame/<P>``, ``tick``, a vehicle's ``v2x/<P>/<kind>/<id>``); past this many distinct
 #: ones (vehicles come and go; or a flood of forged keys) the memo starts again, never larger.
 KEY_MEMO = 4096
 #: the most ticks :meth:`Acceptance.forget_before` forgets one by one, by key; beyond, it scans
-_FORGET_BY_KEY = 64
+_FORGET_BY_KEY: Final = 64
 
 
 class Violations:
@@ -92,12 +92,14 @@ class Violations:
         self.log = log
         self.by_kind: Counter[str] = Counter()
         self.first: list[str] = []
+        self.count = 0  # how many were added: :attr:`total`, read without summing the kinds
 
     @property
     def total(self) -> int:
         return sum(self.by_kind.values())
 
     def add(self, kind: str, what: str) -> None:
+        self.count += 1
         self.by_kind[kind] += 1
         n = self.by_kind[kind]
         if len(self.first) < 20:
@@ -406,9 +408,10 @@ class Acceptance:
         tables: tuple[dict, ...] = (self._ticks, self._adopters, self._frames, self._v2x, self._senders)
         if t - floor <= _FORGET_BY_KEY:
             for k in range(floor, t):
+                key: object = k  # boxed once for the five tables (a tick above 256 is a new int each time)
                 for table in tables:
-                    if k in table:
-                        del table[k]
+                    if key in table:
+                        del table[key]
                 self._closed.discard(k)
         else:  # a long stretch at once: a scan of what is kept
             for table in tables:

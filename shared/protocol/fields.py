@@ -11,11 +11,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Final
 
 from shared.model.geometry import INBOUND_LANES, MOVEMENTS
 
-INT64_MIN, INT64_MAX = -(1 << 63), (1 << 63) - 1
+INT64_MIN: Final = -(1 << 63)
+INT64_MAX: Final = (1 << 63) - 1
+#: integers within ±2⁶⁰ are machine words in compiled code (mypyc's short ints): a bound of that
+#: size is compared natively, where INT64_MAX, beyond them, makes every comparison a call
+_SHORT_BOUND: Final = 1 << 60
 
 #: ``check(value, what) -> value as the field holds it``; raises MessageError
 Checker = Callable[[Any, str], Any]
@@ -38,6 +42,10 @@ def number(x: Any, what: str) -> float:
 
 
 def integer(x: Any, what: str) -> int:
+    if type(x) is int:  # (not a bool: its type is bool) the common case, a tick, an id, a count
+        i: int = x
+        if -_SHORT_BOUND <= i <= _SHORT_BOUND:  # within 64 bits
+            return i
     if isinstance(x, bool) or not isinstance(x, int) or not INT64_MIN <= x <= INT64_MAX:
         raise MessageError(f"{what} must be an integer of 64 bits, got {show(x)}")
     return x

@@ -31,7 +31,7 @@ from shared.model.records import VehicleEvent, VehicleRecord, record_fields
 from shared.protocol import fields as f
 from shared.protocol.fields import MessageError
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION: Final = 1
 
 
 class ArrivalInfo(NamedTuple):
@@ -126,14 +126,14 @@ class Takeover(NamedTuple):
     agents: tuple[bytes, ...]  # Checkpoint.agents blobs of tick-1 behind ``host``'s part
 
 
-_CODES: dict[type[Message], int] = {Tick: 1, Frame: 2, V2X: 3, End: 4, RunInfo: 5, Checkpoint: 6, Takeover: 7}
-_TYPES: dict[int, type[Message]] = {v: k for k, v in _CODES.items()}
+_CODES: Final[dict[type[Message], int]] = {Tick: 1, Frame: 2, V2X: 3, End: 4, RunInfo: 5, Checkpoint: 6, Takeover: 7}
+_TYPES: Final[dict[int, type[Message]]] = {v: k for k, v in _CODES.items()}
 #: the type code of a part's envelope (:mod:`shared.protocol.parts`: messages of the codes above inside)
-PART_CODE = 8
+PART_CODE: Final = 8
 #: the type code of the clock's relay envelope around a ``Tick`` or ``End`` (:mod:`shared.protocol.parts`)
-RELAY_CODE = 9
+RELAY_CODE: Final = 9
 #: trailing fields added later, with defaults: a message without them still decodes
-_OPTIONAL: dict[type[Message], int] = {RunInfo: 1}
+_OPTIONAL: Final[dict[type[Message], int]] = {RunInfo: 1}
 _MOVEMENTS: Final = MOVEMENTS
 _LANES: Final = INBOUND_LANES
 #: the movements as a set: a record's movement looked up by hash, not compared one by one
@@ -153,12 +153,12 @@ def packb(obj: object) -> bytes:
     return msgpack.packb(obj, use_bin_type=True, default=record_fields)
 
 
-def _envelope_of(msg: Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover) -> list:
+def _envelope_of(msg: Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover) -> tuple:
     """What a message is packed as: the version, its type code, its fields in order."""
     code = _CODES.get(type(msg))
     if code is None:
         raise MessageError(f"not a message type: {type(msg).__name__}")
-    return [SCHEMA_VERSION, code, *msg]
+    return (SCHEMA_VERSION, code) + msg  # a tuple packs as the array a list does: the same bytes
 
 
 def encode(msg: Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover) -> bytes:
@@ -228,27 +228,29 @@ def _record(r) -> VehicleRecord:
 
 def _event(e) -> VehicleEvent:
     f.array(e, "vehicle event", 5)
-    return VehicleEvent(
+    fields = (
         f.integer(e[0], "vehicle_id"),
         f.string(e[1], "kind"),
         f.number(e[2], "t_s"),
         f.string(e[3], "detail"),
         f.number(e[4], "value"),
     )
+    return _new_tuple(VehicleEvent, fields)  # VehicleEvent(*fields), without its Python-level __new__
 
 
 def _arrival(a) -> ArrivalInfo:
     f.array(a, "arrival", 4)
     if a[1] not in _LANES or a[2] not in _MOVEMENTS:
         raise MessageError(f"arrival has a bad lane or movement: {a!r}")
-    return ArrivalInfo(f.integer(a[0], "vehicle_id"), a[1], a[2], f.number(a[3], "arrival_s"))
+    fields = (f.integer(a[0], "vehicle_id"), a[1], a[2], f.number(a[3], "arrival_s"))
+    return _new_tuple(ArrivalInfo, fields)  # ArrivalInfo(*fields), without its Python-level __new__
 
 
 def _spawn(s) -> Spawn:
     f.array(s, "spawn", 6)
     if s[2] not in _LANES or s[3] not in _MOVEMENTS:
         raise MessageError(f"spawn has a bad lane or movement: {s!r}")
-    return Spawn(
+    fields = (
         f.integer(s[0], "vehicle_id"),
         f.string(s[1], "host"),
         s[2],
@@ -256,6 +258,7 @@ def _spawn(s) -> Spawn:
         f.number(s[4], "arrival_s"),
         f.number(s[5], "speed_mps"),
     )
+    return _new_tuple(Spawn, fields)  # Spawn(*fields), without its Python-level __new__
 
 
 Message = Tick | Frame | V2X | End | RunInfo | Checkpoint | Takeover
@@ -353,7 +356,7 @@ def _end(last, drained, queued) -> End:
 
 
 #: Each message type's decoder, called with the type's fields in order (the envelope counted them).
-_DECODERS: dict[type, Callable[..., Message]] = {
+_DECODERS: Final[dict[type, Callable[..., Message]]] = {
     Tick: _tick,
     Frame: _frame,
     V2X: _v2x,
@@ -411,6 +414,16 @@ def as_decoded(msg: Message) -> Message | None:
     try:
         if isinstance(msg, Frame) and type(msg.records) is tuple:
             return _known_frame(msg)
+        if type(msg) is Tick:  # every tick: its decoder called natively, not through a list of fields
+            return _tick(
+                _as_wire(msg.tick),
+                _as_wire(msg.t_s),
+                _as_wire(msg.hosts),
+                _as_wire(msg.arrivals),
+                _as_wire(msg.spawns),
+                _as_wire(msg.expect_frames),
+                _as_wire(msg.expect_v2x),
+            )
         return decoder(*[_as_wire(x) for x in msg])
     except (MessageError, _NotWire):
         return None

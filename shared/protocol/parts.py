@@ -32,20 +32,22 @@ protocol violation (``key_mismatch``), dropped.
 from __future__ import annotations
 
 import logging
+from collections import OrderedDict
 from collections.abc import Iterable
+from typing import Final
 
 import msgpack
 
-from shared.protocol.acceptance import KEY_MISMATCH, Violations
+from shared.protocol.acceptance import KEY_MEMO, KEY_MISMATCH, Violations
 from shared.protocol.fields import MessageError
 from shared.protocol.messages import PART_CODE, RELAY_CODE, SCHEMA_VERSION, Encoder, packb
 from shared.protocol.topics import CKPT, FRAME, PART, V2X, Topics, parse
 
 #: The channels a part carries messages of; those a relay carries.
-ITEM_CHANNELS = frozenset((FRAME, V2X, CKPT))
-RELAYED_CHANNELS = frozenset((FRAME, V2X))
+ITEM_CHANNELS: Final = frozenset((FRAME, V2X, CKPT))
+RELAYED_CHANNELS: Final = frozenset((FRAME, V2X))
 #: How a relay envelope begins (a 4-array, the schema version, the code): told apart from a bare Tick
-_RELAY_HEAD = msgpack.packb([SCHEMA_VERSION, RELAY_CODE, b"", []])[:3]
+_RELAY_HEAD: Final = msgpack.packb([SCHEMA_VERSION, RELAY_CODE, b"", []])[:3]
 
 
 def _relative(topics: Topics, items: Iterable[tuple[str, bytes]]) -> list[tuple[str, bytes]]:
@@ -125,6 +127,35 @@ def payloads_in(topic: str, payload: bytes) -> list[bytes]:
     return [payload]
 
 
+class RelayMemo:
+    """:meth:`PartReader.expand` of a relay, shared by the nodes of one process that are handed the
+    same relay (an in-process run: every node receives the same bytes). Expanding a relay is a pure
+    function of its key, its bytes and the channels a node reads, so a node that reads the same
+    channels as one that expanded it gets the same list (not to be changed: every node reads it)
+    — and the same item payload objects, whose hashes the decoding memo then finds kept. An
+    expansion that counted a protocol violation is never kept: each node counts its own. Keeps the
+    last ``capacity`` relays (every node reads a relay within one round of the in-memory pump)."""
+
+    def __init__(self, capacity: int = 8):
+        if capacity < 1:
+            raise ValueError(f"capacity must be at least 1, got {capacity}")
+        self.capacity = capacity
+        self._kept: OrderedDict[bytes, tuple[str, frozenset[str], list[tuple[str, bytes]]]] = OrderedDict()
+
+    def get(self, topic: str, payload: bytes, channels: frozenset[str]) -> list[tuple[str, bytes]] | None:
+        """The expansion kept for this relay as a node reading ``channels`` gets it, or None."""
+        got = self._kept.get(payload)
+        if got is None or got[0] != topic or got[1] != channels:
+            return None
+        return got[2]
+
+    def keep(self, topic: str, payload: bytes, channels: frozenset[str], samples: list[tuple[str, bytes]]) -> None:
+        kept = self._kept
+        if len(kept) >= self.capacity:
+            kept.popitem(last=False)  # the oldest
+        kept[payload] = (topic, channels, samples)
+
+
 class PartReader:
     """What a node's deliveries stand for: each part's or relay's messages under their own keys.
 
@@ -149,6 +180,15 @@ class PartReader:
         self.parts = parts
         self._prefix = topics.parts + "/"
         self._control = (topics.tick, topics.end)
+        self._root = topics.root + "/"
+        #: per publisher named by the sample (None: a relay), each relative key that passed the
+        #: rules → its full key, or "" for an item of a channel this node does not read: a key
+        #: recurs tick after tick (a process's frame, a sender's kind of message), so it is split,
+        #: checked and joined once, and the full key is the same string object each time (its
+        #: hash kept: the acceptance rules look it up next). Cleared when it holds KEY_MEMO keys.
+        self._known: dict[str | None, dict[str, str]] = {}
+        #: the relays' expansions shared with the other nodes of this process (an in-process run sets it)
+        self.relays: RelayMemo | None = None
 
     def expand(self, topic: str, payload: bytes) -> list[tuple[str, bytes]] | None:
         """The (key, payload) samples the sample on ``topic`` stands for, in order; None if it is
@@ -158,8 +198,17 @@ class PartReader:
             return [(topic, payload)]
         try:
             if relay:
+                memo = self.relays
+                if memo is not None:
+                    kept = memo.get(topic, payload, self.channels)
+                    if kept is not None:
+                        return kept
+                seen = self.violations.count
                 control, items = decode_relay(payload)
-                return [*self._items(topic, None, items, RELAYED_CHANNELS), (topic, control)]
+                samples = [*self._items(topic, None, items, RELAYED_CHANNELS), (topic, control)]
+                if memo is not None and self.violations.count == seen:
+                    memo.keep(topic, payload, self.channels, samples)
+                return samples
             if not self.parts:
                 return []
             publisher = topic[len(self._prefix) :]
@@ -174,12 +223,23 @@ class PartReader:
     def _items(self, topic: str, publisher: str | None, items, allowed: frozenset[str]) -> list[tuple[str, bytes]]:
         """The items on ``allowed`` channels naming ``publisher`` (None: any) that this node reads."""
         out: list[tuple[str, bytes]] = []
-        root = self.topics.root + "/"
+        known = self._known.get(publisher)  # (``allowed`` follows from the publisher: None, a relay's)
+        if known is None:
+            if len(self._known) >= KEY_MEMO:
+                self._known.clear()
+            known = self._known[publisher] = {}
         for rel, item in items:
-            chunks = rel.split("/", 2)  # channel, publisher[, rest]: what parse() reads, without the root
-            channel, named = chunks[0], chunks[1] if len(chunks) > 1 else ""
-            if channel not in allowed or not named or publisher not in (None, named):
-                self.violations.add(KEY_MISMATCH, f"an item under {rel!r} in a sample on {topic}")
-            elif channel in self.channels:
-                out.append((root + rel, item))
+            full = known.get(rel)
+            if full is None:
+                chunks = rel.split("/", 2)  # channel, publisher[, rest]: what parse() reads, without the root
+                channel, named = chunks[0], chunks[1] if len(chunks) > 1 else ""
+                if channel not in allowed or not named or publisher not in (None, named):
+                    self.violations.add(KEY_MISMATCH, f"an item under {rel!r} in a sample on {topic}")
+                    continue  # (never kept: a violation is counted each time)
+                full = self._root + rel if channel in self.channels else ""
+                if len(known) >= KEY_MEMO:
+                    known.clear()
+                known[rel] = full
+            if full:
+                out.append((full, item))
         return out

@@ -16,14 +16,22 @@ from __future__ import annotations
 from typing import Final, NamedTuple
 
 #: The first chunk of every key; a subscription to it covers every run.
-ROOT = "rowsim"
+ROOT: Final = "rowsim"
 
 #: The process name of a run's intersection manager (frames, checkpoints, liveliness), for the
 #: strategies that have one (``StrategySpec.manager``); no agent process may take it.
-MANAGER_HOST = "intersection-manager"
+MANAGER_HOST: Final = "intersection-manager"
 
-INFO, TICK, END, FRAME, V2X, ALIVE, CKPT, TAKEOVER = "info", "tick", "end", "frame", "v2x", "alive", "ckpt", "takeover"
-PART = "part"
+#: the channels (a key's third chunk); Final: compiled code reads each as a constant, not by name
+INFO: Final = "info"
+TICK: Final = "tick"
+END: Final = "end"
+FRAME: Final = "frame"
+V2X: Final = "v2x"
+ALIVE: Final = "alive"
+CKPT: Final = "ckpt"
+TAKEOVER: Final = "takeover"
+PART: Final = "part"
 
 #: a NamedTuple from a tuple of its fields, without the class's generated __new__ (every key a
 #: node receives is read back)

@@ -101,7 +101,7 @@ def packed_items_size(items: tuple) -> int:
 
 
 #: Ticks the recorder's acceptance rules keep beyond what judging a V2X message needs
-FORGET_AFTER_TICKS = 5
+FORGET_AFTER_TICKS: Final = 5
 
 
 class Recorder:

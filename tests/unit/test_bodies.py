@@ -200,3 +200,13 @@ def test_envelope_integers_are_64_bits_too():
     with pytest.raises(MessageError, match="64 bits"):
         fields.integer((1 << 64) - 1, "sender")
     assert fields.integer(-(1 << 63), "x") == -(1 << 63)
+
+
+@pytest.mark.parametrize("n", [0, 1, 257, (1 << 60) - 1, 1 << 60, (1 << 60) + 1, (1 << 63) - 1])
+def test_envelope_integers_either_side_of_the_machine_word_bound(n):
+    """``fields.integer`` compares small ints natively and the rest as before: the same answers."""
+    for x in (n, -n, -(1 << 63)):
+        assert fields.integer(x, "x") == x and type(fields.integer(x, "x")) is int
+    for bad in (True, 1 << 63, -(1 << 63) - 1, 1.0, "1"):
+        with pytest.raises(MessageError):
+            fields.integer(bad, "x")

@@ -13,6 +13,7 @@ from shared.protocol.acceptance import KEY_MISMATCH, Violations
 from shared.protocol.messages import SCHEMA_VERSION, V2X, Checkpoint, Encoder, End, Frame, Tick, encode
 from shared.protocol.parts import (
     PartReader,
+    RelayMemo,
     decode_items,
     decode_relay,
     encode_part,
@@ -162,3 +163,42 @@ def test_a_nodes_kept_packer_gives_the_same_parts_and_relays():
     for _ in range(2):  # the packer is used again
         assert encode_part(T, items, enc) == encode_part(T, items) == forged_part(items)
         assert encode_relay(T, tick_payload(), items, enc) == encode_relay(T, tick_payload(), items)
+
+
+# --- the relays' expansions shared in one process (an in-process run) -----------------------------
+def test_readers_sharing_a_relay_memo_expand_as_each_would_alone():
+    """A second reader of the same channels gets the first's expansion (the same item payload
+    objects); one of other channels, or a relay under another key, expands for itself; a relay
+    whose expansion counted a violation is not kept, so every reader counts it."""
+    memo = RelayMemo()
+    items = items_of("agent-0")[:2] + items_of("agent-1")[:2]
+    payload = encode_relay(T, tick_payload(), items)
+    first, second, frames_only = reader(V2X_CHANNEL, FRAME), reader(V2X_CHANNEL, FRAME), reader(FRAME)
+    for r in (first, second, frames_only):
+        r.relays = memo
+    alone = reader(V2X_CHANNEL, FRAME).expand(T.tick, payload)
+    got = first.expand(T.tick, payload)
+    assert got == alone == [*items, (T.tick, tick_payload())]
+    again = second.expand(T.tick, payload)
+    assert again is got  # kept: not expanded again
+    assert frames_only.expand(T.tick, payload) == reader(FRAME).expand(T.tick, payload) != got
+    end = encode(End(9, True, ()))
+    assert second.expand(T.end, encode_relay(T, end, items)) == [*items, (T.end, end)]
+
+    forged = encode_relay(T, tick_payload(), [items_of("agent-0")[2], *items])  # a checkpoint: a violation
+    for r in (first, second):
+        assert r.expand(T.tick, forged) == [*items, (T.tick, tick_payload())]
+        assert r.violations.by_kind == {KEY_MISMATCH: 1}
+
+
+def test_a_relay_memo_keeps_the_last_relays():
+    memo = RelayMemo(capacity=2)
+    r = reader()
+    r.relays = memo
+    payloads = [encode_relay(T, tick_payload(k), items_of("agent-0")[:2]) for k in (4, 5, 6)]
+    first = [r.expand(T.tick, p) for p in payloads]
+    assert r.expand(T.tick, payloads[2]) is first[2] and r.expand(T.tick, payloads[1]) is first[1]
+    assert r.expand(T.tick, payloads[0]) is not first[0]  # let go: expanded again, equal
+    assert r.expand(T.tick, payloads[0]) == first[0]
+    with pytest.raises(ValueError, match="at least 1"):
+        RelayMemo(capacity=0)

@@ -688,9 +688,11 @@ def _time_outs(t: _Work, before: dict[int, tuple[str, int]]) -> dict[int, tuple[
         else:
             continue
         was = before.get(x)
-        since = was[1] if was is not None and was[0] == what else tick
+        same = was is not None and was[0] == what  # the same wait as last tick, since then
+        since = was[1] if was is not None and same else tick
         if tick - since >= (t.k.release_ticks if what == RELEASE else t.k.reply_ticks):
             since = tick
+            same = False
             if rel is not None and what == RELEASE:
                 t.relations[x] = replace(rel, cleared=True)
                 continue
@@ -701,7 +703,9 @@ def _time_outs(t: _Work, before: dict[int, tuple[str, int]]) -> dict[int, tuple[
                 PLATOON_CHECK: PlatoonCheck(),
             }[what]
             t.send(x, body, retransmission=True)
-        waits[x] = (what, since)
+        # an unchanged wait keeps last tick's tuple: equal, and found so by identity when the
+        # memory is compared with last tick's (_memory_out)
+        waits[x] = was if same and was is not None else (what, since)
     return waits
 
 
