@@ -90,11 +90,13 @@ def test_vs_sumo_rows_divide_each_variant_by_both_sumo_figures():
     same, other = [(0, 1.0, 9.0, 5.0)], [(0, 1.0, 9.5, 5.0)]
     runs = {
         ("rwa", "inprocess", 1): [
-            {"wall": w, "cpu": w, "safe": True, "vehicles": same, "ticks": 10} for w in (6, 4, 5)
+            {"wall": w, "cpu": w, "safe": True, "vehicles": same, "ticks": 10, "vehicle_s": 1000.0} for w in (6, 4, 5)
         ],
-        ("rwa", "zenoh", 4): [{"wall": 20.0, "cpu": 30.0, "safe": True, "vehicles": other, "ticks": 10}],
-        "study": [{"call": 1.5, "binary": b, "cpu": 1.0, "drained": True} for b in (0.9, 1.0, 1.1)],
-        "baseline": [{"call": 4.0, "binary": 2.0, "cpu": 4.0, "drained": True}],
+        ("rwa", "zenoh", 4): [
+            {"wall": 20.0, "cpu": 30.0, "safe": True, "vehicles": other, "ticks": 10, "vehicle_s": 1000.0}
+        ],
+        "study": [{"call": 1.5, "binary": b, "cpu": 1.0, "drained": True, "vehicle_s": 500.0} for b in (0.9, 1.0, 1.1)],
+        "baseline": [{"call": 4.0, "binary": 2.0, "cpu": 4.0, "drained": True, "vehicle_s": 500.0}],
     }
     rows, sumo = rows_of(400.0, runs)
     inproc, zenoh = rows
@@ -103,6 +105,11 @@ def test_vs_sumo_rows_divide_each_variant_by_both_sumo_figures():
     assert (zenoh["ratio_to_study"], zenoh["ratio_to_baseline"], zenoh["agents"]) == (20.0, 5.0, 4)
     assert inproc["same_as_inprocess"] and not zenoh["same_as_inprocess"]  # a different exit is flagged
     assert sumo["study"]["call"]["median"] == 1.5 and sumo["baseline"]["drained"]
+    # the same work: 5 s over 1000 vehicle-seconds (10 000 steps of 0.1 s) is 500 µs a step; SUMO's
+    # 1 s over 500 vehicle-seconds, 200 µs: 2.5× per vehicle-step where the wall ratio is 5×
+    assert (inproc["rowsim_vehicle_s"], inproc["sumo_vehicle_s"]) == (1000.0, 500.0)
+    assert (inproc["rowsim_us_per_vehicle_step"], inproc["sumo_us_per_vehicle_step"]) == (500.0, 200.0)
+    assert (inproc["ratio_per_vehicle_step"], zenoh["ratio_per_vehicle_step"]) == (2.5, 10.0)
     del runs["baseline"]
     rows, _ = rows_of(400.0, runs)
     assert rows[0]["ratio_to_baseline"] is None and rows[0]["sumo_baseline_s"] is None
