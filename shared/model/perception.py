@@ -203,8 +203,8 @@ class Perception:
         self._outbound = outbound
         #: the fronts of each lane's list, in its order: a bisection on floats finds where a front
         #: at s falls exactly as one on the entries' tuples (s, +inf, ...) does, at a fraction of it
-        self._lane_fronts: list[list[float]] = [[e[0] for e in lst] if lst else [] for lst in by_lane]
-        self._outbound_fronts: list[list[float]] = [[e[0] for e in lst] if lst else [] for lst in outbound]
+        self._lane_fronts: list[list[float]] = [[e[0] for e in lst] for lst in by_lane]
+        self._outbound_fronts: list[list[float]] = [[e[0] for e in lst] for lst in outbound]
         self.junction_occupants: tuple[int, ...] = tuple(occupants)
         self.lane_heads: dict[int, LaneHead] = heads
 

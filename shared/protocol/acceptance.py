@@ -92,14 +92,14 @@ class Violations:
         self.log = log
         self.by_kind: Counter[str] = Counter()
         self.first: list[str] = []
-        self.count = 0  # how many were added: :attr:`total`, read without summing the kinds
+        self._total = 0  # counted as they are added: read for every relay in-process (parts.RelayMemo)
 
     @property
     def total(self) -> int:
-        return sum(self.by_kind.values())
+        return self._total
 
     def add(self, kind: str, what: str) -> None:
-        self.count += 1
+        self._total += 1
         self.by_kind[kind] += 1
         n = self.by_kind[kind]
         if len(self.first) < 20:

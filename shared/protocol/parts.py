@@ -203,10 +203,10 @@ class PartReader:
                     kept = memo.get(topic, payload, self.channels)
                     if kept is not None:
                         return kept
-                seen = self.violations.count
+                seen = self.violations.total
                 control, items = decode_relay(payload)
                 samples = [*self._items(topic, None, items, RELAYED_CHANNELS), (topic, control)]
-                if memo is not None and self.violations.count == seen:
+                if memo is not None and self.violations.total == seen:
                     memo.keep(topic, payload, self.channels, samples)
                 return samples
             if not self.parts:
