@@ -9,6 +9,7 @@ so a forbidden put followed by an allowed one from the same session would have a
 
 from __future__ import annotations
 
+import json
 import sys
 import threading
 
@@ -38,9 +39,16 @@ pytestmark = pytest.mark.integration
 RUN = "sec"
 
 
-def session(router: str, credentials: Credentials | None, timeout_ms: int = 30000) -> ZenohBus:
+def session(
+    router: str, credentials: Credentials | None, timeout_ms: int = 30000, retry_ms: int | None = None
+) -> ZenohBus:
+    """A client session of ``credentials``; ``retry_ms``: try to connect that often while no router
+    listens (Zenoh's default backs off from 1 s to 4 s between tries)."""
     cfg = zenoh_config("client", connect=[router], credentials=credentials)
     cfg.insert_json5("connect/timeout_ms", str(timeout_ms))
+    if retry_ms is not None:
+        retry = {"period_init_ms": retry_ms, "period_max_ms": retry_ms, "period_increase_factor": 1}
+        cfg.insert_json5("connect/retry", json.dumps(retry))
     return ZenohBus(cfg)
 
 
@@ -134,7 +142,10 @@ def forged_ticks(router: str, credentials: Credentials, run_id: str, stop: threa
     """Publish ``Tick`` k+3 listing one host, for k = 1, 2, …, until ``stop``; how many were sent."""
     t = Topics(run_id)
     sent = 0
-    with session(router, credentials) as rogue:
+    # it tries to connect every 20 ms: with the clock hosting the router, the router listens only
+    # once the run starts, and a short run can end between two of Zenoh's default tries (1 s, 2 s, 4 s
+    # apart), the rogue never connected (seen in CI once runs got faster)
+    with session(router, credentials, retry_ms=20) as rogue:
         while not stop.is_set():
             sent += 1
             rogue.publish(t.tick, encode(Tick(sent + 3, (sent + 3) * 0.1, ("agent-1",), (), (), 1, 0)))
