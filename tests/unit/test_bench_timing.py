@@ -127,3 +127,15 @@ def test_wall_time_per_vehicle_step():
     assert us_per_vehicle_step(2.0, 1000.0) == pytest.approx(200.0)
     assert us_per_vehicle_step(2.0, 1000.0, dt_s=0.5) == pytest.approx(1000.0)
     assert us_per_vehicle_step(None, 1000.0) is None and us_per_vehicle_step(2.0, 0.0) is None
+
+
+def test_a_processes_cpu_is_read_after_its_name_and_its_role_from_its_command_line():
+    from bench_process_cpu import cpu_of_stat, role_of
+
+    # pid (name with a space and a bracket) state ppid … utime stime (fields 14 and 15 of stat(5))
+    stat = "4457 (python x) y) S 4400 4457 4457 0 -1 4194560 100 0 0 0 857 110 0 0 20 0 9 0 1 2 3"
+    assert cpu_of_stat(stat, 100) == (4400, 8.57, 1.10)
+    assert role_of("/v/bin/python -m services.vehicle_agent --config {} --host-id agent-3") == "agent-3"
+    assert role_of("/v/bin/python -m services.clock --router tcp/127.0.0.1:1") == "clock"
+    assert role_of("/v/bin/python -m services.router") == "router"
+    assert role_of("sumo -c x.sumocfg") == "other"
