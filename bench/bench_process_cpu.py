@@ -88,6 +88,16 @@ class ChildCpu:
             self._stop.wait(self.every_s)
 
 
+def _row(process: str, user_s: float, sys_s: float, ticks: int) -> dict:
+    """One process's line of the table: its CPU (s) and that CPU per tick (ms)."""
+    return {
+        "process": process,
+        "user_s": round(user_s, 2),
+        "sys_s": round(sys_s, 2),
+        "ms_per_tick": round((user_s + sys_s) * 1e3 / ticks, 3),
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--strategy", default="rwa")
@@ -112,19 +122,8 @@ def main(argv: list[str] | None = None) -> int:
         result = run_distributed(cfg, clock_router=True)
     wall, c1 = time.perf_counter() - t0, os.times()
     ticks = result.last_tick
-    rows = [
-        {"process": role, "user_s": round(u, 2), "sys_s": round(s, 2), "ms_per_tick": round((u + s) * 1e3 / ticks, 3)}
-        for role, u, s in sorted(children.seen.values())
-    ]
-    me_user, me_sys = c1.user - c0.user, c1.system - c0.system
-    rows.append(
-        {
-            "process": "launcher (recorder)",
-            "user_s": round(me_user, 2),
-            "sys_s": round(me_sys, 2),
-            "ms_per_tick": round((me_user + me_sys) * 1e3 / ticks, 3),
-        }
-    )
+    rows = [_row(role, u, s, ticks) for role, u, s in sorted(children.seen.values())]
+    rows.append(_row("launcher (recorder)", c1.user - c0.user, c1.system - c0.system, ticks))
     t = time.process_time()
     alone = run_inprocess(replace(cfg, agents=1))
     inprocess_s = time.process_time() - t

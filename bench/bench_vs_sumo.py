@@ -138,9 +138,9 @@ def rows_of(rate: float, runs: dict) -> tuple[list[dict], dict]:
             sumo[mode]["drained"] = all(r["drained"] for r in runs[mode])
             sumo[mode]["vehicle_s"] = round(runs[mode][0]["vehicle_s"], 1)  # the same demand, every run
     study = sumo.get("study", {}).get("binary", {}).get("median")
-    study_us = us_per_vehicle_step(study, sumo["study"]["vehicle_s"]) if "study" in sumo else None
+    study_us = None
     if "study" in sumo:
-        sumo["study"]["us_per_vehicle_step"] = study_us
+        study_us = sumo["study"]["us_per_vehicle_step"] = us_per_vehicle_step(study, sumo["study"]["vehicle_s"])
     baseline = sumo.get("baseline", {}).get("call", {}).get("median")
     rows = []
     for (strategy, transport, agents), rs in ((v, r) for v, r in runs.items() if isinstance(v, tuple)):
@@ -200,6 +200,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return args
 
 
+def _transport_name(row: dict) -> str:
+    """``inprocess``, or ``zenoh ×N`` with its agent processes."""
+    return row["transport"] + (f" ×{row['agents']}" if row["transport"] != "inprocess" else "")
+
+
 def print_table(out: dict) -> None:
     def f(x: float | None, spec: str = ".2f") -> str:
         return "—" if x is None else format(x, spec)
@@ -216,7 +221,7 @@ def print_table(out: dict) -> None:
     )
     print("|---|---|---|---|---|---|---|---|")
     for r in out["rows"]:
-        name = r["transport"] + (f" ×{r['agents']}" if r["transport"] != "inprocess" else "")
+        name = _transport_name(r)
         flags = ("" if r["safe"] else " UNSAFE") + ("" if r["same_as_inprocess"] else " DIFFERS")
         print(
             f"| {r['strategy']}{flags} | {name} | {r['rate_veh_per_lane_h']:g} | {f(r['rowsim_wall_s'])} "
@@ -231,7 +236,7 @@ def print_table(out: dict) -> None:
     print("| strategy | transport | λ | rowsim veh·s | SUMO veh·s | rowsim µs/veh-step | SUMO µs/veh-step | ratio |")
     print("|---|---|---|---|---|---|---|---|")
     for r in out["rows"]:
-        name = r["transport"] + (f" ×{r['agents']}" if r["transport"] != "inprocess" else "")
+        name = _transport_name(r)
         print(
             f"| {r['strategy']} | {name} | {r['rate_veh_per_lane_h']:g} | {f(r['rowsim_vehicle_s'], '.0f')} "
             f"| {f(r['sumo_vehicle_s'], '.0f')} | {f(r['rowsim_us_per_vehicle_step'])} "
