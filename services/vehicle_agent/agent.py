@@ -57,6 +57,10 @@ class Drop(NamedTuple):
     reason: str
 
 
+_NO_MESSAGES: Final[tuple[Message, ...]] = ()  # an empty inbox, handed to a strategy
+_NO_DROPS: Final[tuple[Drop, ...]] = ()
+
+
 #: What :meth:`VehicleAgent.step` returns: ``(record, events, outbox)`` — the vehicle's record after
 #: the tick as :data:`RecordFields` (None once it has left the model), its events in the tick, the
 #: V2X messages it sent; a plain tuple too.
@@ -269,17 +273,23 @@ class VehicleAgent:
         dt = p.dt_s
         v_lim = path.speed_limit_mps
         ego = Ego(self.vehicle_id, path, self.s, self.v, t_start, tick)
+        drops: Sequence[Drop]
         if inbox:
             messages, drops = self.read(inbox, cache)
             decision = self.decide(ego, view, messages, drops)
-        else:  # what decide does with an empty inbox, without its frame
-            drops = []
-            decision = self.strategy.decide(ego, view, [], self.memory, self._stream())
+        else:  # what decide does with an empty inbox, without its frame (nor lists built)
+            drops = _NO_DROPS
+            decision = self.strategy.decide(ego, view, _NO_MESSAGES, self.memory, self._stream())
         self.memory = decision.memory
         s0, v0 = self.s, self.v
         s1, v1 = kin.tick_update(s0, v0, decision.accel_mps2, v_lim, p)
         self.s, self.v, self.a = s1, v1, (v1 - v0) / dt
-        events = self._tick_events(tick, drops, decision, t_start, s0, s1)
+        # most vehicles, most ticks: no event, and no list built for none
+        events = (
+            self._tick_events(tick, drops, decision, t_start, s0, s1)
+            if drops or decision.tick_note or s0 <= path.s_entry < s1
+            else None
+        )
         outbox = (
             tuple(
                 [
@@ -293,14 +303,15 @@ class VehicleAgent:
         if s1 >= path.length:
             t_exit = _crossing(t_start, dt, s0, s1, path.length)
             delay = (t_exit - self.arrival_s) - path.free_flow_s  # the agent's own figure, cross-checked
-            events.append(VehicleEvent(self.vehicle_id, "exit", t_exit, "", delay))
-            return None, tuple(events), outbox
+            left = VehicleEvent(self.vehicle_id, "exit", t_exit, "", delay)
+            return None, (*events, left) if events is not None else (left,), outbox
         if v1 <= p.stopped_speed_mps:
             if self.stopped_since is None:
                 self.stopped_since = t_start + dt
         else:
             self.stopped_since = None
-        return (self.vehicle_id, path.lane_in, path.movement, s1, v1, self.a, self.stopped_since), tuple(events), outbox
+        happened = tuple(events) if events is not None else ()
+        return (self.vehicle_id, path.lane_in, path.movement, s1, v1, self.a, self.stopped_since), happened, outbox
 
 
 def _crossing(t_start: float, dt: float, s0: float, s1: float, mark: float) -> float:

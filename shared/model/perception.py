@@ -168,7 +168,8 @@ class Perception:
         #: neither: a tuple and a dictionary entry per vehicle-tick saved)
         self._truth: list[VehicleRecord] = by_id(list(records))
         self._records: dict[int, Sensed] | None = None
-        self._paths: dict[int, Path] | None = None  # the ground truth's, to place bodies
+        self._paths: dict[int, Path] | None = None  # the ground truth's by id, to place bodies
+        truth_paths: list[Path] = []  # the path of each record of the ground truth, in its order
         by_lane: list[list[tuple[float, float, int, str]]] = [[] for _ in range(_LANE_SLOTS)]  # by inbound lane
         outbound: list[list[tuple[float, float, int]]] = [[] for _ in range(_LANE_SLOTS)]  # by outbound lane
         occupants: list[int] = []
@@ -179,6 +180,7 @@ class Perception:
         for r in self._truth:
             vid, lane, mv, s, v, stopped = r.vehicle_id, r.lane_in, r.movement, r.s_m, r.speed_mps, r.stopped_since_s
             path = lane_paths[lane][mv]
+            truth_paths.append(path)
             if s < path.s_exit + length:  # not yet wholly on its outbound lane
                 by_lane[lane].append((s, v, vid, mv))
             if s >= path.s_exit:  # front on the outbound lane
@@ -199,6 +201,7 @@ class Perception:
         for leaving in outbound:
             if len(leaving) > 1:
                 leaving.sort()
+        self._truth_paths = truth_paths
         self._by_lane = by_lane
         self._outbound = outbound
         #: the fronts of each lane's list, in its order: a bisection on floats finds where a front
@@ -214,10 +217,10 @@ class Perception:
         records = self._records
         if records is None:
             records = {}
-            lane_paths = self.world.lane_paths
-            for r in self._truth:
+            truth, paths = self._truth, self._truth_paths
+            for i in range(len(truth)):
+                r, path = truth[i], paths[i]
                 vid, lane, s = r.vehicle_id, r.lane_in, r.s_m
-                path = lane_paths[lane][r.movement]
                 past = s > path.s_entry + 1e-9
                 records[vid] = Sensed(vid, lane, s, r.speed_mps, r.stopped_since_s, past, _body_in_junction(path, s))
             self._records = records
@@ -228,8 +231,8 @@ class Perception:
         (its position on its outbound road tells)."""
         paths = self._paths
         if paths is None:
-            lane_paths = self.world.lane_paths
-            paths = self._paths = {r.vehicle_id: lane_paths[r.lane_in][r.movement] for r in self._truth}
+            truth = self._truth
+            paths = self._paths = {truth[i].vehicle_id: path for i, path in enumerate(self._truth_paths)}
         return self.records[vehicle_id].s_m >= paths[vehicle_id].length - within_m
 
     def _ahead(self, lane_in: int, s: float) -> Iterator[tuple[float, float, int, str]]:

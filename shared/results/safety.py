@@ -24,7 +24,7 @@ from typing import Final
 import numpy as np
 from mypy_extensions import mypyc_attr
 
-from shared.model.geometry import Corners, World, body_corners, corners_overlap
+from shared.model.geometry import INBOUND_LANES, OUTBOUND_LANES, Corners, World, body_corners, corners_overlap
 from shared.model.records import VehicleRecord
 
 TOL: Final = 1e-6  # numerical slack on bounds (m, m/s, m/s²)
@@ -41,13 +41,17 @@ class Violation:
         return {"t_s": round(self.t_s, 6), "kind": self.kind, "vehicles": list(self.vehicles), "detail": self.detail}
 
 
-def _join(on_lane: dict[int, list[tuple[float, int, int]]], lane: int, entry: tuple[float, int, int]) -> None:
-    """Add ``entry`` to ``on_lane[lane]``, the lane's list made on its first entry."""
-    lst = on_lane.get(lane)
-    if lst is None:
-        on_lane[lane] = [entry]
-    else:
-        lst.append(entry)
+#: lanes are small numbers (inbound and outbound ones distinct): the per-lane lists of a tick are
+#: a list indexed by lane, not a dictionary (a hash and a lookup per vehicle-tick)
+_LANE_SLOTS: Final = 1 + max(*INBOUND_LANES, *OUTBOUND_LANES)
+
+
+def _increasing_ids(records: list[VehicleRecord]) -> bool:
+    """Whether the records' vehicle ids are strictly increasing."""
+    for i in range(1, len(records)):
+        if records[i].vehicle_id <= records[i - 1].vehicle_id:
+            return False
+    return True
 
 
 #: fewer points than this are tested pair by pair: cheaper than sorting them for the sweeps
@@ -163,7 +167,10 @@ class SafetyChecker:
     violations: list[Violation] = field(default_factory=list)
     counts: dict[str, int] = field(default_factory=lambda: defaultdict(int))
     ticks_checked: int = 0
-    _prev: dict[int, VehicleRecord] = field(default_factory=dict)  # each vehicle's record of the tick before
+    #: the records of the tick before: as a list when their ids were strictly increasing (as frames
+    #: are merged), each vehicle's found by a walk along it; else by id (``_prev_by_id``, not None)
+    _prev: list[VehicleRecord] = field(default_factory=list)
+    _prev_by_id: dict[int, VehicleRecord] | None = None
     # the parameters every tick reads, as native fields (ModelParams' are looked up by name)
     #: two half-diagonals (m): bodies whose centres are this far apart or more cannot touch
     _reach: float = field(init=False, default=0.0)
@@ -198,29 +205,33 @@ class SafetyChecker:
         """Check the states of every vehicle on the road at the end of the tick ending at ``t_s``.
 
         One pass over the records checks each vehicle's own bounds and gathers what the checks
-        between vehicles need (the body centres, and who is wholly on which lane), so that each
-        record's path is found once; the violations are flagged in the same order as checking
-        the bounds of every vehicle, then the overlaps, then the gaps, one after the other."""
+        between vehicles need (body centres, who is wholly on which lane), each record's path found
+        once; violations are flagged in the order: bounds of every vehicle, overlaps, gaps."""
         self.ticks_checked += 1
-        prev = self._prev
-        now: dict[int, VehicleRecord] = {}
-        lane_paths, dt = self.world.lane_paths, self._dt
-        acc_lo, acc_hi = self._accel_lo, self._accel_hi
-        many = len(records) > 1
+        ordered = _increasing_ids(records)
+        prev, prev_by_id = self._before(ordered)
+        j, m, many = 0, len(prev), len(records) > 1
+        lane_paths, dt, acc_lo, acc_hi = self.world.lane_paths, self._dt, self._accel_lo, self._accel_hi
         half, length = self._length / 2, self._length
-        xs: list[float] = []  # body centres (m), in the records' order
+        xs: list[float] = []  # body centres (m) and headings (rad), in the records' order
         ys: list[float] = []
-        headings: list[float] = []  # rad
-        #: per lane (inbound and outbound lanes have distinct numbers), in the order first met:
-        #: (front along the lane (m), id, inbound lane) of the vehicles wholly on it
-        on_lane: dict[int, list[tuple[float, int, int]]] = {}
+        headings: list[float] = []
+        #: by lane (inbound and outbound numbers distinct), (front along it (m), id, inbound lane) of
+        #: the vehicles wholly on it; ``met``: the lanes in the order first met
+        on_lane: list[list[tuple[float, int, int]]] = [[] for _ in range(_LANE_SLOTS)]
+        met: list[int] = []
         for r in records:
             vid, lane, mv, s, v = r.vehicle_id, r.lane_in, r.movement, r.s_m, r.speed_mps
             path = lane_paths[lane][mv]
             v_lim = path.speed_limit_mps
             if not (-TOL <= v <= v_lim + TOL):
                 self._flag(t_s, "speed", (vid,), f"speed {v:.4f} m/s outside [0, {v_lim}]")
-            before = prev.get(vid)
+            if prev_by_id is None:  # walk along the tick before
+                while j < m and prev[j].vehicle_id < vid:
+                    j += 1
+                before = prev[j] if j < m and prev[j].vehicle_id == vid else None
+            else:
+                before = prev_by_id.get(vid)
             if before is not None:
                 s0, v0 = before.s_m, before.speed_mps  # a tick before
                 acc = (v - v0) / dt
@@ -229,20 +240,35 @@ class SafetyChecker:
                 ds = s - s0
                 if ds < -TOL or ds > (v0 + v) / 2 * dt + TOL:
                     self._flag(t_s, "motion", (vid,), f"moved {ds:.4f} m at speeds {v0:.4f} → {v:.4f}")
-            now[vid] = r  # (the record itself: no tuple of its s and v to build)
             if many:
                 x, y, h = path.pose_at(s - half)  # the body's centre, from the geometry alone
                 xs.append(x)
                 ys.append(y)
                 headings.append(h)
                 if s <= path.s_entry:  # whole body on the inbound lane
-                    _join(on_lane, lane, (s, vid, lane))
+                    lst = on_lane[lane]
+                    if not lst:
+                        met.append(lane)
+                    lst.append((s, vid, lane))
                 elif s - length >= path.s_exit:  # whole body on the outbound lane
-                    _join(on_lane, path.lane_out, (path.outbound_coordinate(s), vid, lane))
-        self._prev = now
+                    lst = on_lane[path.lane_out]
+                    if not lst:
+                        met.append(path.lane_out)
+                    lst.append((path.outbound_coordinate(s), vid, lane))
+        # (listed twice, a vehicle's last record counts)
+        self._prev, self._prev_by_id = (records[:], None) if ordered else ([], {r.vehicle_id: r for r in records})
         if many:
             self._check_overlaps(t_s, records, xs, ys, headings)
-            self._check_gaps(t_s, on_lane)
+            self._check_gaps(t_s, on_lane, met)
+
+    def _before(self, ordered: bool) -> tuple[list[VehicleRecord], dict[int, VehicleRecord] | None]:
+        """The records of the tick before: when both ticks' ids are strictly increasing, a list to
+        walk along (each vehicle's found without a dictionary built or looked up; the dictionary
+        None), else the dictionary by id."""
+        prev, by_id = self._prev, self._prev_by_id
+        if by_id is None and not ordered:
+            by_id = {b.vehicle_id: b for b in prev}
+        return prev, by_id
 
     def _check_overlaps(
         self, t_s: float, records: list[VehicleRecord], xs: list[float], ys: list[float], headings: list[float]
@@ -268,11 +294,13 @@ class SafetyChecker:
                 (ra.lane_in, rb.lane_in),
             )
 
-    def _check_gaps(self, t_s: float, on_lane: dict[int, list[tuple[float, int, int]]]) -> None:
+    def _check_gaps(self, t_s: float, on_lane: list[list[tuple[float, int, int]]], met: list[int]) -> None:
         """Gaps between consecutive vehicles wholly on one lane, inbound or outbound: ``on_lane``
-        holds (front along the lane (m), id, inbound lane) of each lane's vehicles."""
+        holds, by lane, (front along the lane (m), id, inbound lane) of each lane's vehicles;
+        ``met`` the lanes that have any, in the order they are checked."""
         L, min_gap = self._length, self._min_gap
-        for lane, lst in on_lane.items():
+        for lane in met:
+            lst = on_lane[lane]
             if len(lst) < 2:
                 continue
             lst.sort()

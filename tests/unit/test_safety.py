@@ -54,6 +54,46 @@ def test_speed_acceleration_and_motion_bounds(world):
     assert c.counts["motion"] == 2
 
 
+def test_each_vehicle_is_compared_with_its_own_record_whatever_the_order(world):
+    """Ticks listed in id order (the walk along the tick before), shuffled, with a vehicle listed
+    twice (its last record counts) or with vehicles gone and new: the same violations as checking
+    each vehicle against its record of the tick before, by id."""
+    rng = np.random.default_rng(3)
+
+    def tick(k):  # vehicles k .. k + 5 at 10 m/s, on lane 5, 10 m apart; 3 brakes too hard at tick 2
+        rows = []
+        for vid in range(k, k + 6):
+            v = 9.0 if (vid == 3 and k == 2) else 10.0
+            rows.append(R(vid, 5, "S", 300.0 - 10.0 * vid + k * 1.0, v, 0.0, None))
+        return rows
+
+    def by_id_rule(ticks):
+        counts, prev = {}, {}
+        for rows in ticks:
+            for r in rows:
+                b = prev.get(r.vehicle_id)
+                if b is not None and not (-6 - 1e-6 <= (r.speed_mps - b.speed_mps) / 0.1 <= 2.0 + 1e-6):
+                    counts["accel"] = counts.get("accel", 0) + 1
+            prev = {r.vehicle_id: r for r in rows}
+        return counts
+
+    seen = {}
+    for variant in range(8):
+        ticks = [tick(k) for k in range(1, 5)]
+        if variant % 2:
+            for rows in ticks:
+                rng.shuffle(rows)
+        if variant >= 4:  # vehicle 3 listed twice at tick 2, its second record the one that braked
+            ticks[1].append(ticks[1][[r.vehicle_id for r in ticks[1]].index(3)])
+            ticks[1][[r.vehicle_id for r in ticks[1]].index(3)] = R(3, 5, "S", 272.0, 10.0, 0.0, None)
+        c = SafetyChecker(world)
+        for k, rows in enumerate(ticks, start=1):
+            c.check(0.1 * k, rows)
+        assert c.counts["accel"] == by_id_rule(ticks)["accel"] == 2, variant  # into tick 2, and out of it
+        # in order or not, the same verdict (a vehicle listed twice also overlaps itself)
+        assert seen.setdefault(variant >= 4, dict(c.counts)) == dict(c.counts), variant
+
+
 class Reckless:
     """A strategy that ignores everyone: full throttle, no car following, no right of way."""
 

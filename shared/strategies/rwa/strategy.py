@@ -165,6 +165,10 @@ class RwaStrategy:
         #: a verdict reaches the other vehicle of a pair this many ticks after the frame it was decided
         #: on; until it hears, the other drives as it would without it (at up to a_max)
         self.verdict_lag_ticks = 1 + max(params.channel_delay_ticks, 0)
+        #: the last :meth:`deadlock_winner` answered: (view, t_s, answer). It is a function of the
+        #: perception and the time alone, asked by every lane head of a tick: found once per tick
+        #: (the view is held, so no other perception can take its identity)
+        self._deadlock_memo: tuple[Perception, float, tuple[int | None, frozenset[int]]] | None = None
 
     # --- geometry of a pair ---------------------------------------------------------------
     def conflict(self, lane_a: int, mv_a: str, lane_b: int, mv_b: str) -> Conflict | None:
@@ -235,6 +239,15 @@ class RwaStrategy:
         Among standing heads the winner goes first over the others; a moving vehicle is never
         asked to yield by this, so the rule is safe whatever the relations were.
         """
+        memo = self._deadlock_memo
+        if memo is not None and memo[0] is view and memo[1] == t_s:
+            return memo[2]
+        answer = self._deadlock_winner(view, t_s)
+        self._deadlock_memo = (view, t_s, answer)
+        return answer
+
+    def _deadlock_winner(self, view: Perception, t_s: float) -> tuple[int | None, frozenset[int]]:
+        """:meth:`deadlock_winner`, found."""
         p, wait_s = self.model, self.figures.deadlock_wait_s
         standing = [
             h
@@ -622,14 +635,14 @@ def _missing_deadlock_messages(t: _Work, inbox: Sequence[Message]) -> None:
 
 def _forget_and_release(t: _Work) -> None:
     """Forget vehicles that are gone; tell the second of a pair when this one has cleared it."""
-    me, path, view = t.ego.vehicle_id, t.ego.path, t.view
+    me, path, records = t.ego.vehicle_id, t.ego.path, t.view.records
     relations = t.relations
     gone: list[int] = []
     for x, rel in relations.items():  # (a value replaced below keeps the dictionary's keys and order)
-        if x not in view.records:
+        if x not in records:
             gone.append(x)
         elif rel.first == me and not rel.cleared:
-            c = _conflict(t.k, path.lane_in, path.movement, view.records[x].lane_in, t.intents[x])
+            c = _conflict(t.k, path.lane_in, path.movement, records[x].lane_in, t.intents[x])
             assert c is not None  # decide_pair names a first vehicle only for a conflicting pair
             if t.ego.s_m >= c.a_interval[1]:
                 if rel.area not in PLATOON_AREAS:  # the other one sees a member leave its zone
@@ -640,7 +653,6 @@ def _forget_and_release(t: _Work) -> None:
     for x in gone:
         del relations[x]
     # what is gone is forgotten; containers that hold nothing gone are kept (most ticks: none built)
-    records = view.records
     for x in t.intents:
         if x not in records:
             for y in [y for y in t.intents if y not in records]:
@@ -662,18 +674,24 @@ def _time_outs(t: _Work, before: dict[int, tuple[str, int]]) -> dict[int, tuple[
     ``intent_reply`` again: the decider answers it with the pair's order), an answer to a
     request (``row_request``) — and a release overdue, once the sensors show the first past
     its conflict zone, is taken as given. Returns the waits to remember."""
-    tick, view = t.ego.tick, t.view
+    tick, records = t.ego.tick, t.view.records
     waits: dict[int, tuple[str, int]] = {}
-    partners = set(t.intents)  # | relations | asked | unheard, by compiled set operations
-    if t.relations:  # (each update of a set by an empty one is a call)
-        partners.update(t.relations)
+    # intents | relations | asked | unheard, in id order: one list sorted, each id taken once
+    # (cheaper than a set built, updated and sorted)
+    partners = list(t.intents)
+    if t.relations:  # (each extension by an empty one is a call)
+        partners.extend(t.relations)
     if t.asked:
-        partners.update(t.asked)
+        partners.extend(t.asked)
     if t.k.platoons_on:
-        partners.update(_unheard(t))
-    for x in sorted(partners):
-        rel, r = t.relations.get(x), view.records.get(x)
-        if r is None:
+        partners.extend(_unheard(t))
+    partners.sort()
+    for i in range(len(partners)):
+        x = partners[i]
+        if i and x == partners[i - 1]:
+            continue
+        rel = t.relations.get(x)
+        if x not in records:
             continue
         if x in t.asked and x not in t.intents:
             what: str = INTENT_REPLY
@@ -853,12 +871,9 @@ def _same(new: dict[int, Any], old: dict[int, Any]) -> bool:
         return False
     if not new:  # both empty (most, most ticks): nothing to compare
         return True
-    if new != old:
-        return False
-    for a, b in zip(new, old):  # (compiled, a loop over both: no lists built)
-        if a != b:
-            return False
-    return True
+    # equal items, and the keys in the same order (two lists of the keys compared in C: fewer
+    # instructions than a compiled loop over both dictionaries)
+    return new == old and list(new) == list(old)
 
 
 class _Figures:
