@@ -54,6 +54,82 @@ def _increasing_ids(records: list[VehicleRecord]) -> bool:
     return True
 
 
+#: the least clearance (m) between the strips of two lanes that :func:`lanes_keep_bodies_apart`
+#: counts on: far more than any rounding of the footprints, and more than the overlap slack TOL
+LANE_CLEARANCE_M: Final = 1e-3
+#: slack on the reach along a lane (m): two centres on one lane's line, further apart along it
+#: than the reach and this, are further apart than the reach whatever the rounding of their poses
+_ALONG_SLACK_M: Final = 1e-6
+
+
+def lanes_keep_bodies_apart(lane_width_m: float, vehicle_width_m: float, junction_half_m: float) -> bool:
+    """Whether two bodies wholly on different lanes (inbound or outbound, any arms) are always
+    at least :data:`LANE_CLEARANCE_M` apart, so that their footprints cannot overlap.
+
+    In the geometry of SPEC §1 the junction square ``|x|, |y| <= h`` is as wide as the two lanes
+    of a road (``h`` = the lane width, as the turns' tangent arcs then meet every lane's line at
+    the square's edge). Every lane is a straight along an arm, its line ``c = h / 2`` off the
+    road's axis, and a body wholly on it lies within ``w / 2`` of that line and beyond the square.
+    The inbound and outbound lanes of one arm are then ``2c - w`` apart; a lane of one arm and one
+    of the next arm ``h - (c + w / 2) = c - w / 2`` apart (the first beyond ``|y| = h``, the second
+    within ``|y| <= c + w / 2``); opposite arms ``2h``. Any other geometry: False (every pair is
+    tested). ``tests/unit/test_safety.py`` checks it on the footprints of the paths themselves."""
+    if abs(junction_half_m - lane_width_m) > 1e-9:
+        return False
+    c, half_w = lane_width_m / 2, vehicle_width_m / 2
+    return 2 * c - 2 * half_w >= LANE_CLEARANCE_M and c - half_w >= LANE_CLEARANCE_M
+
+
+def lane_close_pairs(
+    on_lane: list[list[tuple[float, int, int, int]]],
+    met: list[int],
+    free: list[int],
+    xs: list[float],
+    ys: list[float],
+    reach: float,
+) -> list[tuple[int, int]]:
+    """The pairs of :func:`close_pairs` that can overlap where :func:`lanes_keep_bodies_apart`
+    holds: index pairs (i, j), i < j, row-major, closer than ``reach`` (by the same operations),
+    of two vehicles on one lane, or with one of them wholly on no lane (``free``: in the junction).
+    Two bodies wholly on different lanes are left out: they cannot touch.
+
+    ``on_lane`` holds, by lane, the sorted (coordinate along the lane of the front (m), id,
+    inbound lane, index) of the vehicles wholly on it (``met``: the lanes that have any). Their
+    centres are on the lane's line, so two of them further apart along it than the reach (and a
+    slack for rounding) are not closer than it."""
+    r2 = reach * reach
+    near = reach + _ALONG_SLACK_M
+    pairs: list[tuple[int, int]] = []
+    for lane in met:
+        lst = on_lane[lane]
+        m = len(lst)
+        for a in range(m - 1):
+            ua, ia = lst[a][0], lst[a][3]
+            xa, ya = xs[ia], ys[ia]
+            for b in range(a + 1, m):
+                if lst[b][0] - ua >= near:
+                    break
+                jb = lst[b][3]
+                dx, dy = xa - xs[jb], ya - ys[jb]
+                if dx * dx + dy * dy < r2:
+                    pairs.append((ia, jb) if ia < jb else (jb, ia))
+    if free:
+        n = len(xs)
+        is_free = [False] * n
+        for f in free:
+            is_free[f] = True
+        for f in free:  # against every other vehicle; two free ones once (from the lower index)
+            xf, yf = xs[f], ys[f]
+            for j in range(n):
+                if j == f or (is_free[j] and j < f):
+                    continue
+                dx, dy = xf - xs[j], yf - ys[j]
+                if dx * dx + dy * dy < r2:
+                    pairs.append((f, j) if f < j else (j, f))
+    pairs.sort()
+    return pairs
+
+
 #: fewer points than this are tested pair by pair: cheaper than sorting them for the sweeps
 ALL_PAIRS_BELOW: Final = 24
 
@@ -180,6 +256,9 @@ class SafetyChecker:
     _length: float = field(init=False, default=0.0)  # vehicle length (m)
     _width: float = field(init=False, default=0.0)  # vehicle width (m)
     _min_gap: float = field(init=False, default=0.0)  # g0, less the slack (m)
+    #: whether bodies wholly on two different lanes can never touch in this geometry (see
+    #: :func:`lanes_keep_bodies_apart`): then only the pairs that can are tested for overlap
+    _lanes_apart: bool = field(init=False, default=False)
 
     def __post_init__(self) -> None:
         p = self.world.params
@@ -188,6 +267,7 @@ class SafetyChecker:
         self._accel_lo, self._accel_hi = -p.brake_max_mps2 - TOL, p.accel_max_mps2 + TOL
         self._length, self._width = p.vehicle_length_m, p.vehicle_width_m
         self._min_gap = p.standstill_gap_m - TOL
+        self._lanes_apart = lanes_keep_bodies_apart(p.lane_width_m, p.vehicle_width_m, p.junction_half_m)
 
     @property
     def safe(self) -> bool:
@@ -201,6 +281,7 @@ class SafetyChecker:
         if len(self.violations) < self.max_listed:
             self.violations.append(Violation(t, kind, vehicles, detail))
 
+    # (one pass over the records, kept whole: a call per vehicle-tick would cost more than the lines)
     def check(self, t_s: float, records: list[VehicleRecord]) -> None:
         """Check the states of every vehicle on the road at the end of the tick ending at ``t_s``.
 
@@ -218,8 +299,9 @@ class SafetyChecker:
         headings: list[float] = []
         #: by lane (inbound and outbound numbers distinct), (front along it (m), id, inbound lane) of
         #: the vehicles wholly on it; ``met``: the lanes in the order first met
-        on_lane: list[list[tuple[float, int, int]]] = [[] for _ in range(_LANE_SLOTS)]
+        on_lane: list[list[tuple[float, int, int, int]]] = [[] for _ in range(_LANE_SLOTS)]  # (…, index)
         met: list[int] = []
+        free: list[int] = []  # the indices of the vehicles wholly on no lane: in the junction
         for r in records:
             vid, lane, mv, s, v = r.vehicle_id, r.lane_in, r.movement, r.s_m, r.speed_mps
             path = lane_paths[lane][mv]
@@ -242,6 +324,7 @@ class SafetyChecker:
                     self._flag(t_s, "motion", (vid,), f"moved {ds:.4f} m at speeds {v0:.4f} → {v:.4f}")
             if many:
                 x, y, h = path.pose_at(s - half)  # the body's centre, from the geometry alone
+                i = len(xs)
                 xs.append(x)
                 ys.append(y)
                 headings.append(h)
@@ -249,16 +332,25 @@ class SafetyChecker:
                     lst = on_lane[lane]
                     if not lst:
                         met.append(lane)
-                    lst.append((s, vid, lane))
+                    lst.append((s, vid, lane, i))
                 elif s - length >= path.s_exit:  # whole body on the outbound lane
                     lst = on_lane[path.lane_out]
                     if not lst:
                         met.append(path.lane_out)
-                    lst.append((path.outbound_coordinate(s), vid, lane))
+                    lst.append((path.outbound_coordinate(s), vid, lane, i))
+                else:
+                    free.append(i)
         # (listed twice, a vehicle's last record counts)
         self._prev, self._prev_by_id = (records[:], None) if ordered else ([], {r.vehicle_id: r for r in records})
         if many:
-            self._check_overlaps(t_s, records, xs, ys, headings)
+            for lane in met:
+                if len(on_lane[lane]) > 1:
+                    on_lane[lane].sort()
+            if self._lanes_apart:
+                pairs = lane_close_pairs(on_lane, met, free, xs, ys, self._reach)
+            else:
+                pairs = close_pairs(xs, ys, self._reach)
+            self._check_overlaps(t_s, records, xs, ys, headings, pairs)
             self._check_gaps(t_s, on_lane, met)
 
     def _before(self, ordered: bool) -> tuple[list[VehicleRecord], dict[int, VehicleRecord] | None]:
@@ -271,10 +363,16 @@ class SafetyChecker:
         return prev, by_id
 
     def _check_overlaps(
-        self, t_s: float, records: list[VehicleRecord], xs: list[float], ys: list[float], headings: list[float]
+        self,
+        t_s: float,
+        records: list[VehicleRecord],
+        xs: list[float],
+        ys: list[float],
+        headings: list[float],
+        pairs: list[tuple[int, int]],
     ) -> None:
-        """Footprints that overlap, from the body centres (m) and headings (rad) of ``records``."""
-        pairs = close_pairs(xs, ys, self._reach)
+        """Footprints that overlap, from the body centres (m) and headings (rad) of ``records``:
+        of the index ``pairs`` (i < j, in row-major order) whose centres are closer than the reach."""
         if not pairs:
             return
         L, W = self._length, self._width
@@ -294,17 +392,16 @@ class SafetyChecker:
                 (ra.lane_in, rb.lane_in),
             )
 
-    def _check_gaps(self, t_s: float, on_lane: list[list[tuple[float, int, int]]], met: list[int]) -> None:
+    def _check_gaps(self, t_s: float, on_lane: list[list[tuple[float, int, int, int]]], met: list[int]) -> None:
         """Gaps between consecutive vehicles wholly on one lane, inbound or outbound: ``on_lane``
-        holds, by lane, (front along the lane (m), id, inbound lane) of each lane's vehicles;
-        ``met`` the lanes that have any, in the order they are checked."""
+        holds, by lane and sorted, (front along the lane (m), id, inbound lane, index) of each lane's
+        vehicles; ``met`` the lanes that have any, in the order they are checked."""
         L, min_gap = self._length, self._min_gap
         for lane in met:
             lst = on_lane[lane]
             if len(lst) < 2:
                 continue
-            lst.sort()
-            for (u_f, vf, lf), (u_l, vl, ll) in zip(lst, lst[1:]):
+            for (u_f, vf, lf, _), (u_l, vl, ll, _) in zip(lst, lst[1:]):
                 gap = u_l - L - u_f
                 if gap < min_gap:
                     self._flag(t_s, "gap", (vf, vl), f"gap {gap:.4f} m < g0 on lane {lane}", (lf, ll))

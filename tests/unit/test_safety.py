@@ -1,12 +1,22 @@
 """The safety checker catches what it must, from states alone (SPEC §8)."""
 
 import numpy as np
+import pytest
 
 from rowsim.inprocess import run_inprocess
 from shared import strategies
 from shared.config import RunConfig
+from shared.model.geometry import World, body_corners, corners_overlap
+from shared.model.params import ModelParams
 from shared.model.records import VehicleRecord as R
-from shared.results.safety import ALL_PAIRS_BELOW, SafetyChecker, close_pairs
+from shared.results.safety import (
+    ALL_PAIRS_BELOW,
+    LANE_CLEARANCE_M,
+    TOL,
+    SafetyChecker,
+    close_pairs,
+    lanes_keep_bodies_apart,
+)
 from shared.strategies import Decision
 from shared.strategies.registry import NoParams, StrategySpec
 
@@ -159,3 +169,93 @@ def test_close_pairs_are_the_distance_matrix_pairs():
             xs[2], ys[2] = xs[0] + reach, ys[0]
         assert close_pairs(xs, ys, reach) == _close_pairs_by_matrix(xs, ys, reach)
     assert sizes == {True, False}  # both ways were tried
+
+
+def _bodies_wholly_on_lanes(world, rng, per_path=6):
+    """(lane, path, front, corners) of bodies wholly on the inbound and on the outbound lane of
+    every path: at random positions and at both ends of each straight the checker counts as the
+    lane's."""
+    p = world.params
+    L, W = p.vehicle_length_m, p.vehicle_width_m
+    out = []
+    for path in world.paths.values():
+        inbound = [path.s_entry, L, *rng.uniform(L, path.s_entry, per_path)]
+        outbound = [path.s_exit + L, path.length, *rng.uniform(path.s_exit + L, path.length, per_path)]
+        for lane, fronts in ((path.lane_in, inbound), (path.lane_out, outbound)):
+            for s in fronts:
+                x, y, h = path.pose_at(float(s) - L / 2)
+                out.append((lane, path, float(s), body_corners(x, y, h, L, W)))
+    return out
+
+
+def _params(lane_m, width_m):
+    """A valid geometry with the junction as wide as the two lanes (SPEC §1), its arcs tangent."""
+    return ModelParams(
+        lane_width_m=lane_m,
+        junction_half_m=lane_m,
+        left_turn_radius_m=1.5 * lane_m,
+        right_turn_radius_m=lane_m / 2,
+        vehicle_width_m=width_m,
+    ).validate()
+
+
+@pytest.mark.parametrize("lane_m, width_m", [(3.0, 1.8), (4.0, 2.5), (2.5, 0.5), (2.0, 1.9)])
+def test_bodies_on_different_lanes_are_apart_where_the_checker_counts_on_it(lane_m, width_m):
+    """Where lanes_keep_bodies_apart holds, the footprints of any two bodies wholly on different
+    lanes, from the paths' own poses, are at least the clearance apart (so the overlap test of
+    such a pair, which the checker leaves out, could only say no)."""
+    params = _params(lane_m, width_m) if (lane_m, width_m) != (3.0, 1.8) else ModelParams()
+    assert lanes_keep_bodies_apart(params.lane_width_m, params.vehicle_width_m, params.junction_half_m)
+    bodies = _bodies_wholly_on_lanes(World(params), np.random.default_rng(5))
+    for k, (lane_a, _, _, a) in enumerate(bodies):
+        for lane_b, _, _, b in bodies[k + 1 :]:
+            if lane_a != lane_b:
+                assert not corners_overlap(a, b, margin=-LANE_CLEARANCE_M / 2), (lane_a, lane_b)
+
+
+def test_where_lanes_let_bodies_touch_every_pair_is_tested():
+    """Vehicles wider than a lane: bodies on the two lanes of one arm overlap, and the rule says
+    so (as it does for a junction not as wide as the two lanes)."""
+    params = _params(2.0, 2.5)
+    assert not lanes_keep_bodies_apart(params.lane_width_m, params.vehicle_width_m, params.junction_half_m)
+    assert not lanes_keep_bodies_apart(3.0, 1.8, 4.0)
+    world = World(params)
+    bodies = _bodies_wholly_on_lanes(world, np.random.default_rng(5))
+    touching = [
+        (pa, sa, pb, sb)
+        for k, (lane_a, pa, sa, a) in enumerate(bodies)
+        for lane_b, pb, sb, b in bodies[k + 1 :]
+        if lane_a != lane_b and corners_overlap(a, b, margin=TOL)
+    ]
+    assert touching
+    checker = SafetyChecker(world)
+    assert not checker._lanes_apart  # so it tests them, and flags them
+    for pa, sa, pb, sb in touching[:20]:
+        records = [R(1, pa.lane_in, pa.movement, sa, 0.0, 0.0, None), R(2, pb.lane_in, pb.movement, sb, 0.0, 0.0, None)]
+        before = checker.counts.get("collision", 0)
+        checker.check(1.0, records)
+        assert checker.counts["collision"] == before + 1
+
+
+@pytest.mark.parametrize("cross_lane_expected", [False, True])
+def test_the_pairs_left_out_change_no_verdict(world, cross_lane_expected):
+    """On random scenes of vehicles queued, in the junction and leaving, overlapping or not, the
+    checker that tests only the pairs that can touch flags exactly what testing every close pair
+    flags, in the same order."""
+    rng = np.random.default_rng(11)
+    paths = list(world.paths.values())
+    flagged = 0
+    for _ in range(300):
+        records = []
+        for vid in range(int(rng.integers(2, 45))):
+            path = paths[int(rng.integers(len(paths)))]
+            s = float(rng.uniform(path.s_entry - 25.0, path.s_exit + 25.0))
+            records.append(R(vid, path.lane_in, path.movement, s, 0.0, 0.0, None))
+        some, every = (SafetyChecker(world, cross_lane_expected=cross_lane_expected) for _ in range(2))
+        every._lanes_apart = False
+        assert some._lanes_apart
+        some.check(1.0, records)
+        every.check(1.0, records)
+        assert some.verdict() == every.verdict()
+        flagged += some.counts.get("collision", 0) + some.cross_lane.get("collision", 0)
+    assert flagged > 100  # scenes with overlaps were among them
