@@ -676,20 +676,14 @@ def _time_outs(t: _Work, before: dict[int, tuple[str, int]]) -> dict[int, tuple[
     its conflict zone, is taken as given. Returns the waits to remember."""
     tick, records = t.ego.tick, t.view.records
     waits: dict[int, tuple[str, int]] = {}
-    # intents | relations | asked | unheard, in id order: one list sorted, each id taken once
-    # (cheaper than a set built, updated and sorted)
-    partners = list(t.intents)
-    if t.relations:  # (each extension by an empty one is a call)
-        partners.extend(t.relations)
+    partners = set(t.intents)  # | relations | asked | unheard, by compiled set operations
+    if t.relations:  # (each update of a set by an empty one is a call)
+        partners.update(t.relations)
     if t.asked:
-        partners.extend(t.asked)
+        partners.update(t.asked)
     if t.k.platoons_on:
-        partners.extend(_unheard(t))
-    partners.sort()
-    for i in range(len(partners)):
-        x = partners[i]
-        if i and x == partners[i - 1]:
-            continue
+        partners.update(_unheard(t))
+    for x in sorted(partners):
         rel = t.relations.get(x)
         if x not in records:
             continue
@@ -871,9 +865,12 @@ def _same(new: dict[int, Any], old: dict[int, Any]) -> bool:
         return False
     if not new:  # both empty (most, most ticks): nothing to compare
         return True
-    # equal items, and the keys in the same order (two lists of the keys compared in C: fewer
-    # instructions than a compiled loop over both dictionaries)
-    return new == old and list(new) == list(old)
+    if new != old:
+        return False
+    for a, b in zip(new, old):  # (compiled, a loop over both: no lists built)
+        if a != b:
+            return False
+    return True
 
 
 class _Figures:
