@@ -4,7 +4,10 @@ The checker trusts no strategy and no agent: it recomputes every footprint from 
 compares consecutive ticks of each vehicle itself, and reports every violation it finds. It checks,
 at every tick:
 
-* no two footprints overlap (separating-axis test on the rectangles of SPEC §1);
+* no two footprints overlap (separating-axis test on the rectangles of SPEC §1, for every pair
+  whose centres are closer than the rectangles' diagonal; where the geometry keeps bodies wholly on
+  different lanes apart, :func:`lanes_keep_bodies_apart`, only the pairs that can touch:
+  :func:`lane_close_pairs`);
 * speeds in [0, v_lim], realised accelerations (v' - v)/dt in [-b_max, a_max], and no
   movement that no acceleration in those bounds could produce (reversing, or more distance than
   the trapezoid of the two speeds);
