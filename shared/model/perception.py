@@ -85,6 +85,35 @@ def _first_beyond(fronts: list[float], s: float) -> int:
     return lo
 
 
+def _first_beyond_record(records: list[VehicleRecord], s: float) -> int:
+    """:func:`_first_beyond` over the records' fronts (``s_m``, m), read in place."""
+    lo, hi = 0, len(records)
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if s < records[mid].s_m:
+            hi = mid
+        else:
+            lo = mid + 1
+    return lo
+
+
+def _lane_key(r: VehicleRecord) -> tuple[float, float, int, str]:
+    """The order of a lane's records: by front, then speed, id and movement (m, m/s)."""
+    return (r.s_m, r.speed_mps, r.vehicle_id, r.movement)
+
+
+def _in_lane_order(records: list[VehicleRecord]) -> bool:
+    """Whether ``records`` are in :func:`_lane_key` order already (compared natively, the key
+    tuples built only for equal fronts). Fronts are finite (decoded records are checked)."""
+    for i in range(1, len(records)):
+        a, b = records[i - 1].s_m, records[i].s_m
+        if a < b:
+            continue
+        if a > b or _lane_key(records[i - 1]) > _lane_key(records[i]):
+            return False
+    return True
+
+
 def _body_in_junction(path: Path, s: float) -> bool:
     """Whether the body of a vehicle on ``path`` with its front at ``s`` (m) overlaps the
     junction square (by more than 1 nm at its entry)."""
@@ -170,7 +199,8 @@ class Perception:
         self._records: dict[int, Sensed] | None = None
         self._paths: dict[int, Path] | None = None  # the ground truth's by id, to place bodies
         truth_paths: list[Path] = []  # the path of each record of the ground truth, in its order
-        by_lane: list[list[tuple[float, float, int, str]]] = [[] for _ in range(_LANE_SLOTS)]  # by inbound lane
+        #: by inbound lane, the records of its vehicles not yet wholly on their outbound lane
+        by_lane: list[list[VehicleRecord]] = [[] for _ in range(_LANE_SLOTS)]
         outbound: list[list[tuple[float, float, int]]] = [[] for _ in range(_LANE_SLOTS)]  # by outbound lane
         occupants: list[int] = []
         heads: dict[int, LaneHead] = {}
@@ -182,7 +212,7 @@ class Perception:
             path = lane_paths[lane][mv]
             truth_paths.append(path)
             if s < path.s_exit + length:  # not yet wholly on its outbound lane
-                by_lane[lane].append((s, v, vid, mv))
+                by_lane[lane].append(r)
             if s >= path.s_exit:  # front on the outbound lane
                 outbound[path.lane_out].append((path.outbound_coordinate(s), v, vid))
             if _body_in_junction(path, s):
@@ -197,16 +227,20 @@ class Perception:
             heads[lane] = _new_tuple(LaneHead, (vid, lane, dist, v, stopped, committed, s >= cz_start))  # LaneHead(...)
         for inbound in by_lane:
             if len(inbound) > 1:
-                inbound.sort()
+                # in id order a lane's vehicles come front first, mostly: reversed, they are in
+                # order already, and no key is built (a turn taken slower than a follower's
+                # straight can swap two: then they are sorted)
+                inbound.reverse()
+                if not _in_lane_order(inbound):
+                    inbound.sort(key=_lane_key)
         for leaving in outbound:
             if len(leaving) > 1:
                 leaving.sort()
         self._truth_paths = truth_paths
         self._by_lane = by_lane
         self._outbound = outbound
-        #: the fronts of each lane's list, in its order: a bisection on floats finds where a front
-        #: at s falls exactly as one on the entries' tuples (s, +inf, ...) does, at a fraction of it
-        self._lane_fronts: list[list[float]] = [[e[0] for e in lst] for lst in by_lane]
+        #: the fronts of each outbound lane's list, in its order: a bisection on floats finds where a
+        #: front at s falls exactly as one on the entries' tuples (s, +inf, ...) does, at a fraction of it
         self._outbound_fronts: list[list[float]] = [[e[0] for e in lst] for lst in outbound]
         self.junction_occupants: tuple[int, ...] = tuple(occupants)
         self.lane_heads: dict[int, LaneHead] = heads
@@ -235,19 +269,19 @@ class Perception:
             paths = self._paths = {truth[i].vehicle_id: path for i, path in enumerate(self._truth_paths)}
         return self.records[vehicle_id].s_m >= paths[vehicle_id].length - within_m
 
-    def _ahead(self, lane_in: int, s: float) -> Iterator[tuple[float, float, int, str]]:
+    def _ahead(self, lane_in: int, s: float) -> Iterator[VehicleRecord]:
         """The vehicles of inbound lane ``lane_in`` with fronts beyond ``s``, nearest first (an
         iterator over the lane's list: callers stop at the first that answers them)."""
         lst = self._by_lane[lane_in]
-        return islice(lst, _first_beyond(self._lane_fronts[lane_in], s), None)
+        return islice(lst, _first_beyond_record(lst, s), None)
 
     def blocked(self, lane_in: int, s: float, within_m: float, standing_mps: float) -> bool:
         """Whether a standing vehicle of the same inbound lane is within ``within_m`` ahead of a
         front at ``s`` (rear to front), whatever its movement."""
-        for s_a, v_a, _, _ in self._ahead(lane_in, s):
-            if s_a - self.length - s > within_m:
+        for r in self._ahead(lane_in, s):
+            if r.s_m - self.length - s > within_m:
                 return False
-            if v_a <= standing_mps:
+            if r.speed_mps <= standing_mps:
                 return True
         return False
 
@@ -270,10 +304,11 @@ class Perception:
         best = None
         lst = self._by_lane[lane_in]
         divergence = path.divergence_from  # World.divergence(lane_in, ahead, path.movement)
-        for i in range(_first_beyond(self._lane_fronts[lane_in], s), len(lst)):  # _ahead, inline
-            s_a, v_a, vid, mv_a = lst[i]
-            if s_a < divergence[mv_a]:
-                best = (s_a, v_a, vid)  # its body can still touch my path
+        for i in range(_first_beyond_record(lst, s), len(lst)):  # _ahead, inline
+            r = lst[i]
+            s_a = r.s_m
+            if s_a < divergence[r.movement]:
+                best = (s_a, r.speed_mps, r.vehicle_id)  # its body can still touch my path
                 break
         out = self._outbound[path.lane_out]
         if out:
