@@ -21,6 +21,9 @@ from shared.model.table_cache import cached
 MOVEMENTS: Final = ("S", "L", "R")  # straight, left, right
 INBOUND_LANES: Final = (1, 3, 5, 7)  # from N, E, S, W (SPEC §1)
 OUTBOUND_LANES: Final = (2, 4, 6, 8)  # to N, E, S, W (the SUMO network names its edges by them)
+#: lanes are small numbers, inbound and outbound ones distinct: a per-lane table is a list of this
+#: many entries indexed by lane (a compiled index, where a dictionary's is a hash and a lookup)
+LANE_SLOTS: Final = 1 + max(*INBOUND_LANES, *OUTBOUND_LANES)
 
 # Branches counter-clockwise from the south: index k is the south branch rotated by k·90°.
 _BRANCH_OF_INBOUND: Final = {5: 0, 3: 1, 1: 2, 7: 3}

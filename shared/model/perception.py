@@ -20,13 +20,10 @@ from collections.abc import Iterable, Iterator
 from itertools import islice
 from typing import Final, NamedTuple
 
-from shared.model.geometry import INBOUND_LANES, OUTBOUND_LANES, Path, World
+from shared.model.geometry import LANE_SLOTS, Path, World
 from shared.model.records import VehicleRecord
 
 _new_tuple: Final = tuple.__new__  # a NamedTuple from its fields' tuple, without its Python-level __new__
-#: lanes are small numbers: the per-lane lists are lists indexed by lane (a compiled index, where a
-#: dictionary's is a hash and a lookup, five of them per leader found)
-_LANE_SLOTS: Final = 1 + max(*INBOUND_LANES, *OUTBOUND_LANES)
 
 
 def by_id(records: list[VehicleRecord]) -> list[VehicleRecord]:
@@ -200,8 +197,8 @@ class Perception:
         self._paths: dict[int, Path] | None = None  # the ground truth's by id, to place bodies
         truth_paths: list[Path] = []  # the path of each record of the ground truth, in its order
         #: by inbound lane, the records of its vehicles not yet wholly on their outbound lane
-        by_lane: list[list[VehicleRecord]] = [[] for _ in range(_LANE_SLOTS)]
-        outbound: list[list[tuple[float, float, int]]] = [[] for _ in range(_LANE_SLOTS)]  # by outbound lane
+        by_lane: list[list[VehicleRecord]] = [[] for _ in range(LANE_SLOTS)]
+        outbound: list[list[tuple[float, float, int]]] = [[] for _ in range(LANE_SLOTS)]  # by outbound lane
         occupants: list[int] = []
         heads: dict[int, LaneHead] = {}
         ahead: dict[int, tuple[float, int, float, float | None, float]] = {}

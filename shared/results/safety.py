@@ -27,7 +27,7 @@ from typing import Final
 import numpy as np
 from mypy_extensions import mypyc_attr
 
-from shared.model.geometry import INBOUND_LANES, OUTBOUND_LANES, Corners, World, body_corners, corners_overlap
+from shared.model.geometry import LANE_SLOTS, Corners, World, body_corners, corners_overlap
 from shared.model.records import VehicleRecord
 
 TOL: Final = 1e-6  # numerical slack on bounds (m, m/s, m/s²)
@@ -42,11 +42,6 @@ class Violation:
 
     def to_dict(self) -> dict:
         return {"t_s": round(self.t_s, 6), "kind": self.kind, "vehicles": list(self.vehicles), "detail": self.detail}
-
-
-#: lanes are small numbers (inbound and outbound ones distinct): the per-lane lists of a tick are
-#: a list indexed by lane, not a dictionary (a hash and a lookup per vehicle-tick)
-_LANE_SLOTS: Final = 1 + max(*INBOUND_LANES, *OUTBOUND_LANES)
 
 
 def _increasing_ids(records: list[VehicleRecord]) -> bool:
@@ -79,8 +74,8 @@ def lanes_keep_bodies_apart(lane_width_m: float, vehicle_width_m: float, junctio
     tested). ``tests/unit/test_safety.py`` checks it on the footprints of the paths themselves."""
     if abs(junction_half_m - lane_width_m) > 1e-9:
         return False
-    c, half_w = lane_width_m / 2, vehicle_width_m / 2
-    return 2 * c - 2 * half_w >= LANE_CLEARANCE_M and c - half_w >= LANE_CLEARANCE_M
+    # the nearer of the two, c - w / 2, bounds both
+    return lane_width_m / 2 - vehicle_width_m / 2 >= LANE_CLEARANCE_M
 
 
 def lane_close_pairs(
@@ -302,7 +297,7 @@ class SafetyChecker:
         headings: list[float] = []
         #: by lane (inbound and outbound numbers distinct), (front along it (m), id, inbound lane) of
         #: the vehicles wholly on it; ``met``: the lanes in the order first met
-        on_lane: list[list[tuple[float, int, int, int]]] = [[] for _ in range(_LANE_SLOTS)]  # (…, index)
+        on_lane: list[list[tuple[float, int, int, int]]] = [[] for _ in range(LANE_SLOTS)]  # (…, index)
         met: list[int] = []
         free: list[int] = []  # the indices of the vehicles wholly on no lane: in the junction
         for r in records:
@@ -332,17 +327,16 @@ class SafetyChecker:
                 ys.append(y)
                 headings.append(h)
                 if s <= path.s_entry:  # whole body on the inbound lane
-                    lst = on_lane[lane]
-                    if not lst:
-                        met.append(lane)
-                    lst.append((s, vid, lane, i))
+                    on, u = lane, s
                 elif s - length >= path.s_exit:  # whole body on the outbound lane
-                    lst = on_lane[path.lane_out]
-                    if not lst:
-                        met.append(path.lane_out)
-                    lst.append((path.outbound_coordinate(s), vid, lane, i))
-                else:
+                    on, u = path.lane_out, path.outbound_coordinate(s)
+                else:  # on no lane: in the junction
                     free.append(i)
+                    continue
+                lst = on_lane[on]
+                if not lst:
+                    met.append(on)
+                lst.append((u, vid, lane, i))
         # (listed twice, a vehicle's last record counts)
         self._prev, self._prev_by_id = (records[:], None) if ordered else ([], {r.vehicle_id: r for r in records})
         if many:
