@@ -150,7 +150,7 @@ class ClockCore:
         self._part_prefix = self.topics.parts + "/"
 
     def start(self) -> None:
-        self.bus.subscribe(self.topics.parts)  # each part's frame and checkpoint, in one sample
+        self.bus.subscribe(self.topics.parts, main=True)  # each part's frame and checkpoint, in one sample
         self.bus.subscribe(self.topics.frames)
         if self.checkpoints:
             self.bus.subscribe(self.topics.checkpoints)

@@ -89,7 +89,8 @@ class ManagerNode:
     def start(self) -> None:
         # takeovers only for the acceptance rules: an adopter publishes its adopted part's messages
         t = self.topics
-        for prefix in (t.tick, t.end, t.frames, t.v2x, t.takeover):  # the parts come relayed in the ticks
+        self.bus.subscribe(t.tick, main=True)  # every tick, the parts relayed in it
+        for prefix in (t.end, t.frames, t.v2x, t.takeover):
             self.bus.subscribe(prefix)
         self.bus.declare_alive(self.topics.alive_of(MANAGER_HOST))
 

@@ -99,7 +99,8 @@ class AgentHost:
 
     def start(self) -> None:
         t = self.topics
-        for prefix in (t.tick, t.end, t.frames, t.v2x, t.takeover):  # the parts come relayed in the ticks
+        self.bus.subscribe(t.tick, main=True)  # every tick, the parts relayed in it
+        for prefix in (t.end, t.frames, t.v2x, t.takeover):
             self.bus.subscribe(prefix)
         self.bus.declare_alive(self.topics.alive_of(self.host_id))
 

@@ -76,8 +76,8 @@ class MemoryBus:
         self.inbox: deque[Delivery] = deque()
         self.closed = False
 
-    def subscribe(self, prefix: str) -> None:
-        self.prefixes.append(prefix)
+    def subscribe(self, prefix: str, main: bool = False) -> None:
+        self.prefixes.append(prefix)  # (main: every endpoint's inbox is one deque already)
         self.network._routes.clear()
 
     def watch_alive(self, prefix: str) -> None:

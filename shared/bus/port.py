@@ -64,8 +64,11 @@ Delivery: TypeAlias = Sample | Liveliness
 
 
 class Bus(Protocol):
-    def subscribe(self, prefix: str) -> None:
-        """Deliver every payload published under ``prefix/`` (or on ``prefix`` itself)."""
+    def subscribe(self, prefix: str, main: bool = False) -> None:
+        """Deliver every payload published under ``prefix/`` (or on ``prefix`` itself). ``main``:
+        this prefix carries what the node receives every tick, and a transport may wait on it
+        more cheaply than on the others (the Zenoh adapter: a channel the waiting thread blocks on).
+        At most one per bus; it changes nothing of what is delivered."""
 
     def watch_alive(self, prefix: str) -> None:
         """Deliver appearance and disappearance of liveliness tokens under ``prefix/``."""

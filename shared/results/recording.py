@@ -203,7 +203,8 @@ class Recorder:
 
     def subscribe(self, bus) -> None:
         t = self.topics
-        for prefix in (t.info, t.tick, t.end, t.frames, t.v2x, t.takeover):
+        bus.subscribe(t.tick, main=True)  # every tick, the parts relayed in it
+        for prefix in (t.info, t.end, t.frames, t.v2x, t.takeover):
             bus.subscribe(prefix)
 
     @property

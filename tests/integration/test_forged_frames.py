@@ -188,7 +188,7 @@ class _Capture:
     def __init__(self, out: list[Sample]):
         self.out = out
 
-    def subscribe(self, prefix: str) -> None:
+    def subscribe(self, prefix: str, main: bool = False) -> None:
         pass
 
     def publish(self, topic: str, payload: bytes) -> None:

@@ -276,7 +276,7 @@ def test_a_watcher_that_lost_its_router_says_so_in_readiness():
     from shared.bus.zenoh_bus import RouterLost
 
     class LostBus:
-        def subscribe(self, prefix: str) -> None:
+        def subscribe(self, prefix: str, main: bool = False) -> None:
             pass
 
         def receive(self, timeout_s: float = 0.0):
