@@ -4,6 +4,8 @@
     python bench/bench_barrier.py --agents 1,4 --rounds 5 --variants acl --json bench/barrier.json
     # this tree against another checkout (e.g. the commit before a change), in alternation:
     python bench/bench_barrier.py --agents 1,2,4 --rounds 3 --variants acl,against --against /tmp/before
+    # the clock hosting the router (what `rowsim run` does), in both trees:
+    python bench/bench_barrier.py --rounds 5 --variants clock,against --against /tmp/before --against-variant clock
 
 Method (docs/benchmarks.md, "The lockstep barrier"): for each variant, a fresh router, then empty
 runs (λ = 0, no drain) of 30 s and 150 s of simulated time; the slope of wall time over the 1200
@@ -21,8 +23,9 @@ median of each is reported with the load average seen before and after. Variants
   TCP on the loopback (one machine's links without the TCP stack);
 - ``clock``: the clock hosts the router (``run_distributed(clock_router=True)``, what ``rowsim
   run --transport zenoh`` does): a fresh one in each run, the same users and access control;
-- ``against``: ``acl`` as the source tree given by ``--against`` has it (its own
-  ``bench/bench_barrier.py``, one case per subprocess with ``PYTHONPATH`` on that tree).
+- ``against``: ``acl`` (or the variant ``--against-variant`` names, e.g. ``clock``) as the source
+  tree given by ``--against`` has it (its own ``bench/bench_barrier.py``, one case per subprocess
+  with ``PYTHONPATH`` on that tree).
 """
 
 from __future__ import annotations
@@ -88,17 +91,17 @@ def barrier_ms(agents: int, variant: str) -> tuple[float, float]:
     return 1000 * (long - short) / ticks, 1000 * statistics.median(gaps)
 
 
-def against_ms(tree: Path, agents: int) -> tuple[float, float]:
-    """The ``acl`` case as the source tree ``tree`` plays it: its own bench script, one round."""
+def against_ms(tree: Path, agents: int, variant: str = "acl") -> tuple[float, float]:
+    """The ``variant`` case as the source tree ``tree`` plays it: its own bench script, one round."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "one.json"
         cmd = [sys.executable, str(tree / "bench" / "bench_barrier.py"), "--agents", str(agents), "--rounds", "1"]
         env = dict(os.environ, PYTHONPATH=str(tree))
-        done = subprocess.run([*cmd, "--variants", "acl", "--json", str(out)], cwd=tree, env=env, capture_output=True)
+        done = subprocess.run([*cmd, "--variants", variant, "--json", str(out)], cwd=tree, env=env, capture_output=True)
         if done.returncode != 0:
             sys.exit(f"the bench of {tree} failed (exit {done.returncode}):\n{done.stderr.decode()[-2000:]}")
         got = json.loads(out.read_text())
-    return got["slope_ms_per_tick"][f"acl/{agents}"][0], got["median_tick_ms"][f"acl/{agents}"][0]
+    return got["slope_ms_per_tick"][f"{variant}/{agents}"][0], got["median_tick_ms"][f"{variant}/{agents}"][0]
 
 
 def main() -> None:
@@ -108,6 +111,9 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=3, help="rounds of alternation (each runs every case once)")
     ap.add_argument("--json", type=Path, help="also write the figures here")
     ap.add_argument("--against", type=Path, help="the source tree the `against` variant runs")
+    ap.add_argument(
+        "--against-variant", default="acl", help="what the `against` tree plays: acl (default), noacl, unix or clock"
+    )
     args = ap.parse_args()
     counts = [int(x) for x in args.agents.split(",")]
     variants = args.variants.split(",")
@@ -117,6 +123,8 @@ def main() -> None:
         ap.error("--rounds must be at least 1")
     if ("against" in variants) != (args.against is not None):
         ap.error("the `against` variant and --against go together")
+    if args.against_variant not in set(VARIANTS) - {"against"}:
+        ap.error(f"--against-variant must be one of {', '.join(v for v in VARIANTS if v != 'against')}")
     if args.against is not None and not (args.against / "bench" / "bench_barrier.py").is_file():
         ap.error(f"{args.against} has no bench/bench_barrier.py")
     load_before = os.getloadavg()
@@ -125,7 +133,10 @@ def main() -> None:
     for r in range(args.rounds):
         for n in counts:
             for v in variants:
-                s, g = against_ms(args.against.resolve(), n) if v == "against" else barrier_ms(n, v)
+                if v == "against":
+                    s, g = against_ms(args.against.resolve(), n, args.against_variant)
+                else:
+                    s, g = barrier_ms(n, v)
                 slope[f"{v}/{n}"].append(s)
                 gap[f"{v}/{n}"].append(g)
                 print(f"round {r + 1}: {v}, {n} agents: slope {s:.3f}, median tick {g:.3f} ms", file=sys.stderr)
@@ -143,6 +154,7 @@ def main() -> None:
             "machine": machine(),
             "command": " ".join(["python", "bench/bench_barrier.py", *sys.argv[1:]]),
             "against": str(args.against) if args.against is not None else None,
+            "against_variant": args.against_variant if args.against is not None else None,
             "load_average_before": load_before,
             "load_average_after": load_after,
             "slope_ms_per_tick": {k: [round(x, 3) for x in v] for k, v in slope.items()},

@@ -6,7 +6,8 @@
 On a shared machine the speed of the same run moves by ±20 % within minutes, so a change is
 measured against the tree before it (``git worktree add /tmp/before <commit>``, then
 ``python setup.py build_ext --inplace`` there for its compiled modules) in alternation: round
-after round, this tree's run and then the other's, the same configuration and seed. Each run is a
+after round, this tree's run and the other's, the order turning each round (ABBA: a drift of the
+machine's speed favours neither), the same configuration and seed. Each run is a
 fresh process (``python -c 'from rowsim.cli import main; …' run …``, with ``PYTHONPATH`` and the
 working directory on its tree, which the processes of a Zenoh run inherit); its CPU is its own
 and its children's — every agent process, the clock and the router (``resource`` counts the
@@ -76,7 +77,11 @@ def main(argv: list[str] | None = None) -> int:
     runs: dict[str, list[dict]] = {name: [] for name in trees}
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(1, args.rounds + 1):
-            for name, tree in trees.items():
+            # the order turns round by round (this, against; against, this; …): on a machine whose
+            # speed drifts one way over the rounds, a fixed order would favour one tree every round
+            # (seen: this tree 19 % slower, all three rounds first during a speed-up; 1.01 in ABBA)
+            for name in ("this", "against") if r % 2 else ("against", "this"):
+                tree = trees[name]
                 got = one_run(tree, args, Path(tmp) / f"{name}{r}")
                 runs[name].append(got)
                 print(f"round {r}: {name} wall {got['wall']:.2f} s, CPU {got['cpu']:.2f} s", flush=True)
