@@ -185,7 +185,6 @@ class ZenohBus:
         self._main = self.session.declare_subscriber(prefix + "/**", zenoh.handlers.FifoChannel(self.MAIN_CAPACITY))
         self._subscribers.append(self._main)
         threading.Thread(target=self._alarm, name="zenoh-bus-alarm", daemon=True).start()
-        self._ring()  # a callback's delivery may be in the inbox already
 
     def watch_alive(self, prefix: str) -> None:
         self._subscribers.append(
