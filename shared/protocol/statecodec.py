@@ -22,8 +22,9 @@ from __future__ import annotations
 import dataclasses
 import enum
 import operator
+import threading
 from collections.abc import Callable, Iterable, Sequence
-from typing import Any, NamedTuple
+from typing import Any, Final, NamedTuple
 
 import msgpack
 
@@ -106,23 +107,28 @@ def _default(obj: Any) -> msgpack.ExtType:
     raise TypeError(f"a {t.__qualname__} cannot go into a checkpoint: register it in shared.protocol.statecodec")
 
 
-_packers: list[msgpack.Packer] = []  # one per nesting depth: a packer is not re-entrant
-_depth = 0
+class _Packers(threading.local):
+    """The packers a thread has made and is not using: a packer is not re-entrant (``_default``
+    packs what it extends with another), and making one costs more than packing a small value, so
+    each is kept for the next use. Per thread, so that threads never share one."""
+
+    def __init__(self) -> None:
+        self.free: list[msgpack.Packer] = []
+
+
+_PACKERS: Final = _Packers()
 
 
 def _pack(obj: Any) -> bytes:
-    global _depth
-    if _depth == len(_packers):
-        _packers.append(msgpack.Packer(default=_default, strict_types=True, use_bin_type=True))
-    packer = _packers[_depth]
-    _depth += 1
+    free = _PACKERS.free
+    packer = free.pop() if free else msgpack.Packer(default=_default, strict_types=True, use_bin_type=True)
     try:
         return packer.pack(obj)
     except BaseException:
         packer.reset()
         raise
     finally:
-        _depth -= 1
+        free.append(packer)
 
 
 def _ext(code: int, data: bytes) -> Any:

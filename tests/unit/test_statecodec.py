@@ -78,3 +78,36 @@ def test_agent_state_restores_everything(world):
     assert b.rng.random() == a.rng.random()
     with pytest.raises(StateError):
         VehicleAgent.from_state([1, 7, 2, "L"] + a.state()[4:], world, strategy, seed=4)  # no lane 2
+
+
+def test_threads_packing_at_once_each_get_their_own_packers():
+    """A packer is not re-entrant, and nested values pack with another one; two threads packing
+    nested states at the same time (thread switches forced inside ``_default``) must each give
+    the bytes of packing alone."""
+    import sys
+    import threading
+
+    state = {
+        "memory": RwaMemory(intents={3: "left", 7: "straight"}, asked=frozenset({3, 9}), relations={}),
+        "nested": (1, (2, (3, (4, frozenset({5, 6})))), {"x": (7.5, None)}),
+    }
+    alone = to_wire(state)
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)
+    bad: list[bytes] = []
+
+    def pack_many() -> None:
+        for _ in range(2000):
+            got = to_wire(state)
+            if got != alone:
+                bad.append(got)
+
+    threads = [threading.Thread(target=pack_many) for _ in range(4)]
+    try:
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    finally:
+        sys.setswitchinterval(interval)
+    assert bad == []
