@@ -151,8 +151,9 @@ class ZenohBus:
         self._ring()
 
     def _ring(self) -> None:
-        """Wake a wait on the main channel (a callback's delivery is in the inbox; or the alarm)."""
-        if self._main is not None and not self._closed:
+        """Wake a wait on the main channel (a callback's delivery is in the inbox; the alarm; or
+        the bus closing)."""
+        if self._main is not None:
             try:
                 self.session.put(self._doorbell, self._ring_token, allowed_destination=zenoh.Locality.SESSION_LOCAL)
             except zenoh.ZError:
@@ -268,9 +269,7 @@ class ZenohBus:
                 return self._inbox.get(timeout=left)
             except queue.Empty:
                 return None
-        d = self._ready()
-        if d is not None:
-            return d
+        # (what was in already, ``receive`` took: anything since comes with a ring, or is the sample)
         self._wake_at = time.monotonic() + left
         while True:
             self._waiting = True
@@ -300,11 +299,7 @@ class ZenohBus:
             return
         self._closed = True
         self._stop_alarm.set()
-        if self._main is not None:  # a wait under way in another thread ends
-            try:
-                self.session.put(self._doorbell, self._ring_token, allowed_destination=zenoh.Locality.SESSION_LOCAL)
-            except zenoh.ZError:
-                pass
+        self._ring()  # a wait under way in another thread ends
         for tok in self._tokens:
             tok.undeclare()
         for sub in self._subscribers:
